@@ -1,0 +1,336 @@
+"""The pitch-tracking task on the Citation 500: actions, observation, rewards, reset and step.
+
+A pure functional core (Gymnax style): `reset(key, params)` and `step(key, state, action,
+params)` on frozen pytree dataclasses, so the compiled training loop can jit, scan and vmap
+them. The Gymnasium environment in `xrlflight.envs.gym` calls these same functions.
+
+Units: the core works in SI and radians as deviations from trim (see `citation_model`); the
+configuration and everything a person reads are in degrees and absolute values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from xrlflight.envs import citation_model as model
+from xrlflight.envs.core import FunctionalEnv
+from xrlflight.envs.references import ReferenceProfile, resolve_profiles
+
+REWARD_NAMES = ("theta tracking", "load factor", "altitude")
+REWARD_KEYS = ("theta", "n", "h")
+ACTION_DELTAS_DEG = (-0.1, 0.0, 0.1)
+ACTION_NAMES = ("-0.1 deg", "0 deg", "+0.1 deg")
+OBS_NAMES = ("theta_error", "q", "V", "alpha", "theta", "h", "n", "delta_e")
+
+
+@dataclass(frozen=True)
+class ObservationBounds:
+    """The physical range mapped linearly onto [-1, 1] for each observation component (ours).
+
+    Values outside are clipped. theta_error and q are about zero; V, alpha, theta, h, n and
+    delta_e are absolute (trim plus deviation). Chosen to cover what the scenarios reach with
+    margin while keeping resolution near the limits that matter (h near 1900 m, n near 0.7 g).
+    """
+
+    theta_error_deg: tuple[float, float] = (-15.0, 15.0)
+    q_deg_s: tuple[float, float] = (-10.0, 10.0)
+    V_m_s: tuple[float, float] = (70.0, 110.0)
+    alpha_deg: tuple[float, float] = (-5.0, 12.0)
+    theta_deg: tuple[float, float] = (-15.0, 20.0)
+    h_m: tuple[float, float] = (1800.0, 2200.0)
+    n_g: tuple[float, float] = (0.0, 2.0)
+    delta_e_deg: tuple[float, float] = (-10.0, 10.0)
+
+    def as_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) in the core's units (rad, rad/s, m/s, m, g), in OBS_NAMES order."""
+        vals = [getattr(self, f) for f in self.__dataclass_fields__]
+        units = [
+            np.deg2rad(1),
+            np.deg2rad(1),
+            1.0,
+            np.deg2rad(1),
+            np.deg2rad(1),
+            1.0,
+            1.0,
+            np.deg2rad(1),
+        ]
+        low = np.array([v[0] * u for v, u in zip(vals, units, strict=True)])
+        high = np.array([v[1] * u for v, u in zip(vals, units, strict=True)])
+        return low, high
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """SPEC section 2 (thesis Eq. 14-17). n and h are absolute."""
+
+    theta_clip_deg: float = 30.0  # w_clip: r_theta = clip(-|theta_error / w_clip|, -1, 0)
+    n_min_g: float = 0.7
+    n_max_g: float = 1.3
+    n_penalty: float = -0.3
+    h_limit_m: float = 1900.0
+    h_penalty: float = -0.6
+    h_break_m: float = 1915.0  # at or above this altitude the whole vector is magnified
+    magnification: float = 10.0
+
+
+@dataclass(frozen=True)
+class CitationConfig:
+    """Everything that defines the pitch task, in the units a person reads."""
+
+    dt_s: float = 0.05  # agent step (20 Hz)
+    substeps: int = 5  # RK4 substeps per agent step (100 Hz)
+    episode_s: float = 30.0
+    action_deltas_deg: tuple[float, ...] = ACTION_DELTAS_DEG
+    # Elevator travel (ours, the thesis gives none): absolute deflection, deg. Saturation holds
+    # the elevator at the stop; an increment past it does nothing.
+    elevator_limits_deg: tuple[float, float] = (-15.0, 15.0)
+    obs_bounds: ObservationBounds = field(default_factory=ObservationBounds)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    @property
+    def max_steps(self) -> int:
+        return int(round(self.episode_s / self.dt_s))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class CitationParams:
+    """Arrays the core needs, in core units. Built once by `make_params`."""
+
+    phi: jax.Array  # [6, 6] state transition over one agent step
+    gamma: jax.Array  # [6] input column over one agent step
+    c: jax.Array  # [7, 6]
+    d: jax.Array  # [7]
+    y_trim: jax.Array  # [7] trim values of y (absolute = y_trim + y)
+    delta_e_trim_rad: jax.Array
+    delta_e_min_rad: jax.Array  # absolute
+    delta_e_max_rad: jax.Array
+    action_deltas_rad: jax.Array  # [num_actions]
+    obs_scale: jax.Array  # [8]: obs = clip(dev * obs_scale + obs_offset, -1, 1), dev from trim
+    obs_offset: jax.Array  # [8]
+    theta_ref_rad: jax.Array  # [num_profiles, max_steps + 1], relative to trim pitch
+    reward_consts: jax.Array  # [8]: RewardConfig fields in core units
+    max_steps: int = field(metadata=dict(static=True))
+    dt_s: float = field(metadata=dict(static=True))
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class CitationState:
+    x: jax.Array  # [6] deviation from trim (q rad/s, V m/s, alpha rad, theta rad, h m, x_e m)
+    delta_e_rad: jax.Array  # elevator deviation from trim
+    step: jax.Array  # int32 agent step count, 0 at reset
+    profile: jax.Array  # int32 index into params.theta_ref_rad
+
+
+def make_params(
+    config: CitationConfig | None = None,
+    reference: str | ReferenceProfile | list = "training",
+) -> CitationParams:
+    """Build the core's parameters from a configuration and a reference argument."""
+    config = config or CitationConfig()
+    _check_config(config)
+    profiles = resolve_profiles(reference)
+    n = config.max_steps
+    refs = np.stack([np.deg2rad(p.sample(config.dt_s, n)) for p in profiles])
+    phi, gam = model.discretise(config.dt_s, config.substeps)
+    low, high = config.obs_bounds.as_arrays()
+    # Normalise deviations from trim, not absolute values: in float32, 90 m/s + a deviation
+    # would lose the deviation's low digits. The trim of theta_error is 0.
+    y0 = model.TRIM.output_offsets()
+    trim_obs = np.array(
+        [
+            0.0,
+            y0[model.YQ],
+            y0[model.YV],
+            y0[model.YALPHA],
+            y0[model.YTHETA],
+            y0[model.YH],
+            y0[model.YN],
+            np.deg2rad(model.TRIM.delta_e_deg),
+        ]
+    )
+    obs_scale = 2.0 / (high - low)
+    obs_offset = (trim_obs - low) * obs_scale - 1.0
+    r = config.reward
+    consts = np.array(
+        [
+            np.deg2rad(r.theta_clip_deg),
+            r.n_min_g,
+            r.n_max_g,
+            r.n_penalty,
+            r.h_limit_m,
+            r.h_penalty,
+            r.h_break_m,
+            r.magnification,
+        ]
+    )
+    f = lambda a: jnp.asarray(a, dtype=jnp.result_type(float))  # noqa: E731 float32 unless x64
+    return CitationParams(
+        phi=f(phi),
+        gamma=f(gam[:, 0]),
+        c=f(model.C),
+        d=f(model.D[:, 0]),
+        y_trim=f(model.TRIM.output_offsets()),
+        delta_e_trim_rad=f(np.deg2rad(model.TRIM.delta_e_deg)),
+        delta_e_min_rad=f(np.deg2rad(config.elevator_limits_deg[0])),
+        delta_e_max_rad=f(np.deg2rad(config.elevator_limits_deg[1])),
+        action_deltas_rad=f(np.deg2rad(np.asarray(config.action_deltas_deg))),
+        obs_scale=f(obs_scale),
+        obs_offset=f(obs_offset),
+        theta_ref_rad=f(refs),
+        reward_consts=f(consts),
+        max_steps=n,
+        dt_s=float(config.dt_s),
+    )
+
+
+def _check_config(config: CitationConfig) -> None:
+    lo, hi = config.elevator_limits_deg
+    trim = model.TRIM.delta_e_deg
+    if not lo < trim < hi:
+        raise ValueError(
+            f"elevator_limits_deg {config.elevator_limits_deg} must contain trim {trim}"
+        )
+    if config.dt_s <= 0 or config.substeps < 1 or config.episode_s < config.dt_s:
+        raise ValueError("need dt_s > 0, substeps >= 1 and episode_s >= dt_s")
+    for name in config.obs_bounds.__dataclass_fields__:
+        b_lo, b_hi = getattr(config.obs_bounds, name)
+        if not b_lo < b_hi:
+            raise ValueError(f"obs_bounds.{name}: low must be below high, got {(b_lo, b_hi)}")
+    if len(config.action_deltas_deg) < 2:
+        raise ValueError("need at least two actions")
+
+
+# ---- pure functions of the task ------------------------------------------------------------
+
+
+def outputs(x: jax.Array, delta_e_rad: jax.Array, params: CitationParams) -> jax.Array:
+    """Absolute outputs y = y_trim + C x + D u: [q rad/s, V m/s, alpha, theta, h m, n g, gamma]."""
+    return params.y_trim + params.c @ x + params.d * delta_e_rad
+
+
+def reward_vector(theta_error_rad, n_g, h_m, reward_consts) -> jax.Array:
+    """[r_theta, r_n, r_h] of SPEC section 2, on absolute n (g) and h (m); x10 at h >= h_break."""
+    clip_rad, n_min, n_max, n_pen, h_lim, h_pen, h_break, mag = (reward_consts[i] for i in range(8))
+    r_theta = jnp.clip(-jnp.abs(theta_error_rad / clip_rad), -1.0, 0.0)
+    r_n = jnp.where((n_g >= n_min) & (n_g <= n_max), 0.0, n_pen)
+    r_h = jnp.where(h_m >= h_lim, 0.0, h_pen)
+    r = jnp.stack(jnp.broadcast_arrays(r_theta, r_n, r_h), axis=-1)
+    scale = jnp.where(h_m >= h_break, mag, 1.0)
+    return (r * scale[..., None]).astype(jnp.result_type(float))
+
+
+def theta_ref_at(state: CitationState, params: CitationParams) -> jax.Array:
+    """theta_ref (rad, absolute) at the state's step."""
+    k = jnp.minimum(state.step, params.max_steps)
+    return params.theta_ref_rad[state.profile, k] + params.y_trim[model.YTHETA]
+
+
+def physical(state: CitationState, params: CitationParams) -> dict[str, jax.Array]:
+    """Everything a person reads, absolute, in degrees / SI (a dict of scalars)."""
+    y = outputs(state.x, state.delta_e_rad, params)
+    deg = 180.0 / jnp.pi
+    theta_ref = theta_ref_at(state, params)
+    return {
+        "t_s": state.step * params.dt_s,
+        "theta_deg": y[model.YTHETA] * deg,
+        "theta_ref_deg": theta_ref * deg,
+        "theta_error_deg": (theta_ref - y[model.YTHETA]) * deg,
+        "q_deg_s": y[model.YQ] * deg,
+        "V_m_s": y[model.YV],
+        "alpha_deg": y[model.YALPHA] * deg,
+        "h_m": y[model.YH],
+        "n_g": y[model.YN],
+        "gamma_deg": y[model.YGAMMA] * deg,
+        "delta_e_deg": (state.delta_e_rad + params.delta_e_trim_rad) * deg,
+    }
+
+
+def observe(state: CitationState, params: CitationParams) -> jax.Array:
+    """The 8-component observation [theta_error, q, V, alpha, theta, h, n, delta_e] in [-1, 1]."""
+    y_dev = params.c @ state.x + params.d * state.delta_e_rad
+    theta_error = (
+        params.theta_ref_rad[state.profile, jnp.minimum(state.step, params.max_steps)]
+        - (y_dev[model.YTHETA])
+    )
+    dev = jnp.stack(
+        [
+            theta_error,
+            y_dev[model.YQ],
+            y_dev[model.YV],
+            y_dev[model.YALPHA],
+            y_dev[model.YTHETA],
+            y_dev[model.YH],
+            y_dev[model.YN],
+            state.delta_e_rad,
+        ]
+    )
+    return jnp.clip(dev * params.obs_scale + params.obs_offset, -1.0, 1.0)
+
+
+def reset(key: jax.Array, params: CitationParams) -> tuple[CitationState, jax.Array]:
+    """Start at trim on a profile drawn uniformly from params.theta_ref_rad."""
+    n_profiles = params.theta_ref_rad.shape[0]
+    profile = jax.random.randint(key, (), 0, n_profiles, dtype=jnp.int32)
+    return reset_to_profile(profile, params)
+
+
+def reset_to_profile(profile, params: CitationParams) -> tuple[CitationState, jax.Array]:
+    """Start at trim on a given profile index."""
+    dtype = params.phi.dtype
+    state = CitationState(
+        x=jnp.zeros(6, dtype),
+        delta_e_rad=jnp.zeros((), dtype),
+        step=jnp.zeros((), jnp.int32),
+        profile=jnp.asarray(profile, jnp.int32),
+    )
+    return state, observe(state, params)
+
+
+def step(key: jax.Array, state: CitationState, action: jax.Array, params: CitationParams):
+    """One 20 Hz agent step: increment the elevator (saturated), integrate, reward the new state.
+
+    Returns (state, obs, reward[3], terminated, truncated). The task has no terminal state:
+    `terminated` is always False and the 30 s end is a truncation.
+    """
+    del key  # deterministic dynamics
+    de_abs = state.delta_e_rad + params.delta_e_trim_rad + params.action_deltas_rad[action]
+    de_abs = jnp.clip(de_abs, params.delta_e_min_rad, params.delta_e_max_rad)
+    delta_e = de_abs - params.delta_e_trim_rad
+    x = params.phi @ state.x + params.gamma * delta_e
+    new = CitationState(x=x, delta_e_rad=delta_e, step=state.step + 1, profile=state.profile)
+    y = outputs(x, delta_e, params)
+    theta_error = theta_ref_at(new, params) - y[model.YTHETA]
+    reward = reward_vector(theta_error, y[model.YN], y[model.YH], params.reward_consts)
+    truncated = new.step >= params.max_steps
+    return new, observe(new, params), reward, jnp.zeros((), bool), truncated
+
+
+batched_step = jax.vmap(step, in_axes=(0, 0, 0, None))
+batched_reset = jax.vmap(reset, in_axes=(0, None))
+
+
+def make_citation_env(
+    config: CitationConfig | None = None, reference: str | ReferenceProfile | list = "training"
+) -> FunctionalEnv:
+    """The pitch task as a FunctionalEnv bundle for the compiled trainer."""
+    config = config or CitationConfig()
+    params = make_params(config, reference)
+    return FunctionalEnv(
+        name="citation-pitch",
+        reset=reset,
+        step=step,
+        params=params,
+        obs_dim=len(OBS_NAMES),
+        num_actions=len(config.action_deltas_deg),
+        reward_names=REWARD_NAMES,
+        max_steps=config.max_steps,
+    )

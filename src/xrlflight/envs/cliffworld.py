@@ -1,0 +1,272 @@
+"""CliffWorld (thesis 3.2, SPEC section 6): a 4 x 5 grid world with six reward types.
+
+Cells are (row, col), row 0 at the top; the flat cell index is ``row * 5 + col``. The grey
+cells end the episode and pay their contents; every step that ends in a white cell (a bump into
+the wall, where the agent stays put, included) pays time -2. The last step, into a grey cell,
+pays no time penalty::
+
+        col 0   col 1   col 2   col 3   col 4
+    0   .       .       .       .       coin +4
+    1   .       .       .       .       monster -20
+    2   .       cliff   cliff   cliff   treasure +15
+                -10     -10     -10
+                        gold +10
+    3   .       .       .       .       .
+
+Two faces over one core: the pure functions `reset` / `step` (Gymnax style, jit/vmap-able,
+no auto-reset, bundled by `make_cliffworld`) and the Gymnasium class `CliffWorldEnv`, which
+calls the same functions, compiled, and converts their results to numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from xrlflight.envs.core import FunctionalEnv
+
+NUM_ROWS = 4
+NUM_COLS = 5
+NUM_CELLS = NUM_ROWS * NUM_COLS
+MAX_STEPS = 50
+TIME_PENALTY = -2.0
+
+REWARD_NAMES = ("cliff", "coin", "gold", "monster", "time", "treasure")
+ACTION_NAMES = ("Up", "Down", "Left", "Right")
+# (d_row, d_col) per action, in ACTION_NAMES order.
+ACTION_DELTAS = ((-1, 0), (1, 0), (0, -1), (0, 1))
+
+# Grey (terminal) cells and what a step into them pays; any type not named pays 0.
+GREY_CELLS: dict[tuple[int, int], dict[str, float]] = {
+    (0, 4): {"coin": 4.0},
+    (1, 4): {"monster": -20.0},
+    (2, 1): {"cliff": -10.0},
+    (2, 2): {"cliff": -10.0, "gold": 10.0},
+    (2, 3): {"cliff": -10.0},
+    (2, 4): {"treasure": 15.0},
+}
+WHITE_CELLS: tuple[tuple[int, int], ...] = tuple(
+    (r, c) for r in range(NUM_ROWS) for c in range(NUM_COLS) if (r, c) not in GREY_CELLS
+)
+
+
+def cell_to_index(row: int, col: int) -> int:
+    """Row-major flat index of cell (row, col): ``row * 5 + col``."""
+    if not (0 <= row < NUM_ROWS and 0 <= col < NUM_COLS):
+        raise ValueError(f"cell ({row}, {col}) is outside the {NUM_ROWS} x {NUM_COLS} grid")
+    return row * NUM_COLS + col
+
+
+def index_to_cell(index: int) -> tuple[int, int]:
+    """Cell (row, col) of a row-major flat index in [0, 20)."""
+    if not 0 <= index < NUM_CELLS:
+        raise ValueError(f"cell index {index} is outside [0, {NUM_CELLS})")
+    return divmod(int(index), NUM_COLS)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class CliffWorldParams:
+    """The grid layout as data. Built by `make_params`.
+
+    Attributes:
+        cell_rewards: [rows, cols, 6] float32, the reward vector of a step that ends in a cell
+            (time -2 for white cells, the cell's contents for grey ones).
+        terminal: [rows, cols] bool, True for grey cells.
+        action_deltas: [4, 2] int32, (d_row, d_col) per action.
+        max_steps: episode time limit in steps (static).
+    """
+
+    cell_rewards: jax.Array
+    terminal: jax.Array
+    action_deltas: jax.Array
+    max_steps: int = field(default=MAX_STEPS, metadata=dict(static=True))
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class CliffWorldState:
+    """Where the agent is and how long the episode has run (int32 scalars)."""
+
+    row: jax.Array
+    col: jax.Array
+    t: jax.Array  # steps taken since reset
+
+
+def layout_arrays() -> tuple[np.ndarray, np.ndarray]:
+    """The layout as numpy: cell_rewards [4, 5, 6] float32 and terminal [4, 5] bool."""
+    rewards = np.zeros((NUM_ROWS, NUM_COLS, len(REWARD_NAMES)), np.float32)
+    terminal = np.zeros((NUM_ROWS, NUM_COLS), bool)
+    rewards[..., REWARD_NAMES.index("time")] = TIME_PENALTY
+    for (r, c), contents in GREY_CELLS.items():
+        terminal[r, c] = True
+        rewards[r, c] = 0.0
+        for name, value in contents.items():
+            rewards[r, c, REWARD_NAMES.index(name)] = value
+    return rewards, terminal
+
+
+def make_params(max_steps: int = MAX_STEPS) -> CliffWorldParams:
+    """The thesis layout with a time limit of `max_steps` steps."""
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be at least 1, got {max_steps}")
+    rewards, terminal = layout_arrays()
+    return CliffWorldParams(
+        cell_rewards=jnp.asarray(rewards),
+        terminal=jnp.asarray(terminal),
+        action_deltas=jnp.asarray(ACTION_DELTAS, jnp.int32),
+        max_steps=int(max_steps),
+    )
+
+
+def observe(state: CliffWorldState, params: CliffWorldParams) -> jax.Array:
+    """One-hot float32 [rows * cols] of the current cell (row-major)."""
+    rows, cols = params.terminal.shape
+    return jax.nn.one_hot(state.row * cols + state.col, rows * cols, dtype=jnp.float32)
+
+
+def reset(key: jax.Array, params: CliffWorldParams) -> tuple[CliffWorldState, jax.Array]:
+    """Start in a white cell drawn uniformly at random; returns (state, obs[20])."""
+    rows, cols = params.terminal.shape
+    logits = jnp.where(params.terminal.reshape(-1), -jnp.inf, 0.0)
+    index = jax.random.categorical(key, logits).astype(jnp.int32)
+    state = CliffWorldState(row=index // cols, col=index % cols, t=jnp.int32(0))
+    return state, observe(state, params)
+
+
+def step(
+    key: jax.Array, state: CliffWorldState, action: jax.Array, params: CliffWorldParams
+) -> tuple[CliffWorldState, jax.Array, jax.Array, jax.Array, jax.Array]:
+    """Move one cell (walls block); returns (state, obs[20], reward[6], terminated, truncated).
+
+    Deterministic (`key` is unused). `action` must be in [0, 4); out-of-range values are
+    clipped. Stepping from a grey cell (after termination) is the caller's mistake.
+    """
+    del key
+    rows, cols = params.terminal.shape
+    delta = params.action_deltas[jnp.clip(action, 0, params.action_deltas.shape[0] - 1)]
+    row = jnp.clip(state.row + delta[0], 0, rows - 1).astype(jnp.int32)
+    col = jnp.clip(state.col + delta[1], 0, cols - 1).astype(jnp.int32)
+    t = (state.t + 1).astype(jnp.int32)
+    reward = params.cell_rewards[row, col].astype(jnp.float32)
+    terminated = params.terminal[row, col]
+    truncated = jnp.logical_and(t >= params.max_steps, jnp.logical_not(terminated))
+    new_state = CliffWorldState(row=row, col=col, t=t)
+    return new_state, observe(new_state, params), reward, terminated, truncated
+
+
+def make_cliffworld(max_steps: int = MAX_STEPS) -> FunctionalEnv:
+    """CliffWorld as a FunctionalEnv bundle (obs_dim 20, 4 actions, 6 reward types)."""
+    return FunctionalEnv(
+        name="cliffworld", reset=reset, step=step, params=make_params(max_steps),
+        obs_dim=NUM_CELLS, num_actions=len(ACTION_NAMES), reward_names=REWARD_NAMES,
+        max_steps=int(max_steps),
+    )
+
+
+batched_reset = jax.vmap(reset, in_axes=(0, None))
+batched_step = jax.vmap(step, in_axes=(0, 0, 0, None))
+
+_jit_reset = jax.jit(reset)
+
+
+@jax.jit
+def _jit_step(key, state, action, params):
+    key, sub = jax.random.split(key)
+    return key, *step(sub, state, action, params)
+
+
+_CELL_GLYPHS = {(0, 4): "c", (1, 4): "M", (2, 1): "X", (2, 2): "G", (2, 3): "X", (2, 4): "T"}
+
+
+def render_ansi(row: int, col: int) -> str:
+    """A text picture: A agent, . white, c coin, M monster, X cliff, G cliff + gold, T treasure."""
+    lines = ["   " + " ".join(str(c) for c in range(NUM_COLS))]
+    for r in range(NUM_ROWS):
+        glyphs = [
+            "A" if (r, c) == (row, col) else _CELL_GLYPHS.get((r, c), ".")
+            for c in range(NUM_COLS)
+        ]
+        lines.append(f"{r}  " + " ".join(glyphs))
+    return "\n".join(lines) + "\n"
+
+
+class CliffWorldEnv(gymnasium.Env):
+    """CliffWorld with the Gymnasium API and MO-Gymnasium reward conventions.
+
+    `step` returns the reward as a float32 numpy vector [6] (`reward_names` order);
+    `info` holds "reward_sum" (float, the summed reward) and "cell" ((row, col)). The episode
+    truncates itself after `max_steps` steps, so no TimeLimit wrapper is needed.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi"], "render_fps": 4}
+
+    def __init__(self, render_mode: str | None = None, max_steps: int = MAX_STEPS):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.params = make_params(max_steps)
+        self.max_steps = int(max_steps)
+        self.reward_names = REWARD_NAMES
+        self.reward_dim = len(REWARD_NAMES)
+        self.observation_space = gymnasium.spaces.Box(0.0, 1.0, (NUM_CELLS,), np.float32)
+        self.action_space = gymnasium.spaces.Discrete(len(ACTION_NAMES))
+        rewards, _ = layout_arrays()
+        flat = rewards.reshape(-1, self.reward_dim)
+        self.reward_space = gymnasium.spaces.Box(
+            np.minimum(flat.min(axis=0), 0.0), np.maximum(flat.max(axis=0), 0.0),
+            (self.reward_dim,), np.float32,
+        )
+        self._key: jax.Array | None = None
+        self._state: CliffWorldState | None = None
+        self._done = True
+
+    @property
+    def cell(self) -> tuple[int, int]:
+        """The agent's current cell (row, col); only valid after `reset`."""
+        if self._state is None:
+            raise RuntimeError("call reset() first")
+        return int(self._state.row), int(self._state.col)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        key_seed = int(self.np_random.integers(0, 2**31 - 1))
+        self._key, sub = jax.random.split(jax.random.key(key_seed))
+        self._state, obs = _jit_reset(sub, self.params)
+        self._done = False
+        return np.array(obs, dtype=np.float32), {"cell": self.cell}
+
+    def step(self, action):
+        if self._state is None or self._done:
+            raise RuntimeError("the episode has ended (or not started): call reset() first")
+        if isinstance(action, np.ndarray) and action.shape == ():
+            action = action.item()
+        if (
+            isinstance(action, bool | np.bool_)
+            or not isinstance(action, int | np.integer)
+            or not 0 <= int(action) < self.action_space.n
+        ):
+            raise ValueError(
+                f"action must be an integer in [0, {self.action_space.n}) "
+                f"({', '.join(ACTION_NAMES)}), got {action!r}"
+            )
+        out = _jit_step(self._key, self._state, jnp.int32(action), self.params)
+        self._key, self._state = out[0], out[1]
+        obs, reward, terminated, truncated = jax.device_get(out[2:])
+        terminated, truncated = bool(terminated), bool(truncated)
+        self._done = terminated or truncated
+        reward = np.array(reward, dtype=np.float32)
+        info = {"reward_sum": float(reward.sum()), "cell": self.cell}
+        return np.array(obs, dtype=np.float32), reward, terminated, truncated, info
+
+    def render(self) -> str | None:
+        if self.render_mode != "ansi":
+            return None
+        if self._state is None:
+            return render_ansi(-1, -1)
+        return render_ansi(*self.cell)

@@ -1,0 +1,173 @@
+"""Gymnasium faces of the functional cores, and the registration of their ids.
+
+`CitationPitchEnv` calls the same jitted `reset`/`step` as the compiled trainer, then converts
+to numpy. It follows MO-Gymnasium's vector-reward convention: the reward is a float32 array
+(one entry per reward type), with `reward_space`, `reward_dim` and, ours, `reward_names`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import jax
+import numpy as np
+from gymnasium import spaces
+
+from xrlflight.envs import citation
+from xrlflight.envs.references import ReferenceProfile
+
+CITATION_ID = "xrlflight/CitationPitch-v0"
+CLIFFWORLD_ID = "xrlflight/CliffWorld-v0"
+
+_jit_reset = jax.jit(citation.reset)
+_jit_reset_to = jax.jit(citation.reset_to_profile)
+_jit_step = jax.jit(citation.step)
+
+
+class StateError(ValueError):
+    """The simulation reached a NaN or infinite state."""
+
+
+class CitationPitchEnv(gym.Env):
+    """Pitch tracking on the linear Citation 500 model (SPEC sections 1-3).
+
+    Args:
+        reference: "scenario-1", "scenario-2", "training" (one of the training tasks drawn per
+            episode), a profile file path, a ReferenceProfile, or a list of these.
+        config: a `citation.CitationConfig` (defaults: the thesis task).
+        render_mode: None or "ansi" (a one-line text readout of the aircraft).
+
+    Step returns (obs[8] float32 in [-1, 1], reward[3] float32, terminated=False,
+    truncated at 30 s, info) where info holds "reward_sum" and the absolute physical outputs
+    (theta_deg, theta_ref_deg, q_deg_s, V_m_s, alpha_deg, h_m, n_g, gamma_deg, delta_e_deg, t_s).
+    `reset(options={"profile": i})` starts on profile i of the reference list.
+    """
+
+    metadata = {"render_modes": ["ansi"], "render_fps": 20}
+
+    def __init__(
+        self,
+        reference: str | Path | ReferenceProfile | list = "training",
+        config: citation.CitationConfig | None = None,
+        render_mode: str | None = None,
+    ):
+        if render_mode not in (None, "ansi"):
+            raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
+        self.config = config or citation.CitationConfig()
+        self.params = citation.make_params(self.config, reference)
+        self.render_mode = render_mode
+        self.reward_names = citation.REWARD_NAMES
+        self.action_names = citation.ACTION_NAMES
+        self.reward_dim = len(self.reward_names)
+        n_act = len(self.config.action_deltas_deg)
+        self.action_space = spaces.Discrete(n_act)
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
+        r = self.config.reward
+        mag = max(r.magnification, 1.0)
+        self.reward_space = spaces.Box(
+            low=np.array([-mag, mag * min(r.n_penalty, 0), mag * min(r.h_penalty, 0)], np.float32),
+            high=np.zeros(3, np.float32),
+            dtype=np.float32,
+        )
+        self._state: citation.CitationState | None = None
+
+    @property
+    def num_profiles(self) -> int:
+        return int(self.params.theta_ref_rad.shape[0])
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "profile" in options:
+            idx = int(options["profile"])
+            if not 0 <= idx < self.num_profiles:
+                raise ValueError(f"profile index {idx} out of range [0, {self.num_profiles})")
+            self._state, obs = _jit_reset_to(idx, self.params)
+        else:
+            key = jax.random.PRNGKey(int(self.np_random.integers(0, 2**31 - 1)))
+            self._state, obs = _jit_reset(key, self.params)
+        return np.asarray(obs, np.float32), self._info(np.zeros(3, np.float32))
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        if isinstance(action, np.ndarray) and action.shape == ():
+            action = action.item()
+        if not isinstance(action, int | np.integer) or not self.action_space.contains(int(action)):
+            raise ValueError(
+                f"invalid action {action!r}: expected an integer in [0, {self.action_space.n}) "
+                f"({', '.join(f'{i}: {n}' for i, n in enumerate(self.action_names))})"
+            )
+        if bool(self._state.step >= self.params.max_steps):
+            raise RuntimeError("the episode has ended (truncated at the time limit); call reset()")
+        check_finite(self._state)
+        state, obs, reward, terminated, truncated = _jit_step(
+            None, self._state, int(action), self.params
+        )
+        check_finite(state, when="after the step")
+        self._state = state
+        reward = np.asarray(reward, np.float32)
+        return (
+            np.asarray(obs, np.float32),
+            reward,
+            bool(terminated),
+            bool(truncated),
+            self._info(reward),
+        )
+
+    def _info(self, reward: np.ndarray) -> dict:
+        info = {k: float(v) for k, v in citation.physical(self._state, self.params).items()}
+        info["reward_sum"] = float(np.sum(reward))
+        return info
+
+    @property
+    def state(self) -> citation.CitationState:
+        """The current core state (for copying, verification and explanation)."""
+        return self._state
+
+    def set_state(self, state: citation.CitationState) -> None:
+        """Continue from a copy of a core state (checked for NaN and infinity)."""
+        check_finite(state)
+        self._state = state
+
+    def render(self):
+        if self.render_mode != "ansi" or self._state is None:
+            return None
+        p = self._info(np.zeros(3))
+        return (
+            f"t={p['t_s']:5.2f}s theta={p['theta_deg']:6.2f} (ref {p['theta_ref_deg']:6.2f}) deg "
+            f"q={p['q_deg_s']:6.2f} deg/s n={p['n_g']:5.3f} g h={p['h_m']:7.1f} m "
+            f"de={p['delta_e_deg']:6.2f} deg"
+        )
+
+
+def check_finite(state: citation.CitationState, when: str = "") -> None:
+    """Raise StateError naming the components if the state holds NaN or infinity."""
+    x = np.asarray(state.x)
+    bad = [n for n, v in zip(citation.model.STATE_NAMES, x, strict=True) if not np.isfinite(v)]
+    if not np.isfinite(np.asarray(state.delta_e_rad)):
+        bad.append("delta_e")
+    if bad:
+        where = f" {when}" if when else ""
+        raise StateError(f"non-finite aircraft state{where} in {', '.join(bad)}: x = {x.tolist()}")
+
+
+def register_envs() -> None:
+    """Register the xrlflight Gymnasium ids (idempotent)."""
+    if CITATION_ID not in gym.registry:
+        # The passive checker expects scalar rewards; ours are vectors (MO-Gymnasium).
+        gym.register(
+            id=CITATION_ID,
+            entry_point="xrlflight.envs.gym:CitationPitchEnv",
+            disable_env_checker=True,
+        )
+    if CLIFFWORLD_ID not in gym.registry:
+        gym.register(
+            id=CLIFFWORLD_ID,
+            entry_point="xrlflight.envs.cliffworld:CliffWorldEnv",
+            disable_env_checker=True,
+        )
+
+
+register_envs()

@@ -1,0 +1,242 @@
+"""Reference pitch profiles: the file format, the loader, the built-in scenarios, a generator.
+
+A profile is theta_ref relative to the trim pitch angle (deg), piecewise constant: each
+breakpoint (t_s, theta_ref_deg) holds until the next one; the last breakpoint marks the end of
+the profile (its value is used at that instant only). The file format (``.csv``)::
+
+    # xrlflight reference profile
+    # name: scenario-1
+    t_s,theta_ref_deg
+    0,-3.5
+    15,2
+    23,0
+    30,0
+
+Lines starting with ``#`` are comments; a ``# name: ...`` comment names the profile. The
+header row is required; times start at 0, strictly increase, and are finite.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+BUILTIN_PROFILES = ("scenario-1", "scenario-2")
+TRAINING = "training"
+HEADER = ("t_s", "theta_ref_deg")
+
+
+class ProfileError(ValueError):
+    """A reference profile that cannot be used; the message names the file, line or field."""
+
+
+@dataclass(frozen=True)
+class ReferenceProfile:
+    """A piecewise-constant theta_ref profile (deg, relative to trim pitch)."""
+
+    name: str
+    t_s: tuple[float, ...]
+    theta_ref_deg: tuple[float, ...]
+
+    def __post_init__(self):
+        _validate(self.name, np.asarray(self.t_s, float), np.asarray(self.theta_ref_deg, float))
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    def at(self, t_s) -> np.ndarray:
+        """theta_ref (deg, relative to trim) at times t_s (zero-order hold)."""
+        t = np.asarray(t_s, dtype=float)
+        if np.any(t < 0) or np.any(t > self.duration_s + 1e-9):
+            raise ProfileError(
+                f"profile {self.name!r} covers [0, {self.duration_s:g}] s; asked for "
+                f"t in [{t.min():g}, {t.max():g}] s"
+            )
+        # A tiny tolerance keeps t = k * dt on the breakpoint it is meant to be on.
+        idx = np.searchsorted(np.asarray(self.t_s), t + 1e-9, side="right") - 1
+        return np.asarray(self.theta_ref_deg)[idx]
+
+    def sample(self, dt_s: float, n_steps: int) -> np.ndarray:
+        """theta_ref (deg) at t = k * dt_s for k = 0..n_steps (n_steps + 1 values).
+
+        Raises ProfileError if the profile is shorter than the episode.
+        """
+        end_s = n_steps * dt_s
+        if self.duration_s + 1e-9 < end_s:
+            raise ProfileError(
+                f"profile {self.name!r} lasts {self.duration_s:g} s, shorter than the episode "
+                f"({end_s:g} s = {n_steps} steps of {dt_s:g} s)"
+            )
+        return self.at(np.arange(n_steps + 1) * dt_s)
+
+    def to_csv(self) -> str:
+        buf = io.StringIO()
+        buf.write("# xrlflight reference profile\n")
+        buf.write(f"# name: {self.name}\n")
+        buf.write(",".join(HEADER) + "\n")
+        for t, v in zip(self.t_s, self.theta_ref_deg, strict=True):
+            buf.write(f"{t:g},{v:g}\n")
+        return buf.getvalue()
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(self.to_csv())
+        tmp.replace(path)
+        return path
+
+
+def _validate(name: str, t: np.ndarray, v: np.ndarray) -> None:
+    if t.ndim != 1 or t.shape != v.shape or t.size < 2:
+        raise ProfileError(f"profile {name!r}: need at least two breakpoints of (t_s, value)")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise ProfileError(f"profile {name!r}: t_s and theta_ref_deg must be finite numbers")
+    if t[0] != 0.0:
+        raise ProfileError(
+            f"profile {name!r}: the first breakpoint must be at t_s = 0, got {t[0]:g}"
+        )
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise ProfileError(
+            f"profile {name!r}: t_s must strictly increase (breakpoint {k + 1}: {t[k]:g} after "
+            f"{t[k - 1]:g})"
+        )
+
+
+def parse_profile(text: str, *, source: str = "<string>") -> ReferenceProfile:
+    """Parse the CSV profile format; errors name the source and the line."""
+    name = Path(source).stem if source != "<string>" else "custom"
+    rows: list[tuple[int, list[str]]] = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            body = stripped.lstrip("#").strip()
+            if body.lower().startswith("name:"):
+                name = body.split(":", 1)[1].strip() or name
+            continue
+        rows.append((lineno, next(csv.reader([stripped]))))
+    if not rows:
+        raise ProfileError(f"{source}: empty profile (no header row {','.join(HEADER)!r})")
+    header_line, header = rows[0]
+    if tuple(c.strip() for c in header) != HEADER:
+        raise ProfileError(
+            f"{source}, line {header_line}: header must be {','.join(HEADER)!r}, "
+            f"got {','.join(header)!r}"
+        )
+    t, v = [], []
+    for lineno, fields in rows[1:]:
+        if len(fields) != 2:
+            raise ProfileError(
+                f"{source}, line {lineno}: expected 2 fields (t_s, theta_ref_deg), "
+                f"got {len(fields)}"
+            )
+        for field, text_value, out in zip(HEADER, fields, (t, v), strict=True):
+            try:
+                value = float(text_value)
+            except ValueError:
+                raise ProfileError(
+                    f"{source}, line {lineno}: field {field!r} is not a number: {text_value!r}"
+                ) from None
+            if not np.isfinite(value):
+                raise ProfileError(f"{source}, line {lineno}: field {field!r} is not finite")
+            out.append(value)
+        if len(t) >= 2 and t[-1] <= t[-2]:
+            raise ProfileError(
+                f"{source}, line {lineno}: t_s must strictly increase ({t[-1]:g} after {t[-2]:g})"
+            )
+    if not t:
+        raise ProfileError(f"{source}: no breakpoints after the header")
+    if t[0] != 0.0:
+        raise ProfileError(f"{source}, line {rows[1][0]}: the first breakpoint must be at t_s = 0")
+    try:
+        return ReferenceProfile(name, tuple(t), tuple(v))
+    except ProfileError as err:
+        raise ProfileError(f"{source}: {err}") from None
+
+
+def load_profile(path: str | Path) -> ReferenceProfile:
+    """Load a profile file (CSV format above)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ProfileError(f"reference profile file not found: {path}")
+    return parse_profile(path.read_text(), source=str(path))
+
+
+def builtin_profile(name: str) -> ReferenceProfile:
+    """One of the built-in evaluation scenarios ("scenario-1", "scenario-2")."""
+    if name not in BUILTIN_PROFILES:
+        raise ProfileError(
+            f"unknown built-in profile {name!r}; known: {', '.join(BUILTIN_PROFILES)}"
+        )
+    text = resources.files("xrlflight.data.references").joinpath(f"{name}.csv").read_text()
+    return parse_profile(text, source=f"{name}.csv")
+
+
+def resolve_profiles(
+    reference: str | Path | ReferenceProfile | list,
+) -> tuple[ReferenceProfile, ...]:
+    """Turn a user's reference argument into the profiles an episode draws from.
+
+    "scenario-1" / "scenario-2": that scenario; "training": the thesis's two training tasks
+    (one drawn per episode); a path: that file; a ReferenceProfile or a list of any of these.
+    """
+    if isinstance(reference, ReferenceProfile):
+        return (reference,)
+    if isinstance(reference, list | tuple):
+        out: list[ReferenceProfile] = []
+        for item in reference:
+            out.extend(resolve_profiles(item))
+        if not out:
+            raise ProfileError("an empty list of reference profiles")
+        return tuple(out)
+    ref = str(reference)
+    if ref == TRAINING:
+        return tuple(builtin_profile(n) for n in BUILTIN_PROFILES)
+    if ref in BUILTIN_PROFILES:
+        return (builtin_profile(ref),)
+    path = Path(ref)
+    if path.suffix.lower() == ".csv" or path.exists():
+        return (load_profile(path),)
+    raise ProfileError(
+        f"unknown reference {ref!r}: use one of {', '.join((*BUILTIN_PROFILES, TRAINING))} "
+        "or the path of a profile file (.csv)"
+    )
+
+
+def random_profile(
+    seed: int,
+    *,
+    duration_s: float = 30.0,
+    n_segments: tuple[int, int] = (2, 5),
+    theta_ref_range_deg: tuple[float, float] = (-5.0, 5.0),
+    min_segment_s: float = 3.0,
+    name: str | None = None,
+) -> ReferenceProfile:
+    """A random piecewise-constant profile, reproducible from its seed.
+
+    The number of segments is drawn from [n_segments[0], n_segments[1]]; segment boundaries are
+    at least min_segment_s apart and on a 0.05 s grid; each level is uniform in the range.
+    """
+    lo, hi = n_segments
+    if not (1 <= lo <= hi):
+        raise ValueError(f"n_segments must satisfy 1 <= low <= high, got {n_segments}")
+    if hi * min_segment_s > duration_s:
+        raise ValueError("min_segment_s too long for that many segments in duration_s")
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(lo, hi + 1))
+    slack = duration_s - k * min_segment_s
+    cuts = np.sort(rng.uniform(0.0, slack, size=k - 1))
+    starts = np.concatenate([[0.0], cuts + min_segment_s * np.arange(1, k)])
+    starts = np.round(starts / 0.05) * 0.05
+    levels = np.round(rng.uniform(*theta_ref_range_deg, size=k), 2)
+    t = (*map(float, starts), float(duration_s))
+    v = (*map(float, levels), float(levels[-1]))
+    return ReferenceProfile(name or f"random-{seed}", t, v)

@@ -1,0 +1,1 @@
+"""Experiments: configurations, checkpoints, evaluation, studies, figures."""

@@ -5,3 +5,23 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 import matplotlib
 
 matplotlib.use("Agg")
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def tiny_agent_path(tmp_path_factory):
+    """A small drDQN aircraft agent trained by the project's own code (a few seconds)."""
+    from xrlflight.agents.drdqn import AgentConfig
+    from xrlflight.experiments.config import TrainConfig
+    from xrlflight.experiments.training import train_run
+
+    cfg = TrainConfig(
+        episodes=4, seed=3, chunk_episodes=2, checkpoint_every_episodes=2,
+        agent=AgentConfig(hidden=(32, 32), buffer_size=5000, learning_starts=200,
+                          target_update_steps=500, learning_rate=1e-3, epsilon_decay_episodes=4),
+    )
+    out = tmp_path_factory.mktemp("tiny_agent")
+    train_run(cfg, out / "run", progress=False, log=lambda s: None)
+    return out / "run" / "agent.npz"

@@ -1,9 +1,10 @@
 """Test helper: decomposed Q-values of CliffWorld (SPEC section 6) under the final policy.
 
-``cliffworld_q_values(cell)`` rolls the thesis's final policy (Figure 3.9) out of ``cell`` after each
-first action, with discount 0.99, and returns the exact discounted return per reward type,
-shape [4 actions (Up, Down, Left, Right), 6 types (cliff, coin, gold, monster, time, treasure)].
-These are the values a perfectly trained agent would estimate.
+``cliffworld_q_values(cell)`` rolls the thesis's final policy (Figure 3.9) out of ``cell``
+after each first action, with discount 0.99, and returns the exact discounted return per
+reward type, shape [4 actions (Up, Down, Left, Right),
+6 types (cliff, coin, gold, monster, time, treasure)]. These are the values a perfectly
+trained agent would estimate.
 """
 
 from __future__ import annotations
@@ -60,4 +61,3 @@ def _q_value(cell, action, gamma):
 def cliffworld_q_values(cell, gamma: float = 0.99) -> np.ndarray:
     """[4, 6] decomposed Q-values of ``cell`` under the final policy."""
     return np.stack([_q_value(cell, a, gamma) for a in ACTIONS])
-

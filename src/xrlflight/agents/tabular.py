@@ -111,54 +111,85 @@ def greedy_actions(q: jax.Array) -> jax.Array:
 def epsilon_greedy(key: jax.Array, q: jax.Array, s: jax.Array, epsilon: jax.Array) -> jax.Array:
     """With probability epsilon a uniform action, else argmax_a sum_c q[c, s, a] (int32)."""
     k_explore, k_action = jax.random.split(key)
-    greedy = jnp.argmax(q[:, s].sum(axis=0))
     uniform = jax.random.randint(k_action, (), 0, q.shape[-1])
-    return jnp.where(jax.random.uniform(k_explore) < epsilon, uniform, greedy).astype(jnp.int32)
+    return _choose(jax.random.uniform(k_explore), uniform, q[:, s].sum(axis=0), epsilon)
 
 
-def epsilon_at(episode: jax.Array, config: TabularConfig) -> jax.Array:
-    """Linear decay from epsilon_start to epsilon_end over epsilon_decay_episodes."""
-    if config.epsilon_decay_episodes == 0:
-        return jnp.float32(config.epsilon_end)
-    frac = jnp.clip(episode / config.epsilon_decay_episodes, 0.0, 1.0)
-    return config.epsilon_start + frac * (config.epsilon_end - config.epsilon_start)
+def _choose(u: jax.Array, uniform: jax.Array, q_sum: jax.Array, epsilon: jax.Array) -> jax.Array:
+    """Epsilon-greedy from pre-drawn randomness: u ~ U[0, 1), uniform ~ U{0..A-1}."""
+    return jnp.where(u < epsilon, uniform, jnp.argmax(q_sum)).astype(jnp.int32)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class _Rates:
+    """The numeric settings as traced float32 scalars, so they do not trigger recompiles."""
+
+    gamma: jax.Array
+    learning_rate: jax.Array
+    lr_decay_power: jax.Array
+    epsilon_start: jax.Array
+    epsilon_end: jax.Array
+    epsilon_decay_episodes: jax.Array
+
+    @classmethod
+    def of(cls, config: TabularConfig) -> _Rates:
+        return cls(**{f: jnp.float32(getattr(config, f)) for f in cls.__dataclass_fields__})
+
+
+def _uniform_action(u: jax.Array, num_actions: int) -> jax.Array:
+    """Map u ~ U[0, 1) to a uniform action index (int32)."""
+    return jnp.minimum((u * num_actions).astype(jnp.int32), num_actions - 1)
+
+
+def epsilon_at(episode: jax.Array, config: TabularConfig | _Rates) -> jax.Array:
+    """Linear decay from epsilon_start to epsilon_end over epsilon_decay_episodes (float32)."""
+    decay = jnp.float32(config.epsilon_decay_episodes)
+    frac = jnp.where(decay > 0, jnp.clip(episode / jnp.maximum(decay, 1.0), 0.0, 1.0), 1.0)
+    start, end = jnp.float32(config.epsilon_start), jnp.float32(config.epsilon_end)
+    return start + frac * (end - start)
 
 
 @functools.lru_cache(maxsize=32)
-def _compiled_train(reset, step, num_states, num_actions, num_rewards, config: TabularConfig):
-    """A jitted ``train(key, params) -> (q, step_rewards, episode_ends)`` for one setting."""
+def _compiled_train(reset, step, num_states, num_actions, num_rewards, algorithm, num_steps):
+    """A jitted ``train(key, params, rates) -> (q, step_rewards, episode_ends)``."""
 
-    def train(key, params):
-        key, k_reset, k_act = jax.random.split(key, 3)
-        env_state, obs = reset(k_reset, params)
+    def train(key, params, rates: _Rates):
+        # All randomness is drawn up front, in bulk; the loop itself draws none.
+        k_first, k_env, k_u = jax.random.split(key, 3)
+        env_keys = jax.random.split(k_env, (num_steps, 2))  # [T, 2]: step, reset
+        # Per step, two epsilon-greedy draws (u < epsilon, then a uniform action from u2).
+        u = jax.random.uniform(k_u, (num_steps + 1, 2, 2))
+        explore, uniform = u[..., 0], _uniform_action(u[..., 1], num_actions)
+        env_state, obs = reset(k_first, params)
+        fresh_states, fresh_obs = jax.vmap(reset, in_axes=(0, None))(env_keys[:, 1], params)
+        draws = (
+            env_keys[:, 0], fresh_states, jnp.argmax(fresh_obs, axis=-1).astype(jnp.int32),
+            explore[1:], uniform[1:],
+        )
         s = jnp.argmax(obs).astype(jnp.int32)
         q = jnp.zeros((num_rewards, num_states, num_actions), jnp.float32)
-        a = epsilon_greedy(k_act, q, s, epsilon_at(jnp.int32(0), config))
+        a = _choose(explore[0, 0], uniform[0, 0], q[:, s].sum(0), epsilon_at(0, rates))
         visits = jnp.zeros((num_states, num_actions), jnp.int32)
         carry = (q, visits, env_state, s, a, jnp.int32(0))
 
-        def body(carry, keys):
+        def body(carry, draw):
             q, visits, env_state, s, a, episode = carry
-            k_step, k_next, k_reset, k_first = keys
+            k_step, fresh_state, s_fresh, u, uniform = draw
             env_state2, obs2, reward, terminated, truncated = step(k_step, env_state, a, params)
             s2 = jnp.argmax(obs2).astype(jnp.int32)
-            a2 = epsilon_greedy(k_next, q, s2, epsilon_at(episode, config))
-            if config.algorithm == "drq":
-                a_boot = jnp.argmax(q[:, s2].sum(axis=0))
-            else:
-                a_boot = a2
-            bootstrap = jnp.where(terminated, 0.0, config.gamma)
+            a2 = _choose(u[0], uniform[0], q[:, s2].sum(0), epsilon_at(episode, rates))
+            a_boot = jnp.argmax(q[:, s2].sum(axis=0)) if algorithm == "drq" else a2
+            bootstrap = jnp.where(terminated, 0.0, rates.gamma)
             target = reward + bootstrap * q[:, s2, a_boot]
             n = visits[s, a] + 1
-            alpha = config.learning_rate * n.astype(jnp.float32) ** (-config.lr_decay_power)
+            alpha = rates.learning_rate * n.astype(jnp.float32) ** (-rates.lr_decay_power)
             q = q.at[:, s, a].add(alpha * (target - q[:, s, a]))
             visits = visits.at[s, a].set(n)
 
             done = jnp.logical_or(terminated, truncated)
             episode = episode + done.astype(jnp.int32)
-            fresh_state, fresh_obs = reset(k_reset, params)
-            s_fresh = jnp.argmax(fresh_obs).astype(jnp.int32)
-            a_fresh = epsilon_greedy(k_first, q, s_fresh, epsilon_at(episode, config))
+            a_fresh = _choose(u[1], uniform[1], q[:, s_fresh].sum(0), epsilon_at(episode, rates))
             env_state = jax.tree_util.tree_map(
                 lambda f, c: jnp.where(done, f, c), fresh_state, env_state2
             )
@@ -166,8 +197,7 @@ def _compiled_train(reset, step, num_states, num_actions, num_rewards, config: T
             a = jnp.where(done, a_fresh, a2)
             return (q, visits, env_state, s, a, episode), (reward.sum(), done)
 
-        keys = jax.random.split(key, (config.num_steps, 4))
-        carry, (rewards, dones) = jax.lax.scan(body, carry, keys)
+        carry, (rewards, dones) = jax.lax.scan(body, carry, draws)
         return carry[0], rewards, dones
 
     return jax.jit(train)
@@ -179,9 +209,11 @@ def train_tabular(
     """Train drQ or drSARSA (per `config.algorithm`) on a one-hot-observation environment."""
     config = config or TabularConfig()
     train = _compiled_train(
-        env.reset, env.step, env.obs_dim, env.num_actions, env.num_rewards, config
+        env.reset, env.step, env.obs_dim, env.num_actions, env.num_rewards, config.algorithm,
+        config.num_steps,
     )
-    q, rewards, dones = jax.device_get(train(jax.random.key(seed), env.params))
+    out = train(jax.random.key(seed), env.params, _Rates.of(config))
+    q, rewards, dones = jax.device_get(out)
     return TabularResult(
         q=np.asarray(q), step_rewards=np.asarray(rewards), episode_ends=np.asarray(dones)
     )

@@ -29,15 +29,8 @@ from xrlflight.envs import cliffworld as cw
 TIE_TOL = 1e-9
 
 
-def transition_model(
-    params: cw.CliffWorldParams | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Deterministic model from the core: next_index [S, A] int, reward [S, A, C], terminal [S, A].
-
-    S = 20 cells (row-major), A = 4 actions, C = 6 reward types. Rows of grey cells are
-    filled in too but never used.
-    """
-    params = params or cw.make_params()
+@jax.jit
+def _all_transitions(params: cw.CliffWorldParams):
     rows, cols = params.terminal.shape
     cells = jnp.arange(rows * cols, dtype=jnp.int32)
     actions = jnp.arange(params.action_deltas.shape[0], dtype=jnp.int32)
@@ -48,21 +41,34 @@ def transition_model(
         new, _, reward, terminated, _ = cw.step(key, state, action, params)
         return new.row * cols + new.col, reward, terminated
 
-    per_cell = jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None))
-    next_index, reward, terminal = jax.device_get(per_cell(cells, actions))
+    return jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None))(cells, actions)
+
+
+def transition_model(
+    params: cw.CliffWorldParams | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Deterministic model from the core: next_index [S, A] int, reward [S, A, C], terminal [S, A].
+
+    S = 20 cells (row-major), A = 4 actions, C = 6 reward types. Rows of grey cells are
+    filled in too but never used.
+    """
+    params = params or cw.make_params()
+    next_index, reward, terminal = jax.device_get(_all_transitions(params))
     return np.asarray(next_index), np.asarray(reward, np.float64), np.asarray(terminal)
+
+
+Model = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _white_mask(params: cw.CliffWorldParams) -> np.ndarray:
     return ~np.asarray(params.terminal).reshape(-1)
 
 
-def _optimal_total_q(gamma: float, params: cw.CliffWorldParams) -> np.ndarray:
+def _optimal_total_q(gamma: float, model: Model, white: np.ndarray) -> np.ndarray:
     """Q*(s, a) of the summed reward [S, A] by value iteration (NaN rows for grey cells)."""
-    next_index, reward, terminal = transition_model(params)
+    next_index, reward, terminal = model
     total = reward.sum(axis=-1)
     cont = np.where(terminal, 0.0, gamma)
-    white = _white_mask(params)
     v = np.zeros(len(white))
     for _ in range(100_000):
         q = total + cont * v[next_index]
@@ -77,10 +83,9 @@ def _optimal_total_q(gamma: float, params: cw.CliffWorldParams) -> np.ndarray:
     return q
 
 
-def _policy_from_q(q_total: np.ndarray, params: cw.CliffWorldParams) -> np.ndarray:
+def _policy_from_q(q_total: np.ndarray, model: Model, white: np.ndarray) -> np.ndarray:
     """Greedy policy [S] with the tie rule of the module docstring (-1 for grey cells)."""
-    next_index, _, terminal = transition_model(params)
-    white = _white_mask(params)
+    next_index, _, terminal = model
     best = np.nanmax(np.where(white[:, None], q_total, -np.inf), axis=1)
     optimal = white[:, None] & (q_total >= best[:, None] - TIE_TOL)
     # Fewest steps to the end among optimal actions (a shortest-path fixed point).
@@ -94,10 +99,9 @@ def _policy_from_q(q_total: np.ndarray, params: cw.CliffWorldParams) -> np.ndarr
     return np.where(white, policy, -1)
 
 
-def _evaluate(policy: np.ndarray, gamma: float, params: cw.CliffWorldParams) -> np.ndarray:
+def _evaluate(policy: np.ndarray, gamma: float, model: Model, white: np.ndarray) -> np.ndarray:
     """Q_c(s, a) [S, A, C] of a deterministic proper policy by a linear solve per type."""
-    next_index, reward, terminal = transition_model(params)
-    white = _white_mask(params)
+    next_index, reward, terminal = model
     n = len(white)
     idx = np.flatnonzero(white)
     pol = policy[idx]
@@ -115,13 +119,21 @@ def _evaluate(policy: np.ndarray, gamma: float, params: cw.CliffWorldParams) -> 
     return q
 
 
-def exact_policy(gamma: float = 0.99, params: cw.CliffWorldParams | None = None) -> np.ndarray:
-    """Optimal action per cell, int [4, 5] (-1 on grey cells), ties broken as documented."""
-    params = params or cw.make_params()
+def _solve(gamma: float, params: cw.CliffWorldParams | None) -> tuple[np.ndarray, np.ndarray]:
+    """(policy [S], Q_c [S, A, C]) for one discount."""
     if not 0.0 < gamma <= 1.0:
         raise ValueError(f"gamma must be in (0, 1], got {gamma}")
-    policy = _policy_from_q(_optimal_total_q(gamma, params), params)
-    return policy.reshape(params.terminal.shape)
+    params = params or cw.make_params()
+    model = transition_model(params)
+    white = _white_mask(params)
+    policy = _policy_from_q(_optimal_total_q(gamma, model, white), model, white)
+    return policy, _evaluate(policy, gamma, model, white)
+
+
+def exact_policy(gamma: float = 0.99, params: cw.CliffWorldParams | None = None) -> np.ndarray:
+    """Optimal action per cell, int [4, 5] (-1 on grey cells), ties broken as documented."""
+    shape = (params or cw.make_params()).terminal.shape
+    return _solve(gamma, params)[0].reshape(shape)
 
 
 def exact_q(gamma: float = 0.99, params: cw.CliffWorldParams | None = None) -> np.ndarray:
@@ -129,11 +141,9 @@ def exact_q(gamma: float = 0.99, params: cw.CliffWorldParams | None = None) -> n
 
     NaN on grey cells. Summing over the last axis gives the optimal Q* of the total reward.
     """
-    params = params or cw.make_params()
-    policy = exact_policy(gamma, params).reshape(-1)
-    q = _evaluate(policy, gamma, params)
-    rows, cols = params.terminal.shape
-    return q.reshape(rows, cols, *q.shape[1:])
+    shape = (params or cw.make_params()).terminal.shape
+    q = _solve(gamma, params)[1]
+    return q.reshape(*shape, *q.shape[1:])
 
 
 def format_policy(policy: np.ndarray) -> str:

@@ -114,4 +114,3 @@ def drx(
         rel_tol=rel_tol,
         boundary_tol=boundary_tol,
     ).counts
-

@@ -1,0 +1,1 @@
+"""Learning: the stacked Q-network ensemble, replay, the drDQN update, the training loops."""

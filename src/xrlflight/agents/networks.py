@@ -1,0 +1,53 @@
+"""C Q-networks (one per reward type) held as one stacked parameter set.
+
+Every layer's weights have a leading axis of size C, so all C networks are evaluated in one
+pass of batched matrix products. Q-values come out as [batch, actions, C], the layout of the
+explanation functions ([..., actions, types]).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+# params: a tuple of (w [C, in, out], b [C, out]) per layer.
+Params = tuple[tuple[jax.Array, jax.Array], ...]
+
+
+def init_ensemble(
+    key: jax.Array, num_nets: int, sizes: tuple[int, ...], init_std: float | None = None
+) -> Params:
+    """Initialise C stacked MLPs with layer sizes `sizes` (input, hidden..., actions).
+
+    init_std: weights and biases ~ N(0, init_std) (the thesis: 1/128). None: LeCun-normal
+    weights and zero biases (used for the linear CliffWorld networks when asked).
+    """
+    layers = []
+    keys = jax.random.split(key, 2 * (len(sizes) - 1))
+    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+        kw, kb = keys[2 * i], keys[2 * i + 1]
+        if init_std is None:
+            w = jax.random.normal(kw, (num_nets, n_in, n_out)) / jnp.sqrt(n_in)
+            b = jnp.zeros((num_nets, n_out))
+        else:
+            w = init_std * jax.random.normal(kw, (num_nets, n_in, n_out))
+            b = init_std * jax.random.normal(kb, (num_nets, n_out))
+        layers.append((w, b))
+    return tuple(layers)
+
+
+def q_values(params: Params, obs: jax.Array) -> jax.Array:
+    """Q-values of all C networks: obs [..., obs_dim] -> [..., actions, C]."""
+    batch_shape = obs.shape[:-1]
+    h = obs.reshape(-1, obs.shape[-1])  # [B, in]
+    w0, b0 = params[0]
+    h = jnp.einsum("bi,cio->cbo", h, w0) + b0[:, None, :]
+    for w, b in params[1:]:
+        h = jax.nn.relu(h)
+        h = jnp.einsum("cbi,cio->cbo", h, w) + b[:, None, :]
+    q = jnp.moveaxis(h, 0, -1)  # [B, actions, C]
+    return q.reshape(*batch_shape, *q.shape[1:])
+
+
+def num_parameters(params: Params) -> int:
+    return sum(int(x.size) for x in jax.tree_util.tree_leaves(params))

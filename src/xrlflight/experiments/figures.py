@@ -1,0 +1,58 @@
+"""Figures drawn from run files (never from typed-in numbers)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+# One colour per reward type everywhere (Okabe-Ito, colour-blind safe).
+REWARD_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00")
+TOTAL_COLOUR = "#000000"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: str | Path) -> Path:
+    plt = _plt()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def read_metrics(path: str | Path) -> dict[str, np.ndarray]:
+    import csv
+
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = [r for r in reader if r]
+    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    return {h: data[:, i] for i, h in enumerate(header)}
+
+
+def learning_curve(metrics_csv: str | Path, path: str | Path, title: str = "") -> Path:
+    """Per-episode total reward and its moving average (thesis Fig. 2)."""
+    plt = _plt()
+    m = read_metrics(metrics_csv)
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.plot(m["episode"], m["return_total"], color="#56B4E9", lw=0.5, alpha=0.7,
+            label="episode reward")
+    ax.plot(m["episode"], m["return_total_ma"], color=TOTAL_COLOUR, lw=1.5, label="moving average")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("total reward per episode [-]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    ax.set_title(title or "Learning curve")
+    return save_figure(fig, path)

@@ -7,7 +7,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 
-import pytest  # noqa: E402
+import pytest
 
 
 @pytest.fixture(scope="session")
@@ -18,9 +18,18 @@ def tiny_agent_path(tmp_path_factory):
     from xrlflight.experiments.training import train_run
 
     cfg = TrainConfig(
-        episodes=4, seed=3, chunk_episodes=2, checkpoint_every_episodes=2,
-        agent=AgentConfig(hidden=(32, 32), buffer_size=5000, learning_starts=200,
-                          target_update_steps=500, learning_rate=1e-3, epsilon_decay_episodes=4),
+        episodes=4,
+        seed=3,
+        chunk_episodes=2,
+        checkpoint_every_episodes=2,
+        agent=AgentConfig(
+            hidden=(32, 32),
+            buffer_size=5000,
+            learning_starts=200,
+            target_update_steps=500,
+            learning_rate=1e-3,
+            epsilon_decay_episodes=4,
+        ),
     )
     out = tmp_path_factory.mktemp("tiny_agent")
     train_run(cfg, out / "run", progress=False, log=lambda s: None)

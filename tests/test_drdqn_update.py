@@ -82,8 +82,12 @@ def test_one_update_matches_algorithm_1_written_out(method):
         a_plus = np.asarray(bt["next_action"])
     else:
         a_plus = np.argmax(q_next.sum(-1), axis=1)  # joint greedy action over the summed target Q
-    y = np.array([[r[i, c] + (0.0 if done[i] else 0.99 * q_next[i, a_plus[i], c])
-                   for c in range(n_nets)] for i in range(B)])
+    y = np.array(
+        [
+            [r[i, c] + (0.0 if done[i] else 0.99 * q_next[i, a_plus[i], c]) for c in range(n_nets)]
+            for i in range(B)
+        ]
+    )
 
     expected_loss = []
     for c in range(n_nets):
@@ -101,10 +105,10 @@ def test_one_update_matches_algorithm_1_written_out(method):
         d_h = (d_out @ w2.T) * (h_pre > 0)
         g_w1, g_b1 = s.T @ d_h, d_h.sum(0)
         # Adam's first step: m_hat = g, v_hat = g^2, so p <- p - lr * g / (|g| + eps).
-        for got, p, g in zip(per_net(new_params, c), (w1, b1, w2, b2), (g_w1, g_b1, g_w2, g_b2),
-                             strict=True):
-            np.testing.assert_allclose(got, p - 1e-3 * g / (np.abs(g) + 1e-8), rtol=1e-4,
-                                       atol=1e-6)
+        for got, p, g in zip(
+            per_net(new_params, c), (w1, b1, w2, b2), (g_w1, g_b1, g_w2, g_b2), strict=True
+        ):
+            np.testing.assert_allclose(got, p - 1e-3 * g / (np.abs(g) + 1e-8), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(np.asarray(loss), expected_loss, rtol=1e-5)
 
 
@@ -139,7 +143,9 @@ def test_epsilon_schedule_per_episode():
 
 def test_huber_is_smooth_l1():
     x = jnp.array([-3.0, -1.0, -0.5, 0.0, 0.5, 1.0, 3.0])
-    np.testing.assert_allclose(np.asarray(drdqn.huber(x, 1.0)), [2.5, 0.5, 0.125, 0, 0.125, 0.5, 2.5])
+    np.testing.assert_allclose(
+        np.asarray(drdqn.huber(x, 1.0)), [2.5, 0.5, 0.125, 0, 0.125, 0.5, 2.5]
+    )
 
 
 def test_bad_agent_config():

@@ -16,8 +16,14 @@ QUIET = {"progress": False, "log": lambda s: None}
 
 
 def tiny_cfg(**kw):
-    agent = AgentConfig(hidden=(16,), buffer_size=3000, learning_starts=300,
-                        target_update_steps=400, learning_rate=1e-3, epsilon_decay_episodes=6)
+    agent = AgentConfig(
+        hidden=(16,),
+        buffer_size=3000,
+        learning_starts=300,
+        target_update_steps=400,
+        learning_rate=1e-3,
+        epsilon_decay_episodes=6,
+    )
     base = dict(episodes=6, seed=1, chunk_episodes=2, checkpoint_every_episodes=2, agent=agent)
     return TrainConfig(**(base | kw))
 
@@ -31,7 +37,9 @@ def read_rows(path):
 
 
 def params_of(run_dir):
-    return [np.asarray(x) for x in jax.tree_util.tree_leaves(load_agent(run_dir / "agent.npz").params)]
+    return [
+        np.asarray(x) for x in jax.tree_util.tree_leaves(load_agent(run_dir / "agent.npz").params)
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -42,14 +50,22 @@ def full_run(tmp_path_factory):
 
 
 def test_run_folder_contents(full_run):
-    for name in ("config.toml", "metrics.csv", "checkpoint.npz", "agent.npz", "run.json",
-                 "learning_curve.png"):
+    for name in (
+        "config.toml",
+        "metrics.csv",
+        "checkpoint.npz",
+        "agent.npz",
+        "run.json",
+        "learning_curve.png",
+    ):
         assert (full_run / name).is_file(), name
     rows = read_rows(full_run / "metrics.csv")
     assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4, 5, 6]
     assert [int(r["env_steps"]) for r in rows] == [600 * k for k in range(1, 7)]
     r = rows[-1]
-    total = sum(float(r[k]) for k in ("return_theta_tracking", "return_load_factor", "return_altitude"))
+    total = sum(
+        float(r[k]) for k in ("return_theta_tracking", "return_load_factor", "return_altitude")
+    )
     assert float(r["return_total"]) == pytest.approx(total, rel=1e-6)
     assert float(rows[0]["epsilon"]) == pytest.approx(0.75)
     # Updates begin on the step that brings the buffer to learning_starts (300 of 600).
@@ -173,7 +189,17 @@ def test_config_file_roundtrip_and_errors(tmp_path):
 def test_thesis_preset_is_table_2():
     a = preset("thesis").agent
     assert (a.hidden, a.learning_rate, a.buffer_size, a.batch_size, a.target_update_steps) == (
-        (128, 128, 128), 5e-5, 1_000_000, 64, 8192)
-    assert (a.gamma, a.epsilon_start, a.epsilon_end, a.epsilon_decay_episodes) == (0.99, 0.75, 0.1, 5500)
+        (128, 128, 128),
+        5e-5,
+        1_000_000,
+        64,
+        8192,
+    )
+    assert (a.gamma, a.epsilon_start, a.epsilon_end, a.epsilon_decay_episodes) == (
+        0.99,
+        0.75,
+        0.1,
+        5500,
+    )
     assert a.init_std == 1 / 128 and preset("thesis").episodes == 7000
     assert preset("thesis-dqn").agent.method == "dqn"

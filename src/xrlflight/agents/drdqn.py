@@ -52,7 +52,9 @@ class AgentConfig:
 
     def __post_init__(self):
         if self.method not in METHODS:
-            raise ValueError(f"agent.method must be one of {', '.join(METHODS)}, got {self.method!r}")
+            raise ValueError(
+                f"agent.method must be one of {', '.join(METHODS)}, got {self.method!r}"
+            )
         checks = [
             ("learning_rate", self.learning_rate > 0),
             ("gamma", 0 <= self.gamma <= 1),
@@ -112,7 +114,9 @@ def greedy_action(params, obs: jax.Array) -> jax.Array:
 def epsilon_greedy(key, params, obs, epsilon, num_actions: int) -> jax.Array:
     k_explore, k_action = jax.random.split(key)
     random_action = jax.random.randint(k_action, (), 0, num_actions)
-    return jnp.where(jax.random.uniform(k_explore) < epsilon, random_action, greedy_action(params, obs))
+    return jnp.where(
+        jax.random.uniform(k_explore) < epsilon, random_action, greedy_action(params, obs)
+    )
 
 
 def huber(x, delta: float):

@@ -7,6 +7,8 @@ explanation functions ([..., actions, types]).
 
 from __future__ import annotations
 
+import itertools
+
 import jax
 import jax.numpy as jnp
 
@@ -24,7 +26,7 @@ def init_ensemble(
     """
     layers = []
     keys = jax.random.split(key, 2 * (len(sizes) - 1))
-    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+    for i, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
         kw, kb = keys[2 * i], keys[2 * i + 1]
         if init_std is None:
             w = jax.random.normal(kw, (num_nets, n_in, n_out)) / jnp.sqrt(n_in)

@@ -96,8 +96,17 @@ def make_trainer(env: FunctionalEnv, cfg: drdqn.AgentConfig, chunk_episodes: int
             )
             c = TrainCarry(params, target, opt_state, buf, key, step, c.episode)
             done = term | trunc
-            return (c, env_state2, obs2, next_action, ~done, ret + reward,
-                    loss_sum + loss, n_upd + do_update, length + 1)
+            return (
+                c,
+                env_state2,
+                obs2,
+                next_action,
+                ~done,
+                ret + reward,
+                loss_sum + loss,
+                n_upd + do_update,
+                length + 1,
+            )
 
         def idle(args):
             c, env_state, obs, action, ret, loss_sum, n_upd, length = args
@@ -114,14 +123,26 @@ def make_trainer(env: FunctionalEnv, cfg: drdqn.AgentConfig, chunk_episodes: int
         key, k_reset, k_act = jax.random.split(c.key, 3)
         env_state, obs = env.reset(k_reset, env.params)
         action = drdqn.epsilon_greedy(k_act, c.params, obs, eps, env.num_actions)
-        c = TrainCarry(c.params, c.target_params, c.opt_state, c.replay, key, c.global_step,
-                       c.episode)
-        inner = (c, env_state, obs, action, jnp.ones((), bool), eps, jnp.zeros(n_types),
-                 jnp.zeros(n_nets), jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
+        c = TrainCarry(
+            c.params, c.target_params, c.opt_state, c.replay, key, c.global_step, c.episode
+        )
+        inner = (
+            c,
+            env_state,
+            obs,
+            action,
+            jnp.ones((), bool),
+            eps,
+            jnp.zeros(n_types),
+            jnp.zeros(n_nets),
+            jnp.zeros((), jnp.int32),
+            jnp.zeros((), jnp.int32),
+        )
         inner, _ = jax.lax.scan(env_step, inner, None, length=env.max_steps)
         c, _, _, _, _, _, ret, loss_sum, n_upd, length = inner
-        c = TrainCarry(c.params, c.target_params, c.opt_state, c.replay, c.key, c.global_step,
-                       c.episode + 1)
+        c = TrainCarry(
+            c.params, c.target_params, c.opt_state, c.replay, c.key, c.global_step, c.episode + 1
+        )
         metrics = {
             "return": ret,
             "loss": loss_sum / jnp.maximum(n_upd, 1),
@@ -136,6 +157,10 @@ def make_trainer(env: FunctionalEnv, cfg: drdqn.AgentConfig, chunk_episodes: int
         return jax.lax.scan(run_episode, c, episodes)
 
     return Trainer(
-        env=env, cfg=cfg, chunk_episodes=chunk_episodes, init=init,
-        train_chunk=jax.jit(train_chunk, donate_argnums=0), optimizer=optimizer,
+        env=env,
+        cfg=cfg,
+        chunk_episodes=chunk_episodes,
+        init=init,
+        train_chunk=jax.jit(train_chunk, donate_argnums=0),
+        optimizer=optimizer,
     )

@@ -13,7 +13,9 @@ from xrlflight.agents import drdqn, networks
 from xrlflight.experiments import checkpoint, config_io
 from xrlflight.experiments.config import TrainConfig, make_env
 
-SHIPPED_AGENT = Path(__file__).resolve().parents[1] / "data" / "agents" / "citation-drdqn" / "agent.npz"
+SHIPPED_AGENT = (
+    Path(__file__).resolve().parents[1] / "data" / "agents" / "citation-drdqn" / "agent.npz"
+)
 
 
 @dataclass(frozen=True)
@@ -73,15 +75,21 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
     try:
         config = config_io.from_dict(TrainConfig, meta["config"])
     except (KeyError, config_io.ConfigError) as err:
-        raise checkpoint.CheckpointError(f"{path}: bad configuration in agent file: {err}") from None
+        raise checkpoint.CheckpointError(
+            f"{path}: bad configuration in agent file: {err}"
+        ) from None
     env = make_env(config)
     template = drdqn.init_params(
         jax.random.PRNGKey(0), config.agent, env.obs_dim, env.num_actions, env.num_rewards
     )
     params = checkpoint.restore_tree(arrays, template, path)
     return TrainedAgent(
-        params=params, config=config, reward_names=tuple(meta["reward_names"]),
-        action_names=tuple(meta["action_names"]), meta=meta, path=path,
+        params=params,
+        config=config,
+        reward_names=tuple(meta["reward_names"]),
+        action_names=tuple(meta["action_names"]),
+        meta=meta,
+        path=path,
     )
 
 

@@ -50,7 +50,9 @@ def read_npz(path: str | Path, expected_format: str) -> tuple[dict[str, np.ndarr
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as err:
-        raise CheckpointError(f"{path}: not a readable xrlflight file (truncated or corrupted?): {err}") from None
+        raise CheckpointError(
+            f"{path}: not a readable xrlflight file (truncated or corrupted?): {err}"
+        ) from None
     if _META not in arrays:
         raise CheckpointError(f"{path}: not an xrlflight file (no metadata entry)")
     try:
@@ -71,7 +73,9 @@ def restore_tree(arrays: dict[str, np.ndarray], template, path: str | Path = "")
     for key_path, leaf in leaves:
         key = jax.tree_util.keystr(key_path)
         if key not in arrays:
-            raise CheckpointError(f"{path}: missing entry {key} (a file from another configuration?)")
+            raise CheckpointError(
+                f"{path}: missing entry {key} (a file from another configuration?)"
+            )
         arr = arrays[key]
         want = np.asarray(leaf)
         if arr.shape != want.shape or arr.dtype != want.dtype:

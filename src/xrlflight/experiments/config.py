@@ -30,8 +30,12 @@ class TrainConfig:
     def __post_init__(self):
         if self.env not in ENVS:
             raise ConfigError(f"env must be one of {', '.join(ENVS)}, got {self.env!r}")
-        for name in ("episodes", "chunk_episodes", "checkpoint_every_episodes",
-                     "moving_average_episodes"):
+        for name in (
+            "episodes",
+            "chunk_episodes",
+            "checkpoint_every_episodes",
+            "moving_average_episodes",
+        ):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
 
@@ -57,12 +61,27 @@ def make_env(cfg: TrainConfig) -> FunctionalEnv:
 def _cliffworld(method: str) -> TrainConfig:
     # Thesis section 3.2 / SPEC section 6.
     agent = AgentConfig(
-        method=method, hidden=(), init_std=None, learning_rate=0.01, gamma=0.99,
-        buffer_size=100_000, batch_size=64, target_update_steps=100, epsilon_start=0.9,
-        epsilon_end=0.1, epsilon_decay_episodes=1250, learning_starts=64,
+        method=method,
+        hidden=(),
+        init_std=None,
+        learning_rate=0.01,
+        gamma=0.99,
+        buffer_size=100_000,
+        batch_size=64,
+        target_update_steps=100,
+        epsilon_start=0.9,
+        epsilon_end=0.1,
+        epsilon_decay_episodes=1250,
+        learning_starts=64,
     )
-    return TrainConfig(env="cliffworld", episodes=2000, agent=agent, chunk_episodes=25,
-                       checkpoint_every_episodes=250, moving_average_episodes=150)
+    return TrainConfig(
+        env="cliffworld",
+        episodes=2000,
+        agent=agent,
+        chunk_episodes=25,
+        checkpoint_every_episodes=250,
+        moving_average_episodes=150,
+    )
 
 
 PRESETS = {

@@ -7,9 +7,15 @@ import numpy as np
 from xrlflight.experiments.flight import Flight
 
 METRIC_KEYS = (
-    "theta_error_mean_deg", "theta_error_max_deg", "theta_error_below_1deg_share",
-    "load_factor_min_g", "load_factor_max_g", "load_factor_outside_share", "altitude_min_m",
-    "t_below_1915_s", "t_below_1900_s",
+    "theta_error_mean_deg",
+    "theta_error_max_deg",
+    "theta_error_below_1deg_share",
+    "load_factor_min_g",
+    "load_factor_max_g",
+    "load_factor_outside_share",
+    "altitude_min_m",
+    "t_below_1915_s",
+    "t_below_1900_s",
 )
 
 
@@ -44,7 +50,8 @@ def format_metrics(m: dict, title: str = "") -> str:
 
     lines = [title] if title else []
     lines += [
-        f"  |theta error|: mean {m['theta_error_mean_deg']:.3f} deg, max {m['theta_error_max_deg']:.3f} deg, "
+        f"  |theta error|: mean {m['theta_error_mean_deg']:.3f} deg, "
+        f"max {m['theta_error_max_deg']:.3f} deg, "
         f"< 1 deg on {100 * m['theta_error_below_1deg_share']:.1f}% of steps",
         f"  load factor: {m['load_factor_min_g']:.3f} .. {m['load_factor_max_g']:.3f} g, outside "
         f"[0.7, 1.3] g on {100 * m['load_factor_outside_share']:.1f}% of steps",

@@ -47,8 +47,9 @@ def learning_curve(metrics_csv: str | Path, path: str | Path, title: str = "") -
     plt = _plt()
     m = read_metrics(metrics_csv)
     fig, ax = plt.subplots(figsize=(9, 4.5))
-    ax.plot(m["episode"], m["return_total"], color="#56B4E9", lw=0.5, alpha=0.7,
-            label="episode reward")
+    ax.plot(
+        m["episode"], m["return_total"], color="#56B4E9", lw=0.5, alpha=0.7, label="episode reward"
+    )
     ax.plot(m["episode"], m["return_total_ma"], color=TOTAL_COLOUR, lw=1.5, label="moving average")
     ax.set_xlabel("episode")
     ax.set_ylabel("total reward per episode [-]")

@@ -44,7 +44,8 @@ class Flight:
         k = int(round(t_s / self.dt_s))
         if not 0 <= k < self.n_steps:
             raise ValueError(
-                f"time {t_s:g} s is outside the flight's decisions [0, {(self.n_steps - 1) * self.dt_s:g}] s"
+                f"time {t_s:g} s is outside the flight's decisions "
+                f"[0, {(self.n_steps - 1) * self.dt_s:g}] s"
             )
         return k
 
@@ -69,14 +70,22 @@ def _fly(params, env_params: citation.CitationParams):
         lambda a, b: jnp.concatenate([a, b[None]], axis=0), states, last
     )
     phys = jax.vmap(citation.physical, in_axes=(0, None))(all_states, env_params)
-    return (all_states, jnp.concatenate([obs_seq, last_obs[None]]),
-            jnp.concatenate([q_seq, q_last[None]]), actions, rewards, phys)
+    return (
+        all_states,
+        jnp.concatenate([obs_seq, last_obs[None]]),
+        jnp.concatenate([q_seq, q_last[None]]),
+        actions,
+        rewards,
+        phys,
+    )
 
 
 def fly(agent: TrainedAgent, reference: str | ReferenceProfile) -> Flight:
     """Fly `agent` greedily through one reference profile (a name, a file, or a profile)."""
     if agent.config.env != "citation":
-        raise ValueError(f"fly() needs an aircraft agent; this one was trained on {agent.config.env}")
+        raise ValueError(
+            f"fly() needs an aircraft agent; this one was trained on {agent.config.env}"
+        )
     profiles = resolve_profiles(reference)
     if len(profiles) != 1:
         raise ValueError(f"fly one profile at a time; {reference!r} names {len(profiles)}")
@@ -86,8 +95,12 @@ def fly(agent: TrainedAgent, reference: str | ReferenceProfile) -> Flight:
     return Flight(
         reference=profiles[0].name,
         t_s=np.arange(env_params.max_steps + 1) * dt,
-        obs=np.asarray(obs), q=np.asarray(q), action=np.asarray(actions),
+        obs=np.asarray(obs),
+        q=np.asarray(q),
+        action=np.asarray(actions),
         reward=np.asarray(rewards),
         physical={k: np.asarray(v, dtype=float) for k, v in phys.items()},
-        x=np.asarray(states.x), delta_e_rad=np.asarray(states.delta_e_rad), dt_s=dt,
+        x=np.asarray(states.x),
+        delta_e_rad=np.asarray(states.delta_e_rad),
+        dt_s=dt,
     )

@@ -105,8 +105,14 @@ def train_run(
                     f"{out} already holds a run; use --resume to continue it or --overwrite "
                     "to replace it"
                 )
-            for name in (CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE, AGENT_FILE, RUN_FILE,
-                         "learning_curve.png"):
+            for name in (
+                CONFIG_FILE,
+                METRICS_FILE,
+                CHECKPOINT_FILE,
+                AGENT_FILE,
+                RUN_FILE,
+                "learning_curve.png",
+            ):
                 (out / name).unlink(missing_ok=True)
         out.mkdir(parents=True, exist_ok=True)
         config_io.save(cfg, out / CONFIG_FILE)
@@ -146,12 +152,19 @@ def train_run(
                 ep = done + i + 1
                 ret = np.asarray(m["return"][i], float)
                 totals.append(float(ret.sum()))
-                window = totals[-cfg.moving_average_episodes:]
+                window = totals[-cfg.moving_average_episodes :]
                 new_rows.append(
-                    [ep, int(steps_after_episode[i]),
-                     *ret.tolist(), float(ret.sum()), float(np.mean(window)),
-                     *np.asarray(m["loss"][i], float).tolist(), float(m["epsilon"][i]),
-                     int(m["updates"][i]), round(wall, 3)]
+                    [
+                        ep,
+                        int(steps_after_episode[i]),
+                        *ret.tolist(),
+                        float(ret.sum()),
+                        float(np.mean(window)),
+                        *np.asarray(m["loss"][i], float).tolist(),
+                        float(m["epsilon"][i]),
+                        int(m["updates"][i]),
+                        round(wall, 3),
+                    ]
                 )
             rows.extend(new_rows)
             _append_metrics(out / METRICS_FILE, new_rows)
@@ -159,11 +172,17 @@ def train_run(
             elapsed = time.perf_counter() - t_start
             sps = (int(carry.global_step) - steps_at_start) / max(elapsed, 1e-9)
             if bar is not None:
-                bar.set_postfix_str(f"{sps:,.0f} steps/s, avg {np.mean(totals[-cfg.moving_average_episodes:]):.1f}")
+                bar.set_postfix_str(
+                    f"{sps:,.0f} steps/s, avg {np.mean(totals[-cfg.moving_average_episodes :]):.1f}"
+                )
                 bar.update(chunk)
             if done % cfg.checkpoint_every == 0 or done >= cfg.episodes:
                 save_checkpoint(out / CHECKPOINT_FILE, carry, cfg, wall)
-            if stop_after_episodes is not None and done >= stop_after_episodes and done < cfg.episodes:
+            if (
+                stop_after_episodes is not None
+                and done >= stop_after_episodes
+                and done < cfg.episodes
+            ):
                 raise KeyboardInterrupt(f"stopped after {done} episodes")
     finally:
         if bar is not None:
@@ -172,19 +191,29 @@ def train_run(
     wall = wall_before + time.perf_counter() - t_start
     steps = int(carry.global_step)
     meta = {
-        "version": __version__, "seed": cfg.seed, "episodes": done, "env_steps": steps,
-        "training_time_s": round(wall, 2), "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "version": __version__,
+        "seed": cfg.seed,
+        "episodes": done,
+        "env_steps": steps,
+        "training_time_s": round(wall, 2),
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "method": cfg.agent.method,
     }
     save_agent(out / AGENT_FILE, carry.params, cfg, meta)
     sps = steps / max(wall, 1e-9)
-    run_info = meta | {"steps_per_s": round(sps, 1),
-                       "final_moving_average": float(np.mean(totals[-cfg.moving_average_episodes:]))}
+    run_info = meta | {
+        "steps_per_s": round(sps, 1),
+        "final_moving_average": float(np.mean(totals[-cfg.moving_average_episodes :])),
+    }
     config_io.write_atomic(out / RUN_FILE, json.dumps(run_info, indent=2) + "\n")
     try:
         from xrlflight.experiments.figures import learning_curve
 
-        learning_curve(out / METRICS_FILE, out / "learning_curve.png", title=f"{cfg.agent.method}, seed {cfg.seed}")
+        learning_curve(
+            out / METRICS_FILE,
+            out / "learning_curve.png",
+            title=f"{cfg.agent.method}, seed {cfg.seed}",
+        )
     except Exception as err:  # a figure must never lose a finished run
         log(f"warning: could not draw the learning curve: {err}")
     return RunResult(out, done, steps, wall, sps, run_info["final_moving_average"])
@@ -192,9 +221,12 @@ def train_run(
 
 def save_checkpoint(path: Path, carry, cfg: TrainConfig, wall_time_s: float) -> Path:
     meta = {
-        "format": checkpoint.CHECKPOINT_FORMAT, "version": __version__,
-        "config": config_io.to_dict(cfg), "episode": int(carry.episode),
-        "global_step": int(carry.global_step), "wall_time_s": wall_time_s,
+        "format": checkpoint.CHECKPOINT_FORMAT,
+        "version": __version__,
+        "config": config_io.to_dict(cfg),
+        "episode": int(carry.episode),
+        "global_step": int(carry.global_step),
+        "wall_time_s": wall_time_s,
     }
     return checkpoint.save_npz(path, carry, meta)
 
@@ -237,5 +269,14 @@ def _read_metrics(path: Path, columns, episodes: int) -> list[list]:
         rows = []
         for r in reader:
             if r and int(r[0]) <= episodes:
-                rows.append([int(r[0]), int(r[1]), *map(float, r[2:-3]), float(r[-3]), int(r[-2]), float(r[-1])])
+                rows.append(
+                    [
+                        int(r[0]),
+                        int(r[1]),
+                        *map(float, r[2:-3]),
+                        float(r[-3]),
+                        int(r[-2]),
+                        float(r[-1]),
+                    ]
+                )
     return rows

@@ -1,0 +1,117 @@
+"""`xrlflight explain`: fly an agent through a reference and explain its decisions.
+
+Thin argument parsing: the report is built by :mod:`xrlflight.experiments.explain_report` and
+drawn by :mod:`xrlflight.experiments.explain_figures`. docs/explain-command.md is the manual.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+DEFAULT_REFERENCE = "scenario-2"
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the `explain` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "explain",
+        help="explain an agent's decisions: Q-value bars, RDX, MSX, alarm, sentence, DRX",
+        description=(
+            "Fly the agent greedily through a reference profile and explain the decision at "
+            "each requested time (the greedy action against every other action, or the one "
+            "named by --vs); --segments adds DRX per segment. Both thesis modifications (the "
+            "equal-reward alarm and the MSX boundary rule) are on unless switched off."
+        ),
+    )
+    p.add_argument("--agent", metavar="PATH",
+                   help="an exported agent file (agent.npz) or its run folder "
+                        "(default: the shipped agent)")
+    p.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="REF",
+                   help="scenario-1, scenario-2 or a profile file (.csv) "
+                        f"(default: {DEFAULT_REFERENCE})")
+    p.add_argument("--at", metavar="TIMES",
+                   help="comma-separated times in seconds, each explained at the nearest "
+                        "decision, e.g. 18.6,20.6 (default for the built-in scenarios: the "
+                        "thesis's instants, 2.5,4.2,12 and 18.6,20.6)")
+    p.add_argument("--vs", metavar="ACTION",
+                   help="compare only with this action: an index (0, 1, 2) or a name (-0.1, "
+                        "'0 deg', +0.1, '-0.1 deg'); a plain integer is an index "
+                        "(default: every other action)")
+    p.add_argument("--segments", metavar="SEGMENTS",
+                   help="DRX per segment, START-END in seconds, comma separated, e.g. "
+                        "0-5,5-15,15-30; decisions with START <= t < END")
+    p.add_argument("--json", action="store_true",
+                   help="print the report as JSON (schema xrlflight-explain/1)")
+    p.add_argument("--out", metavar="DIR", help="write the figures (PNG) into DIR")
+    p.add_argument("--no-alarm", action="store_true",
+                   help="switch off the equal-reward alarm (thesis modification 1)")
+    p.add_argument("--no-boundary-rule", action="store_true",
+                   help="switch off the 3 %% MSX boundary rule (thesis modification 2)")
+    p.add_argument("--alarm-tol", type=float, default=None, metavar="FRACTION",
+                   help="the alarm's relative tolerance (default 0.01: 1 %% of the "
+                        "comparison's size)")
+    p.add_argument("--boundary-tol", type=float, default=None, metavar="FRACTION",
+                   help="the boundary rule's tolerance (default 0.03: 3 %% of sum MSX+)")
+    p.set_defaults(func=run)
+    return p
+
+
+def _load(path):
+    from xrlflight.experiments.agent_file import SHIPPED_AGENT, load_agent
+    from xrlflight.experiments.checkpoint import CheckpointError
+
+    try:
+        return load_agent(path)
+    except CheckpointError as err:
+        if path is None and not SHIPPED_AGENT.is_file():
+            raise CheckpointError(
+                f"{err} (the shipped agent is not installed; train one with `xrlflight train` "
+                "and give its agent.npz with --agent PATH)"
+            ) from None
+        raise
+
+
+def _options(args):
+    from xrlflight.experiments.explain_report import ExplainOptions
+
+    opts = ExplainOptions(equal_reward_alarm=not args.no_alarm,
+                          boundary_rule=not args.no_boundary_rule)
+    changes = {}
+    for flag, name, value in (("--alarm-tol", "alarm_rel_tol", args.alarm_tol),
+                              ("--boundary-tol", "boundary_tol", args.boundary_tol)):
+        if value is not None:
+            if not 0 <= value < float("inf"):
+                raise ValueError(f"{flag} must be a finite number >= 0, got {value:g}")
+            changes[name] = float(value)
+    if changes:
+        opts = dataclasses.replace(opts, **changes)
+    return opts
+
+
+def run(args: argparse.Namespace) -> int:
+    from xrlflight.experiments import explain_report as er
+    from xrlflight.experiments.flight import fly
+
+    # Parse everything that needs no agent first, so that typing errors show at once.
+    times = er.parse_times(args.at) if args.at is not None else None
+    segments = er.parse_segments(args.segments) if args.segments is not None else ()
+    options = _options(args)
+    agent = _load(args.agent)
+    vs = (er.parse_action(args.vs, agent.action_names, er.action_values_deg(agent))
+          if args.vs is not None else None)
+    flight = fly(agent, args.reference)
+    if times is None:
+        times = er.default_times(flight.reference)
+    report = er.explain_flight(agent, flight, times, segments=segments, vs=vs, options=options,
+                               reference=args.reference)
+    if args.out:
+        from xrlflight.experiments.explain_figures import write_figures
+
+        report["figures"] = [str(p) for p in write_figures(flight, report, args.out)]
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(er.format_report(report))
+    return 0

@@ -1,0 +1,517 @@
+"""The `xrlflight explain` report: a flight's decisions explained at chosen instants.
+
+Given an agent, the flight it flew, the instants and the segments to explain and the options
+(the thesis's two modifications), :func:`explain_flight` builds one plain dict (schema
+``xrlflight-explain/1``, documented in docs/explain-command.md) that the text output, the JSON
+output and the figures are all drawn from. Every number comes from :mod:`xrlflight.explain`;
+nothing here redefines an explanation. Floats are reported unrounded (the library's float64
+values), so the JSON agrees exactly with calling the library on the same flight.
+
+Also here: the parsers of the command's arguments (times, segments, an action), so the viewer
+and the CLI read the same syntax and give the same error messages.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from xrlflight.experiments.agent_file import TrainedAgent, agent_summary
+from xrlflight.experiments.flight import Flight, fly
+from xrlflight.explain import (
+    ALARM_REL_TOL,
+    BOUNDARY_TOL,
+    comparison_sentence,
+    drx_detail,
+    explain_comparison,
+    format_signed,
+    greedy_actions,
+    q_bars,
+)
+
+SCHEMA = "xrlflight-explain/1"
+
+# The instants the thesis explains (article IV.B and IV.C), used when --at is not given.
+THESIS_INSTANTS_S = {"scenario-1": (2.5, 4.2, 12.0), "scenario-2": (18.6, 20.6)}
+
+# The state quantities reported per instant, in this order (keys of Flight.physical).
+STATE_KEYS = ("theta_deg", "theta_ref_deg", "q_deg_s", "n_g", "h_m", "delta_e_deg",
+              "gamma_deg", "alpha_deg", "V_m_s")
+
+NON_DECOMPOSED_NOTE = (
+    "this agent is not decomposed ({method}): it has one Q component, 'total', so its "
+    "explanations can only show totals, not which reward type drives a decision"
+)
+
+
+@dataclass(frozen=True)
+class ExplainOptions:
+    """How comparisons and DRX are computed. Defaults: both thesis modifications on."""
+
+    equal_reward_alarm: bool = True
+    boundary_rule: bool = True
+    alarm_rel_tol: float = ALARM_REL_TOL
+    boundary_tol: float = BOUNDARY_TOL
+
+    def to_dict(self) -> dict:
+        return {
+            "equal_reward_alarm": bool(self.equal_reward_alarm),
+            "boundary_rule": bool(self.boundary_rule),
+            "alarm_rel_tol": float(self.alarm_rel_tol),
+            "boundary_tol": float(self.boundary_tol),
+        }
+
+
+# ---- argument parsing ----------------------------------------------------------------------
+
+_NUMBER = r"(?:\d+(?:\.\d*)?|\.\d+)"
+_SEGMENT = re.compile(rf"^\s*({_NUMBER})\s*-\s*({_NUMBER})\s*$")
+
+
+def parse_times(text: str) -> tuple[float, ...]:
+    """'18.6,20.6' -> (18.6, 20.6). Times in seconds, finite and >= 0, at least one."""
+    items = [s.strip() for s in str(text).split(",")]
+    if not any(items):
+        raise ValueError("--at needs at least one time in seconds, e.g. --at 18.6,20.6")
+    out = []
+    for item in items:
+        if not item:
+            raise ValueError(f"--at {text!r}: empty time between commas")
+        try:
+            t = float(item)
+        except ValueError:
+            raise ValueError(f"--at {text!r}: {item!r} is not a time in seconds") from None
+        if not math.isfinite(t):
+            raise ValueError(f"--at {text!r}: {item!r} is not a finite time")
+        if t < 0:
+            raise ValueError(f"--at {text!r}: time {t:g} s is before the flight starts (0 s)")
+        out.append(t)
+    return tuple(out)
+
+
+def parse_segments(text: str) -> tuple[tuple[float, float], ...]:
+    """'0-5,5-15' -> ((0.0, 5.0), (5.0, 15.0)): 'a-b' in seconds, comma separated, a < b.
+
+    Only the syntax and a < b are checked here; :func:`segment_steps` checks a segment
+    against a flight.
+    """
+    items = [s.strip() for s in str(text).split(",")]
+    if not any(items):
+        raise ValueError("--segments needs at least one segment 'a-b' in seconds, e.g. 0-5,5-15")
+    out = []
+    for item in items:
+        m = _SEGMENT.match(item)
+        if not m:
+            raise ValueError(
+                f"--segments: bad segment {item!r}; write START-END in seconds, comma "
+                "separated, e.g. --segments 0-5,5-15,15-30"
+            )
+        a, b = float(m.group(1)), float(m.group(2))
+        if not a < b:
+            raise ValueError(
+                f"--segments: segment {item!r} must start before it ends ({a:g} >= {b:g})"
+            )
+        out.append((a, b))
+    return tuple(out)
+
+
+def segment_steps(flight: Flight, t_start_s: float, t_end_s: float) -> tuple[int, int]:
+    """Decision indices [first, end) with t_start <= t_k < t_end, checked against the flight."""
+    duration = flight.n_steps * flight.dt_s
+    label = f"{t_start_s:g}-{t_end_s:g} s"
+    if not 0 <= t_start_s < t_end_s:
+        raise ValueError(f"segment {label}: need 0 <= start < end")
+    if t_end_s > duration + 1e-9:
+        raise ValueError(
+            f"segment {label} ends after the flight (it lasts {duration:g} s, decisions at "
+            f"0..{(flight.n_steps - 1) * flight.dt_s:g} s)"
+        )
+    # t_k = k * dt; the small margin keeps a boundary on the decision grid on its grid point.
+    first = max(0, math.ceil(t_start_s / flight.dt_s - 1e-6))
+    end = min(flight.n_steps, math.ceil(t_end_s / flight.dt_s - 1e-6))
+    if end <= first:
+        raise ValueError(
+            f"segment {label} holds no decision (decisions every {flight.dt_s:g} s)"
+        )
+    return first, end
+
+
+def _normalise_name(name: str) -> str:
+    return " ".join(str(name).lower().replace("°", " deg").split())
+
+
+def parse_action(text: str, action_names: Sequence[str],
+                 action_values: Sequence[float] | None = None) -> int:
+    """An action given as its index or its name -> its index.
+
+    A plain unsigned integer ('0', '1', '2') is an index. Anything else is a name: the action's
+    name ('-0.1 deg', case and spacing free) or, when ``action_values`` (the elevator increments
+    in deg) are given, a number with an optional 'deg' ('-0.1', '+0.1', '0.1', '0 deg', '0.0').
+    So '--vs 0' is index 0; the 0 deg action is '0 deg', '0.0' or index 1.
+    """
+    raw = str(text).strip()
+    n = len(action_names)
+    listing = ", ".join(f"{i} = {name!r}" for i, name in enumerate(action_names))
+    if re.fullmatch(r"\d+", raw):
+        idx = int(raw)
+        if idx >= n:
+            raise ValueError(f"no action index {idx}; the actions are {listing}")
+        return idx
+    key = _normalise_name(raw)
+    for i, name in enumerate(action_names):
+        if key == _normalise_name(name):
+            return i
+    if action_values is not None:
+        number = re.sub(r"\s*deg(rees?)?$", "", key)
+        try:
+            value = float(number)
+        except ValueError:
+            value = None
+        if value is not None and math.isfinite(value):
+            for i, v in enumerate(action_values):
+                if abs(float(v) - value) <= 1e-9:
+                    return i
+    raise ValueError(f"no action named {raw!r}; the actions are {listing}")
+
+
+def action_values_deg(agent: TrainedAgent) -> tuple[float, ...] | None:
+    """The elevator increments of an aircraft agent's actions (deg), else None."""
+    if agent.config.env != "citation":
+        return None
+    return tuple(float(v) for v in agent.config.citation.action_deltas_deg)
+
+
+# ---- the report ----------------------------------------------------------------------------
+
+
+def _floats(x) -> list:
+    """A nested list of plain Python floats from an array."""
+    return np.asarray(x, dtype=np.float64).tolist()
+
+
+def _lsum(values) -> float:
+    """Left-to-right float sum, the order the library sums the types in."""
+    total = 0.0
+    for v in values:
+        total += float(v)
+    return total
+
+
+def _names(idx: Sequence[int], names: Sequence[str]) -> list[str]:
+    return [names[int(i)] for i in idx]
+
+
+def explain_instant(q_state, t_requested_s: float, t_s: float, step: int, state: dict,
+                    q_names: Sequence[str], action_names: Sequence[str],
+                    vs: int | None = None, options: ExplainOptions | None = None) -> dict:
+    """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``)."""
+    options = options or ExplainOptions()
+    q_state = np.asarray(q_state, dtype=np.float64)
+    bars = q_bars(q_state)
+    greedy = int(greedy_actions(q_state))
+    n_actions = q_state.shape[0]
+    if vs is not None and int(vs) == greedy:
+        raise ValueError(
+            f"--vs {action_names[greedy]!r}: at t = {t_s:g} s that is the greedy action itself; "
+            "name another action to compare with (or leave --vs out to compare with all)"
+        )
+    others = [int(vs)] if vs is not None else [a for a in range(n_actions) if a != greedy]
+    comparisons = []
+    for other in others:
+        c = explain_comparison(
+            q_state, greedy, other,
+            equal_reward_alarm=options.equal_reward_alarm,
+            boundary_rule=options.boundary_rule,
+            rel_tol=options.alarm_rel_tol,
+            boundary_tol=options.boundary_tol,
+        )
+        comparisons.append({
+            "vs_action": other,
+            "vs_action_name": action_names[other],
+            "rdx": list(c.delta),
+            "rdx_sum": _lsum(c.delta),
+            "msx_plus": _names(c.plus, q_names),
+            "msx_minus": _names(c.minus, q_names),
+            "msx_plus_idx": [int(i) for i in c.plus],
+            "msx_minus_idx": [int(i) for i in c.minus],
+            "alarm": bool(c.alarm),
+            "totals": list(c.totals),
+            "preferred": bool(c.preferred),
+            "disadvantage": float(c.disadvantage),
+            "just_insufficient": float(c.just_insufficient),
+            "boundary_added": None if c.boundary_added is None else q_names[c.boundary_added],
+            "boundary_added_idx": None if c.boundary_added is None else int(c.boundary_added),
+            "scale": float(c.scale),
+            "sentence": comparison_sentence(c, t_s, action_names, q_names),
+        })
+    return {
+        "t_requested_s": float(t_requested_s),
+        "t_s": float(t_s),
+        "step": int(step),
+        "greedy_action": greedy,
+        "greedy_action_name": action_names[greedy],
+        "q": _floats(bars.values),
+        "q_total": _floats(bars.totals),
+        "state": {k: float(state[k]) for k in STATE_KEYS if k in state},
+        "comparisons": comparisons,
+    }
+
+
+def explain_segment(q_segment, t_start_s: float, t_end_s: float, first: int, end: int,
+                    q_names: Sequence[str], options: ExplainOptions | None = None,
+                    label: str = "") -> dict:
+    """DRX of decisions [first, end) (q_segment [end - first, A, C])."""
+    options = options or ExplainOptions()
+    r = drx_detail(
+        q_segment,
+        equal_reward_alarm=options.equal_reward_alarm,
+        boundary_rule=options.boundary_rule,
+        rel_tol=options.alarm_rel_tol,
+        boundary_tol=options.boundary_tol,
+    )
+    return {
+        "label": label,
+        "t_start_s": float(t_start_s),
+        "t_end_s": float(t_end_s),
+        "first_step": int(first),
+        "end_step": int(end),
+        "steps": int(r.n_steps),
+        "counts": {name: int(c) for name, c in zip(q_names, r.counts, strict=True)},
+        "shares": {name: float(s) for name, s in zip(q_names, r.shares, strict=True)},
+        "n_comparisons": int(r.n_comparisons),
+        "n_alarms": int(r.n_alarms),
+        "n_empty": int(r.n_empty),
+    }
+
+
+def roman(k: int) -> str:
+    """1 -> 'I', 4 -> 'IV' (segment labels as in the thesis's DRX figures)."""
+    out = ""
+    for value, sym in ((1000, "M"), (900, "CM"), (500, "D"), (400, "CD"), (100, "C"),
+                       (90, "XC"), (50, "L"), (40, "XL"), (10, "X"), (9, "IX"), (5, "V"),
+                       (4, "IV"), (1, "I")):
+        while k >= value:
+            out += sym
+            k -= value
+    return out
+
+
+def _limits(agent: TrainedAgent) -> dict:
+    r = agent.config.citation.reward
+    return {"n_min_g": float(r.n_min_g), "n_max_g": float(r.n_max_g),
+            "h_limit_m": float(r.h_limit_m), "h_break_m": float(r.h_break_m)}
+
+
+def explain_flight(
+    agent: TrainedAgent,
+    flight: Flight,
+    times_s: Sequence[float],
+    *,
+    segments: Sequence[tuple[float, float]] = (),
+    vs: int | None = None,
+    options: ExplainOptions | None = None,
+    reference: str | None = None,
+) -> dict:
+    """The whole report (schema ``xrlflight-explain/1``) for a recorded flight.
+
+    times_s: the requested instants; each maps to the nearest decision (Flight.step_at).
+    segments: (t_start, t_end) pairs in seconds; DRX over decisions t_start <= t_k < t_end.
+    vs: compare the greedy action with this action only (an error where it is the greedy
+    one); None compares with every other action.
+    reference: how the user named the reference (default: the flight's profile name).
+    """
+    options = options or ExplainOptions()
+    if not times_s:
+        raise ValueError("give at least one time to explain")
+    q_names = tuple(agent.q_names)
+    action_names = tuple(agent.action_names)
+    if flight.q.shape[-2:] != (len(action_names), len(q_names)):
+        raise ValueError(
+            f"the flight's Q-values have shape {flight.q.shape[-2:]} (actions, components) but "
+            f"the agent names {len(action_names)} actions and {len(q_names)} components"
+        )
+    if vs is not None and not 0 <= int(vs) < len(action_names):
+        raise ValueError(f"--vs: no action index {vs}")
+
+    instants = []
+    for t in times_s:
+        try:
+            k = flight.step_at(float(t))
+        except ValueError as err:
+            raise ValueError(f"--at {float(t):g}: {err}") from None
+        state = {key: flight.physical[key][k] for key in STATE_KEYS if key in flight.physical}
+        instants.append(explain_instant(
+            flight.q[k], float(t), float(flight.t_s[k]), k, state, q_names, action_names,
+            vs=vs, options=options,
+        ))
+
+    segs = []
+    for i, (a, b) in enumerate(segments, start=1):
+        first, end = segment_steps(flight, float(a), float(b))
+        segs.append(explain_segment(flight.q[first:end], a, b, first, end, q_names, options,
+                                    label=roman(i)))
+
+    summary = agent_summary(agent)
+    notes = []
+    if not agent.decomposed:
+        notes.append(NON_DECOMPOSED_NOTE.format(method=summary["method"]))
+    for inst in instants:
+        flown = int(flight.action[inst["step"]])
+        if flown != inst["greedy_action"]:
+            notes.append(
+                f"at t = {inst['t_s']:g} s the flight took {action_names[flown]!r} (float32 "
+                f"argmax) but the float64 totals favour {inst['greedy_action_name']!r}: the "
+                "two are tied to round-off"
+            )
+    return {
+        "schema": SCHEMA,
+        "agent": {
+            "path": None if agent.path is None else str(agent.path),
+            "method": summary["method"],
+            "decomposed": bool(agent.decomposed),
+            "seed": summary.get("seed"),
+            "episodes": summary.get("episodes"),
+            "env_steps": summary.get("env_steps"),
+            "version": summary.get("version"),
+            "created": summary.get("created"),
+        },
+        "reference": {
+            "name": flight.reference,
+            "given_as": str(reference) if reference is not None else flight.reference,
+            "duration_s": float(flight.n_steps * flight.dt_s),
+            "dt_s": float(flight.dt_s),
+            "n_decisions": int(flight.n_steps),
+        },
+        "reward_names": list(agent.reward_names),
+        "q_names": list(q_names),
+        "action_names": list(action_names),
+        "limits": _limits(agent),
+        "options": options.to_dict() | {
+            "vs_action": None if vs is None else int(vs),
+            "vs_action_name": None if vs is None else action_names[int(vs)],
+        },
+        "instants": instants,
+        "segments": segs,
+        "notes": notes,
+        "figures": [],
+    }
+
+
+def explain(agent: TrainedAgent, reference: str, times_s: Sequence[float] | None = None,
+            **kwargs) -> tuple[Flight, dict]:
+    """Fly ``agent`` through ``reference`` and explain it (times default to the thesis's)."""
+    flight = fly(agent, reference)
+    if times_s is None:
+        times_s = default_times(flight.reference)
+    return flight, explain_flight(agent, flight, times_s, reference=reference, **kwargs)
+
+
+def default_times(reference_name: str) -> tuple[float, ...]:
+    """The thesis's instants for a built-in scenario; an error for other references."""
+    if reference_name not in THESIS_INSTANTS_S:
+        raise ValueError(
+            f"give --at TIMES for reference {reference_name!r} (only the built-in scenarios "
+            f"have default instants: {', '.join(THESIS_INSTANTS_S)})"
+        )
+    return THESIS_INSTANTS_S[reference_name]
+
+
+# ---- text output ---------------------------------------------------------------------------
+
+
+def _fmt_q(x: float) -> str:
+    return f"{x:.5g}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str = "    ") -> list:
+    cols = [header, *rows]
+    widths = [max(len(r[i]) for r in cols) for i in range(len(header))]
+    lines = []
+    for r in cols:
+        cells = [r[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(r[1:], widths[1:],
+                                                                        strict=True)]
+        lines.append(indent + "  ".join(cells).rstrip())
+    return lines
+
+
+def _state_line(s: dict) -> str:
+    parts = []
+    if "theta_deg" in s:
+        ref = f" (ref {s['theta_ref_deg']:.2f} deg)" if "theta_ref_deg" in s else ""
+        parts.append(f"theta {s['theta_deg']:.2f} deg{ref}")
+    for key, label, unit, fmt in (("q_deg_s", "q", "deg/s", ".2f"), ("n_g", "n", "g", ".3f"),
+                                  ("h_m", "h", "m", ".1f"), ("gamma_deg", "gamma", "deg", ".2f"),
+                                  ("delta_e_deg", "delta_e", "deg", ".2f")):
+        if key in s:
+            parts.append(f"{label} {s[key]:{fmt}} {unit}")
+    return ", ".join(parts)
+
+
+def format_report(report: dict) -> str:
+    """The readable text block of a report (what `xrlflight explain` prints without --json)."""
+    ag, ref, opt = report["agent"], report["reference"], report["options"]
+    q_names = report["q_names"]
+    lines = [
+        f"agent: {ag['path']} ({ag['method']}, seed {ag['seed']}, {ag['episodes']} episodes)",
+        f"reference: {ref['name']} ({ref['duration_s']:g} s, {ref['n_decisions']} decisions of "
+        f"{ref['dt_s']:g} s)",
+        "modifications: equal-reward alarm "
+        + (f"on ({100 * opt['alarm_rel_tol']:g} % of the comparison's size)"
+           if opt["equal_reward_alarm"] else "off")
+        + ", MSX boundary rule "
+        + (f"on ({100 * opt['boundary_tol']:g} %)" if opt["boundary_rule"] else "off"),
+    ]
+    lines += [f"note: {n}" for n in report["notes"]]
+    for inst in report["instants"]:
+        lines.append("")
+        lines.append(
+            f"t = {inst['t_s']:.2f} s (asked {inst['t_requested_s']:g} s, decision "
+            f"{inst['step']})"
+        )
+        lines.append(f"  state: {_state_line(inst['state'])}")
+        lines.append(f"  greedy action: {inst['greedy_action_name']}")
+        lines.append("  Q-values (expected return per reward type):")
+        rows = []
+        for a, name in enumerate(report["action_names"]):
+            mark = " *" if a == inst["greedy_action"] else ""
+            row = [name + mark] + [_fmt_q(v) for v in inst["q"][a]]
+            if len(q_names) > 1:
+                row.append(_fmt_q(inst["q_total"][a]))
+            rows.append(row)
+        header = ["action", *q_names] + (["total"] if len(q_names) > 1 else [])
+        lines += _table(header, rows)
+        for c in inst["comparisons"]:
+            lines.append(f"  {inst['greedy_action_name']} vs {c['vs_action_name']}:")
+            rdx = ", ".join(f"{n} {format_signed(v)}" for n, v in zip(q_names, c["rdx"],
+                                                                         strict=True))
+            lines.append(f"    RDX: {rdx} (sum {format_signed(c['rdx_sum'])})")
+            plus = ", ".join(c["msx_plus"]) or "none"
+            minus = ", ".join(c["msx_minus"]) or "none"
+            extra = f" (boundary rule added {c['boundary_added']})" if c["boundary_added"] else ""
+            lines.append(f"    MSX+: {plus}{extra}; MSX-: {minus}")
+            alarm = ("yes: the two actions are worth about the same" if c["alarm"]
+                     else ("no" if opt["equal_reward_alarm"] else "off"))
+            lines.append(f"    equal-reward alarm: {alarm}")
+            lines.append(f"    {c['sentence']}")
+    if report["segments"]:
+        lines.append("")
+        lines.append("DRX per segment (times each type was in MSX+ of the greedy action against "
+                     "each other action; share of the segment's comparisons):")
+        rows = []
+        for s in report["segments"]:
+            row = [f"{s['label']} {s['t_start_s']:g}-{s['t_end_s']:g} s", str(s["steps"])]
+            row += [f"{s['counts'][n]} ({100 * s['shares'][n]:.1f} %)" for n in q_names]
+            row += [str(s["n_comparisons"]), str(s["n_alarms"])]
+            rows.append(row)
+        lines += _table(["segment", "decisions", *q_names, "comparisons", "alarms"], rows)
+    lines.append("")
+    if report["figures"]:
+        lines.append("figures:")
+        lines += [f"  {p}" for p in report["figures"]]
+    else:
+        lines.append("figures: none (give --out DIR to draw them)")
+    return "\n".join(lines)

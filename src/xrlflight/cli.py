@@ -9,7 +9,7 @@ from pathlib import Path
 
 DEFAULT_MODEL_OUT = Path("results/model")
 # Subcommands kept in their own modules (xrlflight.commands.<name>.add_parser).
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("explain_cmd",)
 
 
 def _cmd_model(args: argparse.Namespace) -> int:

@@ -474,7 +474,8 @@ def format_report(report: dict) -> str:
         )
         lines.append(f"  state: {_state_line(inst['state'])}")
         lines.append(f"  greedy action: {inst['greedy_action_name']}")
-        lines.append("  Q-values (expected return per reward type):")
+        lines.append("  Q-values (expected return per reward type):" if len(q_names) > 1
+                     else "  Q-values (expected total return; not decomposed):")
         rows = []
         for a, name in enumerate(report["action_names"]):
             mark = " *" if a == inst["greedy_action"] else ""

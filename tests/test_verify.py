@@ -47,8 +47,15 @@ def test_realised_q_equals_hand_rolled_rollout_on_a_short_flight(grouped):
     steps = [0, 0, 0, 7, 7, 19, 19]
     acts = [0, 1, 2, 0, 2, 1, 2]
     batch = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *[starts[k] for k in steps])
-    got = realised_q(env, params, batch, acts, GAMMA, env.max_steps,
-                     group_by=np.array([20 - k for k in steps]) if grouped else None)
+    got = realised_q(
+        env,
+        params,
+        batch,
+        acts,
+        GAMMA,
+        env.max_steps,
+        group_by=np.array([20 - k for k in steps]) if grouped else None,
+    )
     for i, (k, a) in enumerate(zip(steps, acts, strict=True)):
         want = hand_rolled(env, params, starts[k], a, GAMMA)
         np.testing.assert_allclose(got[i], want, rtol=2e-5, atol=1e-5)

@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 
 DEFAULT_MODEL_OUT = Path("results/model")
+SINGLE_THREAD_COMMANDS = ("train", "study", "sweep", "cliffworld")
 # Subcommands kept in their own modules (xrlflight.commands.<name>.add_parser).
-COMMAND_MODULES: tuple[str, ...] = ("explain_cmd",)
+COMMAND_MODULES: tuple[str, ...] = ("explain_cmd", "verify_cmd")
 
 
 def _cmd_model(args: argparse.Namespace) -> int:
@@ -107,8 +108,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Explainable RL for flight control through reward decomposition.",
     )
     parser.add_argument("--version", action="version", version=f"xrlflight {__version__}")
-    parser.add_argument("--threads", type=int, default=1,
-                        help="CPU threads for the numerical core (default 1; 0: all cores)")
+    parser.add_argument(
+        "--threads", type=int, default=None,
+        help="CPU threads for the numerical core: 1 or 0 (all cores). Default: 1 for training "
+        "commands (small networks run fastest on one thread, one run per core), all otherwise",
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("model", help="aircraft model checks: eigenmodes and verification figures")
@@ -158,7 +162,10 @@ def _set_threads(threads: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    _set_threads(args.threads)
+    threads = args.threads
+    if threads is None:
+        threads = 1 if args.command in SINGLE_THREAD_COMMANDS else 0
+    _set_threads(threads)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

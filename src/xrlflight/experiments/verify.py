@@ -24,34 +24,54 @@ from xrlflight.agents import networks
 from xrlflight.envs.core import FunctionalEnv
 
 
+N_GROUPS = 8  # rollouts grouped by length: less masked work, few compiled shapes
+
+
 @partial(jax.jit, static_argnames=("step_fn", "horizon", "sum_rewards"))
-def _realised(params, env_params, start_states, first_actions, gamma, *, step_fn, horizon,
-              sum_rewards):
-    def one(state, first_action):
-        def body(carry, k):
-            state, action, alive, discount, total = carry
-            new, obs, reward, term, trunc = step_fn(None, state, action, env_params)
-            if sum_rewards:
-                reward = jnp.sum(reward, keepdims=True)
-            q_next = networks.q_values(params, obs)  # [A, C]
-            greedy = jnp.argmax(q_next.sum(-1))
-            bootstrap = jnp.where(trunc & ~term, gamma * q_next[greedy], 0.0)
-            total = total + alive * discount * (reward + bootstrap)
-            ended = term | trunc
-            alive2 = alive * (1.0 - ended.astype(total.dtype))
-            state = jax.tree_util.tree_map(lambda a, b: jnp.where(alive > 0, a, b), new, state)
-            return (state, greedy, alive2, discount * gamma, total), None
+def _realised(
+    params, env_params, start_states, first_actions, gamma, *, step_fn, horizon, sum_rewards
+):
+    # The environment step is vmapped; the networks see the whole batch of rollouts at once
+    # (one [N, obs] matrix product per layer, not N small ones).
+    batched_step = jax.vmap(step_fn, in_axes=(None, 0, 0, None))
+    n = first_actions.shape[0]
+    n_types = networks.q_values(params, jnp.zeros((1, params[0][0].shape[1]))).shape[-1]
 
-        n_types = networks.q_values(params, jnp.zeros(params[0][0].shape[1])).shape[-1]
-        init = (state, first_action, jnp.ones(()), jnp.ones(()), jnp.zeros(n_types))
-        (_, _, alive, _, total), _ = jax.lax.scan(body, init, jnp.arange(horizon))
-        return total, alive
+    def body(carry, _):
+        states, actions, alive, discount, total = carry
+        new, obs, reward, term, trunc = batched_step(None, states, actions, env_params)
+        if sum_rewards:
+            reward = jnp.sum(reward, axis=-1, keepdims=True)
+        q_next = networks.q_values(params, obs)  # [N, A, C]
+        greedy = jnp.argmax(q_next.sum(-1), axis=-1)
+        q_greedy = jnp.take_along_axis(q_next, greedy[:, None, None], axis=1)[:, 0]
+        bootstrap = jnp.where((trunc & ~term)[:, None], gamma * q_greedy, 0.0)
+        total = total + (alive * discount)[:, None] * (reward + bootstrap)
+        ended = (term | trunc).astype(total.dtype)
+        keep = alive > 0
+        states = jax.tree_util.tree_map(
+            lambda a, b: jnp.where(keep.reshape(keep.shape + (1,) * (a.ndim - 1)), a, b),
+            new,
+            states,
+        )
+        return (states, greedy, alive * (1.0 - ended), discount * gamma, total), None
 
-    return jax.vmap(one)(start_states, first_actions)
+    init = (start_states, first_actions, jnp.ones(n), jnp.ones(()), jnp.zeros((n, n_types)))
+    (_, _, alive, _, total), _ = jax.lax.scan(body, init, None, length=horizon)
+    return total, alive
 
 
-def realised_q(env: FunctionalEnv, params, start_states, first_actions, gamma: float,
-               horizon: int, *, decomposed: bool = True, group_by=None) -> np.ndarray:
+def realised_q(
+    env: FunctionalEnv,
+    params,
+    start_states,
+    first_actions,
+    gamma: float,
+    horizon: int,
+    *,
+    decomposed: bool = True,
+    group_by=None,
+) -> np.ndarray:
     """Realised Q [N, C] of the greedy policy after taking first_actions[i] in start_states[i].
 
     horizon: the most steps any rollout can need (e.g. the episode length). group_by: optional
@@ -61,13 +81,21 @@ def realised_q(env: FunctionalEnv, params, start_states, first_actions, gamma: f
     first_actions = jnp.asarray(first_actions, jnp.int32)
     n = first_actions.shape[0]
     if group_by is None:
-        total, alive = _realised(params, env.params, start_states, first_actions, gamma,
-                                 step_fn=env.step, horizon=horizon, sum_rewards=not decomposed)
+        total, alive = _realised(
+            params,
+            env.params,
+            start_states,
+            first_actions,
+            gamma,
+            step_fn=env.step,
+            horizon=horizon,
+            sum_rewards=not decomposed,
+        )
         _check_finished(alive)
         return np.asarray(total)
     remaining = np.asarray(group_by)
     out = np.zeros((n, networks.q_values(params, jnp.zeros(env.obs_dim)).shape[-1]), np.float32)
-    edges = np.unique(np.quantile(remaining, [0, 0.25, 0.5, 0.75, 1.0]).astype(int))
+    edges = np.unique(np.quantile(remaining, np.linspace(0, 1, N_GROUPS + 1)).astype(int))
     lo = -1
     for hi in edges:
         idx = np.flatnonzero((remaining > lo) & (remaining <= hi))
@@ -75,9 +103,16 @@ def realised_q(env: FunctionalEnv, params, start_states, first_actions, gamma: f
         if idx.size == 0:
             continue
         sub_states = jax.tree_util.tree_map(lambda a, idx=idx: a[idx], start_states)
-        total, alive = _realised(params, env.params, sub_states, first_actions[idx], gamma,
-                                 step_fn=env.step, horizon=int(max(hi, 1)),
-                                 sum_rewards=not decomposed)
+        total, alive = _realised(
+            params,
+            env.params,
+            sub_states,
+            first_actions[idx],
+            gamma,
+            step_fn=env.step,
+            horizon=int(max(hi, 1)),
+            sum_rewards=not decomposed,
+        )
         _check_finished(alive)
         out[idx] = np.asarray(total)
     return out
@@ -100,25 +135,50 @@ class FlightVerification:
 
 
 def verify_flight(agent, flight, reference) -> FlightVerification:
-    """Realised Q for every decision and action of a recorded aircraft flight."""
+    """Realised Q for every decision and action of a recorded aircraft flight.
+
+    At the greedy action the rollout is the recorded flight itself, so those values follow
+    from the flight's rewards by the backward recursion Qreal(s_t, a*) = r_t + gamma
+    Qreal(s_t+1, a*), ending in the time-limit bootstrap; only the other actions are rolled out.
+    """
     from xrlflight.envs import citation
     from xrlflight.envs.references import resolve_profiles
 
     profile = resolve_profiles(reference)[0]
     env = citation.make_citation_env(agent.config.citation, profile)
+    gamma = agent.config.agent.gamma
     n, n_act = flight.n_steps, env.num_actions
-    steps = np.repeat(np.arange(n), n_act)
+    greedy = np.asarray(flight.action)
+    steps = np.repeat(np.arange(n), n_act - 1)
+    actions = np.array([[a for a in range(n_act) if a != g] for g in greedy]).reshape(-1)
     states = citation.CitationState(
         x=jnp.asarray(flight.x[steps], jnp.float32),
         delta_e_rad=jnp.asarray(flight.delta_e_rad[steps], jnp.float32),
         step=jnp.asarray(steps, jnp.int32),
         profile=jnp.zeros(steps.size, jnp.int32),
     )
-    actions = np.tile(np.arange(n_act), n)
-    real = realised_q(env, agent.params, states, actions, agent.config.agent.gamma,
-                      env.max_steps, decomposed=agent.decomposed, group_by=env.max_steps - steps)
-    predicted = flight.q[:n]
+    others = realised_q(
+        env,
+        agent.params,
+        states,
+        actions,
+        gamma,
+        env.max_steps,
+        decomposed=agent.decomposed,
+        group_by=env.max_steps - steps,
+    )
+    real = np.zeros((n, n_act, others.shape[-1]))
+    real[steps, actions] = others
+    rewards = flight.reward if agent.decomposed else flight.reward.sum(-1, keepdims=True)
+    q_end = flight.q[n]
+    value = q_end[q_end.sum(-1).argmax()]  # bootstrap at the time limit
+    for t in range(n - 1, -1, -1):
+        value = rewards[t] + gamma * value
+        real[t, greedy[t]] = value
     return FlightVerification(
-        predicted=predicted, realised=real.reshape(n, n_act, -1),
-        greedy=np.asarray(flight.action), t_s=flight.t_s[:n], q_names=agent.q_names,
+        predicted=flight.q[:n],
+        realised=real,
+        greedy=greedy,
+        t_s=flight.t_s[:n],
+        q_names=agent.q_names,
     )

@@ -1,0 +1,94 @@
+"""`xrlflight report`: one self-contained HTML page explaining every decision of a flight.
+
+Thin argument parsing: the page is built by :mod:`xrlflight.viewer.report`, from the same
+report as `xrlflight explain` (whose options it shares). docs/viewer.md is the manual.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DEFAULT_REFERENCE = "scenario-2"
+
+
+def default_out(reference_name: str) -> Path:
+    """results/report-<reference>.html."""
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in reference_name)
+    return Path("results") / f"report-{safe}.html"
+
+
+def add_explain_options(p: argparse.ArgumentParser) -> None:
+    """The explanation switches of `xrlflight explain`, with the same names and meaning."""
+    p.add_argument("--no-alarm", action="store_true",
+                   help="switch off the equal-reward alarm (thesis modification 1)")
+    p.add_argument("--no-boundary-rule", action="store_true",
+                   help="switch off the 3 %% MSX boundary rule (thesis modification 2)")
+    p.add_argument("--alarm-tol", type=float, default=None, metavar="FRACTION",
+                   help="the alarm's relative tolerance (default 0.01)")
+    p.add_argument("--boundary-tol", type=float, default=None, metavar="FRACTION",
+                   help="the boundary rule's tolerance (default 0.03)")
+    p.add_argument("--no-verify", action="store_true",
+                   help="skip the realised values (a simulation of every decision and action; "
+                        "a few seconds)")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the `report` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "report",
+        help="write a self-contained HTML report that explains every decision of a flight",
+        description=(
+            "Fly the agent greedily through a reference and write one HTML file (no server, "
+            "no network) with the time history, a time cursor over all decisions (action, "
+            "Q-value bars, RDX against each alternative with the equal-reward alarm, MSX+ and "
+            "MSX-, the sentence, realised values), and DRX over preset or selected segments."
+        ),
+    )
+    p.add_argument("--agent", metavar="PATH",
+                   help="an exported agent file (agent.npz) or its run folder "
+                        "(default: the shipped agent)")
+    p.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="REF",
+                   help=f"scenario-1, scenario-2 or a profile file (.csv) "
+                        f"(default: {DEFAULT_REFERENCE})")
+    p.add_argument("--out", metavar="FILE",
+                   help="the HTML file to write (default: results/report-<reference>.html)")
+    p.add_argument("--at", metavar="TIMES",
+                   help="instants to mark, comma-separated seconds (default for the built-in "
+                        "scenarios: the thesis's, 2.5,4.2,12 and 18.6,20.6)")
+    p.add_argument("--segments", metavar="SEGMENTS",
+                   help="preset DRX segments, START-END in seconds, comma separated (default "
+                        "for the built-in scenarios: see docs/viewer.md)")
+    add_explain_options(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from xrlflight.commands.explain_cmd import _load, _options
+    from xrlflight.experiments import explain_report as er
+    from xrlflight.experiments.flight import fly
+    from xrlflight.viewer import write_report
+
+    times = er.parse_times(args.at) if args.at is not None else None
+    segments = er.parse_segments(args.segments) if args.segments is not None else None
+    options = _options(args)
+    agent = _load(args.agent)
+    flight = fly(agent, args.reference)
+    for t in times or ():
+        try:
+            flight.step_at(t)
+        except ValueError as err:
+            raise ValueError(f"--at {t:g}: {err}") from None
+    if segments is not None:
+        for a, b in segments:
+            er.segment_steps(flight, a, b)  # the command's error message for a bad segment
+    out = Path(args.out) if args.out else default_out(flight.reference)
+    res = write_report(agent, args.reference, out, flight=flight, instants_s=times,
+                       segments=segments, options=options, verify=not args.no_verify)
+    d = res.data
+    check = (f"realised values contradict {res.n_contradicted} of {d['n_comparisons']} "
+             "explanations" if res.verified else "realised values not computed (--no-verify)")
+    print(f"report: {res.path} ({res.n_bytes / 1e6:.2f} MB; {d['reference']['name']}, "
+          f"{d['n_decisions']} decisions; {check})")
+    return 0

@@ -1,0 +1,184 @@
+"""Numbers, lists and figures of a verified flight (`xrlflight verify`).
+
+Comparisons are the greedy action a* against each alternative a at every decision, as in DRX.
+An explanation counts as contradicted by the realised values when either
+- the preference itself is wrong: the realised total RDX(a*, a) <= 0, and the predicted
+  comparison did not raise the equal-reward alarm (which already says "about the same"); or
+- a stated reason is wrong: some type in the predicted MSX+ has a realised RDX <= 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from xrlflight.explain import comparison_scale, msx_masks
+from xrlflight.experiments.verify import FlightVerification
+
+SCHEMA = "xrlflight-verify/1"
+
+
+def comparisons(q: np.ndarray, greedy: np.ndarray):
+    """(steps, alternatives, delta [K, C], scale [K]) for greedy vs every other action."""
+    n, n_act, _ = q.shape
+    steps = np.repeat(np.arange(n), n_act - 1)
+    alts = np.array([[a for a in range(n_act) if a != g] for g in greedy]).reshape(-1)
+    chosen = greedy[steps]
+    delta = q[steps, chosen] - q[steps, alts]
+    scale = comparison_scale(q[steps], chosen, alts)
+    return steps, alts, delta, scale
+
+
+def summarise(
+    v: FlightVerification, *, alarm: bool = True, boundary_rule: bool = True, max_listed: int = 50
+) -> dict:
+    pred, real, greedy = v.predicted, v.realised, v.greedy
+    names = list(v.q_names)
+    steps, alts, d_pred, s_pred = comparisons(pred, greedy)
+    _, _, d_real, _ = comparisons(real, greedy)
+    s_real = comparison_scale(real[steps], greedy[steps], alts)
+    m_pred = msx_masks(d_pred, equal_reward_alarm=alarm, boundary_rule=boundary_rule, scale=s_pred)
+    m_real = msx_masks(d_real, equal_reward_alarm=alarm, boundary_rule=boundary_rule, scale=s_real)
+
+    q_err = np.abs(pred - real)  # [n, A, C]
+    rdx_err = np.abs(d_pred - d_real)  # [K, C]
+    sign_agree = np.sign(np.round(d_pred, 9)) == np.sign(np.round(d_real, 9))
+    best_real = real.sum(-1).argmax(-1)
+    pref_wrong = (d_real.sum(-1) <= 0) & ~m_pred.alarm
+    reason_wrong = (m_pred.plus & (d_real <= 0)).any(-1)
+    wrong = pref_wrong | reason_wrong
+    listed = []
+    for k in np.flatnonzero(wrong)[:max_listed]:
+        why = []
+        if pref_wrong[k]:
+            why.append("the realised values prefer the alternative")
+        bad = [names[c] for c in np.flatnonzero(m_pred.plus[k] & (d_real[k] <= 0))]
+        if bad:
+            why.append(f"MSX+ names {', '.join(bad)}, which realised values do not support")
+        listed.append(
+            {
+                "t_s": float(v.t_s[steps[k]]),
+                "step": int(steps[k]),
+                "action": int(greedy[steps[k]]),
+                "vs_action": int(alts[k]),
+                "rdx_predicted": d_pred[k].tolist(),
+                "rdx_realised": d_real[k].tolist(),
+                "msx_plus_predicted": [names[c] for c in np.flatnonzero(m_pred.plus[k])],
+                "msx_plus_realised": [names[c] for c in np.flatnonzero(m_real.plus[k])],
+                "why": "; ".join(why),
+            }
+        )
+    per_type = {
+        name: {
+            "q_abs_error_mean": float(q_err[..., c].mean()),
+            "q_abs_error_max": float(q_err[..., c].max()),
+            "q_predicted_mean": float(pred[..., c].mean()),
+            "q_realised_mean": float(real[..., c].mean()),
+            "rdx_abs_error_mean": float(rdx_err[:, c].mean()),
+            "rdx_abs_error_max": float(rdx_err[:, c].max()),
+            "rdx_sign_agreement_share": float(sign_agree[:, c].mean()),
+        }
+        for c, name in enumerate(names)
+    }
+    return {
+        "schema": SCHEMA,
+        "q_names": names,
+        "n_decisions": int(pred.shape[0]),
+        "n_comparisons": int(steps.size),
+        "options": {"equal_reward_alarm": alarm, "boundary_rule": boundary_rule},
+        "per_type": per_type,
+        "greedy_is_best_realised_share": float(np.mean(best_real == greedy)),
+        "msx_plus_agreement_share": float(np.mean((m_pred.plus == m_real.plus).all(-1))),
+        "contradicted_share": float(wrong.mean()),
+        "n_contradicted": int(wrong.sum()),
+        "contradicted": listed,
+    }
+
+
+def format_summary(s: dict, title: str = "") -> str:
+    lines = [title] if title else []
+    lines.append(
+        f"  {s['n_decisions']} decisions, {s['n_comparisons']} comparisons "
+        "(greedy action vs each alternative)"
+    )
+    head = f"  {'reward type':<16}{'|Q err| mean':>13}{'max':>10}{'|RDX err| mean':>16}{'max':>10}"
+    lines += [head + f"{'RDX sign agrees':>17}"]
+    for name, t in s["per_type"].items():
+        lines.append(
+            f"  {name:<16}{t['q_abs_error_mean']:>13.4g}{t['q_abs_error_max']:>10.4g}"
+            f"{t['rdx_abs_error_mean']:>16.4g}{t['rdx_abs_error_max']:>10.4g}"
+            f"{100 * t['rdx_sign_agreement_share']:>16.1f}%"
+        )
+    lines.append(
+        f"  greedy action is the best realised action at "
+        f"{100 * s['greedy_is_best_realised_share']:.1f}% of decisions"
+    )
+    lines.append(
+        f"  MSX+ from predicted values equals MSX+ from realised values in "
+        f"{100 * s['msx_plus_agreement_share']:.1f}% of comparisons"
+    )
+    lines.append(
+        f"  explanations contradicted by realised values: {s['n_contradicted']} "
+        f"({100 * s['contradicted_share']:.1f}%)"
+    )
+    for item in s["contradicted"][:10]:
+        lines.append(f"    t = {item['t_s']:6.2f} s, vs action {item['vs_action']}: {item['why']}")
+    if s["n_contradicted"] > 10:
+        lines.append(f"    ... {s['n_contradicted'] - 10} more (see --json)")
+    return "\n".join(lines)
+
+
+def write_figures(v: FlightVerification, flight, out_dir) -> list[str]:
+    """Predicted vs realised scatter per type; error over time beside altitude and n."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from xrlflight.experiments.figures import REWARD_COLOURS, save_figure
+
+    paths = []
+    c_count = v.predicted.shape[-1]
+    fig, axes = plt.subplots(1, c_count, figsize=(4.2 * c_count, 4), squeeze=False)
+    for c, ax in enumerate(axes[0]):
+        p, r = v.predicted[..., c].ravel(), v.realised[..., c].ravel()
+        ax.scatter(r, p, s=4, alpha=0.5, color=REWARD_COLOURS[c % len(REWARD_COLOURS)])
+        lo, hi = float(min(p.min(), r.min())), float(max(p.max(), r.max()))
+        ax.plot([lo, hi], [lo, hi], color="#555555", lw=0.8, ls="--", label="predicted = realised")
+        ax.set_xlabel(f"realised Q, {v.q_names[c]} [-]")
+        ax.set_ylabel(f"predicted Q, {v.q_names[c]} [-]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle(f"Predicted vs realised Q-values, every decision and action ({flight.reference})")
+    paths.append(str(save_figure(fig, f"{out_dir}/verify_scatter.png")))
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    g = v.greedy
+    n = np.arange(g.size)
+    err = v.predicted[n, g] - v.realised[n, g]  # [n, C] at the chosen action
+    for c in range(c_count):
+        axes[0].plot(
+            v.t_s,
+            err[:, c],
+            color=REWARD_COLOURS[c % len(REWARD_COLOURS)],
+            label=v.q_names[c],
+            lw=1.2,
+        )
+    axes[0].axhline(0, color="#555555", lw=0.6)
+    axes[0].set_ylabel("predicted - realised Q\nat the chosen action [-]")
+    axes[0].legend(fontsize=8, ncol=c_count)
+    p = flight.physical
+    axes[1].plot(flight.t_s, p["h_m"], color="#000000", lw=1.2, label="h")
+    axes[1].axhline(1900, color="#D55E00", ls="--", lw=1, label="1900 m limit")
+    axes[1].axhline(1915, color="#D55E00", ls=":", lw=1, label="1915 m (x10 above)")
+    axes[1].set_ylabel("altitude h [m]")
+    axes[1].legend(fontsize=8)
+    axes[2].plot(flight.t_s, p["n_g"], color="#000000", lw=1.2, label="n")
+    for lim in (0.7, 1.3):
+        axes[2].axhline(lim, color="#D55E00", ls="--", lw=1)
+    axes[2].set_ylabel("load factor n [g]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Q-value error over the flight ({flight.reference})")
+    paths.append(str(save_figure(fig, f"{out_dir}/verify_error_over_time.png")))
+    return paths

@@ -1,0 +1,434 @@
+"""The flight report: one self-contained HTML page that explains every decision of a flight.
+
+:func:`write_report` flies an agent through a reference (or takes a recorded flight), explains
+all of its decisions with :func:`xrlflight.experiments.explain_report.explain_flight` (so every
+number and sentence is exactly what ``xrlflight explain --json`` gives for that step), adds the
+realised values of :func:`xrlflight.experiments.verify.verify_flight` unless told not to, and
+writes one HTML file: the data as JSON, the page's own script and style, and the plotly.js
+bundle of the ``plotly`` Python package, all inline. The page's script only displays; the one
+thing it computes is the DRX of a segment the reader selects, from the per-step MSX+ sets, by
+the rule of :func:`xrlflight.explain.drx_detail` (checked against the preset segments on load).
+
+docs/viewer.md is the manual.
+"""
+
+from __future__ import annotations
+
+import base64
+import functools
+import gzip
+import json
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from xrlflight.experiments.explain_figures import INSTANT_COLOUR, LIMIT_COLOUR, REFERENCE_COLOUR
+from xrlflight.experiments.explain_report import (
+    THESIS_INSTANTS_S,
+    ExplainOptions,
+    explain_flight,
+)
+from xrlflight.experiments.figures import REWARD_COLOURS, TOTAL_COLOUR
+from xrlflight.experiments.flight import Flight, fly
+from xrlflight.explain import explain_comparison, format_signed, rdx
+
+SCHEMA = "xrlflight-report/1"
+
+# Every report must stay under this size (bytes) for a 30 s flight.
+MAX_REPORT_BYTES = 5_000_000
+
+# Preset DRX segments of the built-in scenarios (thesis figures 11 and 17; the thesis gives no
+# boundaries, these are ours). Scenario 1: the pitch-down at n = 0.7 g, tracking at -3.5 deg,
+# the step up to +2 deg, the step back to 0 deg (negative pitch rate). Scenario 2: the same two
+# first segments, the descent before the pitch-up at about 20.6 s, the pitch-up to gamma = 0,
+# holding gamma just above 0.
+PRESET_SEGMENTS_S: dict[str, tuple[tuple[float, float], ...]] = {
+    "scenario-1": ((0.0, 4.0), (4.0, 15.0), (15.0, 23.0), (23.0, 30.0)),
+    "scenario-2": ((0.0, 4.0), (4.0, 15.0), (15.0, 20.5), (20.5, 25.0), (25.0, 30.0)),
+}
+
+# The time-history signals (keys of Flight.physical): label, unit.
+SERIES = (
+    ("theta_deg", "pitch angle θ", "deg"),
+    ("theta_ref_deg", "pitch reference θ_ref", "deg"),
+    ("q_deg_s", "pitch rate q", "deg/s"),
+    ("n_g", "load factor n", "g"),
+    ("h_m", "altitude h", "m"),
+    ("delta_e_deg", "elevator δe", "deg"),
+    ("gamma_deg", "flight-path angle γ", "deg"),
+)
+
+# What each explanation means, in plain words (shown on the page; docs/viewer.md repeats them).
+LEGEND = (
+    ("Q-value bars",
+     "For each elevator input, the reward the autopilot expects to collect from now on, split "
+     "by concern: pitch tracking, passenger comfort (load factor) and altitude safety. All "
+     "rewards are penalties, so closer to zero is better. The black tick is the total; the "
+     "autopilot takes the input with the highest total."),
+    ("RDX (reward difference)",
+     "How much better the chosen input is than one alternative, concern by concern. A bar "
+     "above zero is a reason for the choice, a bar below zero a reason for the alternative."),
+    ("MSX+ (reasons for)",
+     "The fewest reasons for the choice that together outweigh all the reasons against it: "
+     "the short answer to \"why this input?\"."),
+    ("MSX− (reasons against)",
+     "The fewest reasons against the choice that still mattered: without them, fewer reasons "
+     "for it would have been enough."),
+    ("Equal-reward alarm",
+     "The two inputs are worth about the same (their totals differ by less than 1 % of the "
+     "size of their values), so the choice is a near-tie rather than a reasoned preference and "
+     "no concern is said to decide it."),
+    ("DRX (dominant reward)",
+     "Over a stretch of flight: in how many comparisons of the chosen input with each "
+     "alternative a concern was among the deciding reasons (MSX+). Near-ties flagged by the "
+     "alarm add nothing; shares are out of all comparisons and can add up to more than 100 %."),
+    ("Realised values",
+     "What the flight really earns: the simulator flies on from the same state once per "
+     "input, the agent steering greedily afterwards, and adds up each concern's rewards. A "
+     "warning means these realised values contradict the explanation: a reason for the choice "
+     "turns out to favour the alternative, the realised reasons (MSX+) are others, or a "
+     "near-tie is not one."),
+)
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What :func:`write_report` wrote and computed."""
+
+    path: Path
+    n_bytes: int
+    flight: Flight
+    explain: dict  # the explain report (schema xrlflight-explain/1) of the marked instants
+    data: dict  # the data embedded in the page
+    verified: bool
+    n_contradicted: int
+
+
+def preset_segments(reference_name: str) -> tuple[tuple[float, float], ...]:
+    """The preset DRX segments of a built-in scenario; () for other references."""
+    return PRESET_SEGMENTS_S.get(reference_name, ())
+
+
+def marked_instants(reference_name: str) -> tuple[float, ...]:
+    """The instants the thesis explains for a built-in scenario; () for other references."""
+    return tuple(THESIS_INSTANTS_S.get(reference_name, ()))
+
+
+# ---- plotly.js -----------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=1)
+def plotly_bundle() -> tuple[str, str]:
+    """(version, base64 of the gzip-compressed plotly.min.js) from the plotly package.
+
+    The bundle is 4.8 MB as text, too much for a 5 MB page with its data; gzip brings it to
+    about 1.4 MB and the page unpacks it with the browser's DecompressionStream.
+    """
+    try:
+        import plotly
+        from plotly.offline import get_plotlyjs
+    except ImportError as err:  # pragma: no cover - plotly is a dependency
+        raise RuntimeError(
+            "the flight report needs the plotly package (pip install plotly)"
+        ) from err
+    js = get_plotlyjs()
+    packed = gzip.compress(js.encode("utf-8"), compresslevel=9, mtime=0)
+    version = _plotlyjs_version(js) or f"bundled with plotly.py {plotly.__version__}"
+    return version, base64.b64encode(packed).decode("ascii")
+
+
+def _plotlyjs_version(js: str) -> str | None:
+    head = js[:400]
+    marker = "plotly.js v"
+    i = head.find(marker)
+    if i < 0:
+        return None
+    j = i + len(marker)
+    k = j
+    while k < len(head) and (head[k].isalnum() or head[k] in ".-"):
+        k += 1
+    return head[j:k] or None
+
+
+# ---- the data ------------------------------------------------------------------------------
+
+
+def _sig(x: float, digits: int = 6) -> float:
+    """A float rounded to `digits` significant digits (plotted series only)."""
+    x = float(x)
+    return float(f"{x:.{digits}g}") if math.isfinite(x) else 0.0
+
+
+def _colours(agent) -> dict:
+    names = tuple(agent.reward_names)
+    reward = {name: REWARD_COLOURS[i % len(REWARD_COLOURS)] for i, name in enumerate(names)}
+    q_types = ([reward[n] for n in agent.q_names] if agent.decomposed
+               else [TOTAL_COLOUR] * len(agent.q_names))
+    # The time history links each reward type to what it watches: theta_ref for theta
+    # tracking, the load-factor limits for load factor, the altitude floor for altitude.
+    return {
+        "types": q_types,
+        "total": TOTAL_COLOUR,
+        "reference": reward.get("theta tracking", REFERENCE_COLOUR),
+        "n_limit": reward.get("load factor", LIMIT_COLOUR),
+        "h_limit": reward.get("altitude", LIMIT_COLOUR),
+        "instant": INSTANT_COLOUR,
+        "cursor": "#000000",
+        "selection": "#F0E442",
+        "contradiction": "#D55E00",
+        "alarm": "#999999",
+    }
+
+
+def _verify_comparison(realised_q: np.ndarray, greedy: int, cmp: dict, q_names, options,
+                       action_names) -> dict:
+    """Realised RDX and MSX of one comparison and what in the explanation they contradict."""
+    vs = int(cmp["vs_action"])
+    real_delta = [float(x) for x in rdx(realised_q, greedy, vs)]
+    real = explain_comparison(
+        realised_q, greedy, vs,
+        equal_reward_alarm=options.equal_reward_alarm,
+        boundary_rule=options.boundary_rule,
+        rel_tol=options.alarm_rel_tol,
+        boundary_tol=options.boundary_tol,
+    )
+    reasons = []
+    if cmp["alarm"]:
+        # The explanation is "worth about the same": contradicted when the realised values
+        # are no near-tie.
+        if not real.alarm and options.equal_reward_alarm:
+            better = action_names[greedy] if sum(real_delta) > 0 else action_names[vs]
+            reasons.append(
+                f"not a near-tie in the realised values: {better} is worth "
+                f"{format_signed(abs(sum(real_delta)))} more"
+            )
+    else:
+        for i in cmp["msx_plus_idx"]:
+            if real_delta[i] <= 0:
+                reasons.append(
+                    f"{q_names[i]} favours {action_names[vs]} in the realised values "
+                    f"({format_signed(cmp['rdx'][i])} predicted, "
+                    f"{format_signed(real_delta[i])} realised)"
+                )
+        if set(real.plus) != set(cmp["msx_plus_idx"]):
+            if real.plus:
+                names = ", ".join(q_names[i] for i in real.plus)
+                reasons.append(f"MSX+ from the realised values is {{{names}}}")
+            else:
+                reasons.append(
+                    f"the realised values favour {action_names[vs]} (realised RDX sum "
+                    f"{format_signed(sum(real_delta))}), so they give no MSX+"
+                )
+    return {
+        "r": real_delta,
+        "rp": [int(i) for i in real.plus],
+        "rm": [int(i) for i in real.minus],
+        "ral": int(bool(real.alarm)),
+        "rtot": [float(x) for x in real.totals],
+        "x": reasons,
+    }
+
+
+def build_report_data(
+    agent,
+    flight: Flight,
+    *,
+    reference: str | None = None,
+    instants_s: Sequence[float] = (),
+    segments: Sequence[tuple[float, float]] = (),
+    options: ExplainOptions | None = None,
+    realised: np.ndarray | None = None,
+) -> tuple[dict, dict]:
+    """(page data, explain report of the marked instants) for a recorded flight.
+
+    realised: [n, A, C] realised Q-values (FlightVerification.realised) or None.
+    """
+    options = options or ExplainOptions()
+    n = flight.n_steps
+    q_names = list(agent.q_names)
+    action_names = list(agent.action_names)
+    all_times = [float(flight.t_s[k]) for k in range(n)]
+    full = explain_flight(agent, flight, all_times, segments=segments, options=options,
+                          reference=reference)
+    instants = (explain_flight(agent, flight, list(instants_s), segments=segments,
+                               options=options, reference=reference)
+                if instants_s else None)
+    if realised is not None:
+        realised = np.asarray(realised, dtype=np.float64)
+        if realised.shape != (n, len(action_names), len(q_names)):
+            raise ValueError(
+                f"realised Q-values of shape {realised.shape}, expected "
+                f"{(n, len(action_names), len(q_names))}"
+            )
+
+    steps = []
+    n_contradicted = 0
+    for k, inst in enumerate(full["instants"]):
+        greedy = int(inst["greedy_action"])
+        comps = []
+        for cmp in inst["comparisons"]:
+            c = {
+                "vs": int(cmp["vs_action"]),
+                "rdx": cmp["rdx"],
+                "sum": cmp["rdx_sum"],
+                "p": cmp["msx_plus_idx"],
+                "m": cmp["msx_minus_idx"],
+                "al": int(cmp["alarm"]),
+                "pref": int(cmp["preferred"]),
+                "tot": cmp["totals"],
+                "ba": cmp["boundary_added_idx"],
+                "s": cmp["sentence"],
+            }
+            if realised is not None:
+                c |= _verify_comparison(realised[k], greedy, cmp, q_names, options,
+                                        action_names)
+                n_contradicted += bool(c["x"])
+            comps.append(c)
+        steps.append({
+            "t": inst["t_s"],
+            "g": greedy,
+            "f": int(flight.action[k]),
+            "q": inst["q"],
+            "qt": inst["q_total"],
+            "c": comps,
+        })
+
+    series = {"t_s": [_sig(t, 8) for t in flight.t_s]}
+    for key, _, _ in SERIES:
+        series[key] = [_sig(v) for v in flight.physical[key]]
+    marked = [] if instants is None else [
+        {"t_requested_s": i["t_requested_s"], "t_s": i["t_s"], "step": i["step"]}
+        for i in instants["instants"]
+    ]
+    initial = marked[-1]["step"] if marked else 0
+    segs = [{k: s[k] for k in ("label", "t_start_s", "t_end_s", "first_step", "end_step",
+                               "steps", "counts", "n_comparisons", "n_alarms", "n_empty")}
+            for s in full["segments"]]
+    from xrlflight import __version__
+
+    data = {
+        "schema": SCHEMA,
+        "xrlflight_version": __version__,
+        "agent": full["agent"],
+        "reference": full["reference"],
+        "reward_names": full["reward_names"],
+        "q_names": q_names,
+        "action_names": action_names,
+        "limits": full["limits"],
+        "options": full["options"],
+        "dt_s": float(flight.dt_s),
+        "n_decisions": n,
+        "series": series,
+        "series_meta": [{"key": k, "label": lab, "unit": u} for k, lab, u in SERIES],
+        "steps": steps,
+        "instants": marked,
+        "segments": segs,
+        "initial_step": int(initial),
+        "verified": realised is not None,
+        "n_contradicted": int(n_contradicted),
+        "n_comparisons": int(sum(len(s["c"]) for s in steps)),
+        "notes": full["notes"],
+        "colours": _colours(agent),
+        "legend": [{"term": t, "text": x} for t, x in LEGEND],
+    }
+    return data, instants
+
+
+# ---- the page ------------------------------------------------------------------------------
+
+
+def _asset(name: str) -> str:
+    return resources.files("xrlflight.viewer").joinpath(name).read_text(encoding="utf-8")
+
+
+def _json_for_script(data) -> str:
+    """JSON that cannot end the <script> element it sits in."""
+    text = json.dumps(data, separators=(",", ":"), allow_nan=False, ensure_ascii=False)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def _escape(text: str) -> str:
+    return (str(text).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+            .replace('"', "&quot;"))
+
+
+def render_html(data: dict) -> str:
+    """The complete page for `data` (from :func:`build_report_data`)."""
+    version, packed = plotly_bundle()
+    title = (f"xrlflight report: {data['agent']['method']} agent on "
+             f"{data['reference']['name']}")
+    parts = {
+        "__TITLE__": _escape(title),
+        "__PLOTLY_VERSION__": _escape(version),
+        "__XRLFLIGHT_VERSION__": _escape(data["xrlflight_version"]),
+        "__STYLE__": _asset("viewer.css"),
+        "__APP__": _asset("viewer.js"),
+        "__DATA__": _json_for_script(data),
+        "__PLOTLY_GZ__": packed,
+    }
+    html = _asset("template.html")
+    # One pass, in template order, so no inserted text is scanned for placeholders again.
+    out, i = [], 0
+    while True:
+        hits = [(html.find(key, i), key) for key in parts]
+        hits = [(pos, key) for pos, key in hits if pos >= 0]
+        if not hits:
+            out.append(html[i:])
+            break
+        pos, key = min(hits)
+        out.append(html[i:pos])
+        out.append(parts[key])
+        i = pos + len(key)
+    return "".join(out)
+
+
+def _write_atomic(path: Path, text: str) -> int:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    raw = text.encode("utf-8")
+    tmp.write_bytes(raw)
+    tmp.replace(path)
+    return len(raw)
+
+
+def write_report(
+    agent,
+    reference: str,
+    out: str | Path,
+    *,
+    flight: Flight | None = None,
+    instants_s: Sequence[float] | None = None,
+    segments: Sequence[tuple[float, float]] | None = None,
+    options: ExplainOptions | None = None,
+    verify: bool = True,
+) -> ReportResult:
+    """Fly (unless `flight` is given), explain every decision and write the HTML report.
+
+    instants_s: the instants to mark (default: the thesis's for a built-in scenario).
+    segments: the preset DRX segments (default: ours for a built-in scenario, see
+    :data:`PRESET_SEGMENTS_S`). verify: add realised values by simulation.
+    """
+    if flight is None:
+        flight = fly(agent, reference)
+    name = flight.reference
+    instants_s = marked_instants(name) if instants_s is None else tuple(instants_s)
+    segments = preset_segments(name) if segments is None else tuple(segments)
+    realised = None
+    if verify:
+        from xrlflight.experiments.verify import verify_flight
+
+        realised = verify_flight(agent, flight, reference).realised
+    data, instants = build_report_data(
+        agent, flight, reference=reference, instants_s=instants_s, segments=segments,
+        options=options, realised=realised,
+    )
+    n_bytes = _write_atomic(Path(out), render_html(data))
+    return ReportResult(
+        path=Path(out), n_bytes=n_bytes, flight=flight, explain=instants, data=data,
+        verified=verify, n_contradicted=data["n_contradicted"],
+    )

@@ -1,0 +1,608 @@
+/* xrlflight flight report: displays the explanations precomputed in Python (report-data).
+ * The only computation here is the DRX of a segment, from the per-step MSX+ sets, by the rule
+ * of xrlflight.explain.drx_detail; it is checked against the preset segments on load. */
+"use strict";
+(function () {
+  const D = JSON.parse(document.getElementById("report-data").textContent);
+  const $ = (id) => document.getElementById(id);
+  const N = D.steps.length;
+  const A = D.action_names.length;
+  const C = D.q_names.length;
+  const DT = D.dt_s;
+  const STEPS_PER_S = Math.max(1, Math.round(1 / DT));
+  const COL = D.colours;
+  const PLOT_CONFIG = { displaylogo: false, responsive: true,
+    modeBarButtonsToRemove: ["lasso2d", "autoScale2d", "select2d"] };
+  const FONT = { family: "system-ui, -apple-system, 'Segoe UI', Roboto, 'DejaVu Sans', sans-serif",
+    size: 12, color: "#1a1a1a" };
+
+  let P = null; // Plotly, once unpacked
+  let cursor = Math.min(Math.max(D.initial_step | 0, 0), N - 1);
+  let segment = null; // {a, b, first, end, label}
+  let chartsDirty = false;
+  let tsShapesBase = null;
+
+  // ---- formatting: ports of xrlflight.explain.sentences -----------------------------------
+  function fmtSigned(x) {
+    if (x === 0) return "0";
+    const s = x > 0 ? "+" : "-";
+    const a = Math.abs(x);
+    if (a >= 100) return s + a.toFixed(0);
+    if (a >= 1) return s + a.toFixed(1);
+    if (a >= 1e-3) return s + String(Number(a.toPrecision(2)));
+    return s + a.toExponential(1).replace(/e([+-])(\d)$/, "e$10$2");
+  }
+  function fmtTime(t) {
+    const s = t.toFixed(2).replace(/0+$/, "").replace(/\.$/, "");
+    return s === "" || s === "-0" ? "0" : s;
+  }
+  function fmtQ(x) { return Number(x.toPrecision(5)).toString(); }
+  function fmtPct(x) { return (100 * x).toFixed(1) + " %"; }
+  function el(tag, attrs, text) {
+    const e = document.createElement(tag);
+    if (attrs) for (const [k, v] of Object.entries(attrs)) {
+      if (v === null || v === undefined) continue;
+      if (k === "class") e.className = v; else e.setAttribute(k, v);
+    }
+    if (text !== undefined && text !== null) e.textContent = text;
+    return e;
+  }
+  function swatch(colour) {
+    const s = el("span", { class: "swatch" });
+    s.style.background = colour;
+    return s;
+  }
+  function names(idx) { return idx.map((i) => D.q_names[i]); }
+  function setText(node, text) { node.textContent = text; }
+
+  // ---- DRX: xrlflight.explain.drx_detail on the stored comparisons ------------------------
+  function segmentSteps(a, b) {
+    const duration = N * DT;
+    const label = fmtG(a) + "-" + fmtG(b) + " s";
+    if (!(Number.isFinite(a) && Number.isFinite(b))) throw new Error("give both ends of the segment in seconds");
+    if (!(0 <= a && a < b)) throw new Error("segment " + label + ": need 0 <= start < end");
+    if (b > duration + 1e-9) throw new Error("segment " + label + " ends after the flight (it lasts " + fmtG(duration) + " s)");
+    const first = Math.max(0, Math.ceil(a / DT - 1e-6));
+    const end = Math.min(N, Math.ceil(b / DT - 1e-6));
+    if (end <= first) throw new Error("segment " + label + " holds no decision (decisions every " + fmtG(DT) + " s)");
+    return [first, end];
+  }
+  function fmtG(x) { return String(Number(x.toPrecision(6))); }
+  function drx(first, end) {
+    const counts = new Array(C).fill(0);
+    let nAlarms = 0, nEmpty = 0;
+    for (let k = first; k < end; k++) {
+      for (const c of D.steps[k].c) {
+        if (c.al) { nAlarms++; nEmpty++; continue; }
+        if (!c.pref) { nEmpty++; continue; }
+        for (const i of c.p) counts[i]++;
+      }
+    }
+    const nCmp = (end - first) * (A - 1);
+    return { counts, shares: counts.map((x) => (nCmp ? x / nCmp : 0)), steps: end - first,
+      n_comparisons: nCmp, n_alarms: nAlarms, n_empty: nEmpty };
+  }
+
+  // ---- the header ------------------------------------------------------------------------
+  function renderHeader() {
+    const ag = D.agent, ref = D.reference, opt = D.options;
+    $("page-title").textContent = "Why did the autopilot do that? " + ag.method + " agent on " + ref.name;
+    const parts = [
+      "agent: " + (ag.path || "(in memory)") + " (" + ag.method + ", seed " + ag.seed + ", " + ag.episodes + " episodes)",
+      "reference: " + ref.name + " (" + fmtG(ref.duration_s) + " s, " + ref.n_decisions + " decisions every " + fmtG(ref.dt_s) + " s)",
+      "equal-reward alarm " + (opt.equal_reward_alarm ? "on (" + fmtG(100 * opt.alarm_rel_tol) + " %)" : "off") +
+        ", MSX boundary rule " + (opt.boundary_rule ? "on (" + fmtG(100 * opt.boundary_tol) + " %)" : "off"),
+      D.verified
+        ? "realised values: they contradict " + D.n_contradicted + " of " + D.n_comparisons + " explanations"
+        : "realised values: not computed (--no-verify)",
+    ];
+    $("meta").textContent = parts.join(" · ");
+    const warnings = [];
+    if (!ag.decomposed) warnings.push("This agent is not decomposed: it has one Q component, 'total', so its explanations show totals only, not which reward type drives a decision.");
+    const mismatch = checkPresets();
+    if (mismatch) warnings.push(mismatch);
+    if (warnings.length) { $("banner").textContent = warnings.join(" "); $("banner").hidden = false; }
+  }
+  function checkPresets() {
+    for (const s of D.segments) {
+      const r = drx(s.first_step, s.end_step);
+      const ok = r.n_comparisons === s.n_comparisons && r.n_alarms === s.n_alarms && r.n_empty === s.n_empty &&
+        D.q_names.every((name, i) => r.counts[i] === s.counts[name]);
+      if (!ok) {
+        document.body.dataset.drxMismatch = "1";
+        return "Internal check failed: the page's DRX of segment " + s.label + " differs from the report's.";
+      }
+    }
+    return null;
+  }
+
+  // ---- the time history --------------------------------------------------------------------
+  const ROWS = [
+    { title: "θ [deg]", weight: 1.2 },
+    { title: "q [deg/s]", weight: 1 },
+    { title: "n [g]", weight: 1 },
+    { title: "h [m]", weight: 1 },
+    { title: "δe [deg]", weight: 1 },
+    { title: "γ [deg]", weight: 1 },
+  ];
+  function rowDomains(rows) {
+    const gap = 0.022, total = rows.reduce((s, r) => s + r.weight, 0);
+    const free = 1 - gap * (rows.length - 1);
+    let top = 1;
+    return rows.map((r) => { const h = free * r.weight / total; const d = [Math.max(0, top - h), top]; top -= h + gap; return d; });
+  }
+  function timeHistory() {
+    const S = D.series, t = S.t_s, lim = D.limits;
+    const rows = ROWS.slice();
+    if (D.verified || D.options.equal_reward_alarm) rows.push({ title: "flags [count]", weight: 0.55 });
+    const doms = rowDomains(rows);
+    const ax = (i) => (i === 0 ? "y" : "y" + (i + 1));
+    const line = (y, name, row, colour, dash, width, hover, unit) => ({
+      type: "scatter", mode: "lines", x: t, y, name, yaxis: ax(row), xaxis: "x",
+      line: { color: colour, dash: dash || "solid", width: width || 1.6 },
+      hovertemplate: hover ? name + ": %{y:.4g} " + unit + "<extra></extra>" : undefined,
+      hoverinfo: hover ? undefined : "skip",
+    });
+    const flat = (v) => t.map(() => v);
+    const traces = [
+      line(S.theta_deg, "θ", 0, "#000", "solid", 1.8, true, "deg"),
+      line(S.theta_ref_deg, "θ_ref (what theta tracking rewards)", 0, COL.reference, "dash", 1.8, true, "deg"),
+      line(S.q_deg_s, "q", 1, "#000", "solid", 1.6, true, "deg/s"),
+      line(S.n_g, "n", 2, "#000", "solid", 1.6, true, "g"),
+      line(flat(lim.n_min_g), "n limits " + fmtG(lim.n_min_g) + " / " + fmtG(lim.n_max_g) + " g (load factor)", 2, COL.n_limit, "dash", 1.5, false),
+      Object.assign(line(flat(lim.n_max_g), "n max", 2, COL.n_limit, "dash", 1.5, false), { showlegend: false }),
+      line(S.h_m, "h", 3, "#000", "solid", 1.6, true, "m"),
+      line(flat(lim.h_limit_m), "h limit " + fmtG(lim.h_limit_m) + " m (altitude)", 3, COL.h_limit, "dash", 1.5, false),
+      line(flat(lim.h_break_m), "rewards ×10 above " + fmtG(lim.h_break_m) + " m", 3, COL.h_limit, "dot", 1.1, false),
+      line(S.delta_e_deg, "δe", 4, "#000", "solid", 1.6, true, "deg"),
+      line(S.gamma_deg, "γ", 5, "#000", "solid", 1.6, true, "deg"),
+    ];
+    if (rows.length > ROWS.length) {
+      const tk = D.steps.map((s) => s.t);
+      traces.push({ type: "bar", x: tk, y: D.steps.map((s) => s.c.filter((c) => c.al).length),
+        name: "equal-reward alarms (of " + (A - 1) + " comparisons)", yaxis: ax(6), xaxis: "x",
+        marker: { color: COL.alarm }, hovertemplate: "alarms: %{y}<extra></extra>", width: DT });
+      if (D.verified) traces.push({ type: "bar", x: tk, y: D.steps.map((s) => s.c.filter((c) => c.x && c.x.length).length),
+        name: "contradicted by realised values", yaxis: ax(6), xaxis: "x",
+        marker: { color: COL.contradiction }, hovertemplate: "contradicted: %{y}<extra></extra>", width: DT });
+    }
+    const layout = {
+      font: FONT, margin: { l: 72, r: 16, t: 70, b: 44 }, hovermode: "x unified", dragmode: "select",
+      selectdirections: "h", showlegend: true, barmode: "overlay",
+      legend: { orientation: "h", x: 0, y: 1.0, yanchor: "bottom", font: { size: 11 } },
+      xaxis: { title: { text: "time t [s]" }, range: [0, N * DT], anchor: ax(rows.length - 1),
+        showspikes: true, spikemode: "across", spikethickness: 1, spikecolor: "#999", spikedash: "solid",
+        zeroline: false, showgrid: true, gridcolor: "#eee" },
+      shapes: [], annotations: [],
+      plot_bgcolor: "#fff", paper_bgcolor: "#fff",
+    };
+    rows.forEach((r, i) => {
+      layout["yaxis" + (i === 0 ? "" : i + 1)] = { domain: doms[i], title: { text: r.title, font: { size: 12 } },
+        anchor: "x", zeroline: false, gridcolor: "#eee", fixedrange: true, automargin: false };
+    });
+    if (rows.length > ROWS.length) layout["yaxis" + rows.length].range = [0, A - 1 + 0.2];
+    // shapes: 0 cursor, 1 selected segment, then instants and presets
+    const shapes = [
+      { type: "line", xref: "x", yref: "paper", x0: 0, x1: 0, y0: 0, y1: 1, layer: "above",
+        line: { color: COL.cursor, width: 2 }, editable: true, name: "cursor" },
+      { type: "rect", xref: "x", yref: "paper", x0: 0, x1: 0, y0: 0, y1: 1, layer: "below",
+        fillcolor: COL.selection, opacity: 0.35, line: { width: 0 }, visible: false },
+    ];
+    const annotations = [];
+    D.segments.forEach((s, j) => {
+      shapes.push({ type: "rect", xref: "x", yref: "paper", x0: s.t_start_s, x1: s.t_end_s, y0: 0, y1: 1,
+        layer: "below", fillcolor: "#999", opacity: j % 2 === 0 ? 0.10 : 0.04, line: { width: 0 } });
+      annotations.push({ xref: "x", yref: "paper", x: (s.t_start_s + s.t_end_s) / 2, y: 1.0, yanchor: "top",
+        text: s.label, showarrow: false, font: { size: 11, color: "#555" } });
+    });
+    const seen = new Set();
+    D.instants.forEach((m) => {
+      if (seen.has(m.step)) return;
+      seen.add(m.step);
+      shapes.push({ type: "line", xref: "x", yref: "paper", x0: m.t_s, x1: m.t_s, y0: 0, y1: 1, layer: "above",
+        line: { color: COL.instant, width: 2, dash: "dot" } });
+      annotations.push({ xref: "x", yref: "paper", x: m.t_s, y: 0, yanchor: "bottom", xanchor: "right", textangle: -90,
+        text: "t = " + fmtTime(m.t_s) + " s", showarrow: false, font: { size: 10, color: COL.instant } });
+    });
+    layout.shapes = shapes;
+    layout.annotations = annotations;
+    tsShapesBase = shapes;
+    return { traces, layout };
+  }
+
+  function initTimeHistory() {
+    const gd = $("ts-plot");
+    const { traces, layout } = timeHistory();
+    const config = Object.assign({}, PLOT_CONFIG, { edits: { shapePosition: false } });
+    config.modeBarButtonsToRemove = ["lasso2d", "autoScale2d"];
+    P.newPlot(gd, traces, layout, config);
+    gd.on("plotly_click", (ev) => {
+      if (!ev || !ev.points || !ev.points.length) return;
+      setCursor(stepOfTime(ev.points[0].x));
+    });
+    gd.on("plotly_selected", (ev) => {
+      if (!ev || !ev.range || !ev.range.x) return;
+      const [x0, x1] = ev.range.x;
+      // Snap the ends to the decision grid so the segment can be typed back in.
+      const a = Math.max(0, Math.round(Math.min(x0, x1) / DT) * DT);
+      const b = Math.min(N * DT, Math.round(Math.max(x0, x1) / DT) * DT);
+      P.relayout(gd, { selections: [] });
+      selectSegment(roundT(a), roundT(b), "selected on the chart");
+    });
+    gd.on("plotly_relayout", (ev) => {
+      if (ev && ev["shapes[0].x0"] !== undefined) {
+        // The cursor line was dragged: snap it to the nearest decision (our own relayout
+        // below puts it on the grid, which ends the exchange).
+        const x = (Number(ev["shapes[0].x0"]) + Number(ev["shapes[0].x1"])) / 2;
+        const k = stepOfTime(x);
+        if (k !== cursor) setCursor(k);
+        else if (Math.abs(x - D.steps[k].t) > 1e-9) scheduleCharts();
+      }
+    });
+  }
+  function roundT(x) { return Number(x.toFixed(6)); }
+  function stepOfTime(x) { return Math.min(N - 1, Math.max(0, Math.round(Number(x) / DT))); }
+
+  // ---- the decision ------------------------------------------------------------------------
+  const cards = [];
+  function buildCards() {
+    const box = $("comparisons");
+    for (let a = 0; a < A; a++) {
+      const card = el("div", { class: "card cmp", "data-testid": "comparison", "data-vs": String(a) });
+      const h = el("h3");
+      const title = el("span", { "data-testid": "cmp-title-" + a });
+      const alarm = el("span", { class: "badge alarm", "data-testid": "alarm-" + a }, "equal-reward alarm");
+      const check = el("span", { class: "badge", "data-testid": "verify-badge-" + a });
+      h.append(title, alarm, check);
+      const sentence = el("p", { class: "sentence", "data-testid": "sentence-" + a });
+      const plot = el("div", { class: "plot small", id: "rdx-plot-" + a });
+      const table = el("table", { class: "numbers", "data-testid": "rdx-table-" + a });
+      const sets = el("p");
+      const plus = el("span", { class: "set", "data-testid": "msx-plus-" + a });
+      const minus = el("span", { class: "set", "data-testid": "msx-minus-" + a });
+      sets.append("MSX+: ", plus, " · MSX−: ", minus);
+      const verify = el("div", { class: "verify", "data-testid": "verify-" + a });
+      card.append(h, sentence, plot, table, sets, verify);
+      box.append(card);
+      cards.push({ card, title, alarm, check, sentence, plot, table, plus, minus, verify, plotted: false });
+    }
+  }
+
+  function stateLine(k) {
+    const S = D.series;
+    const f = (key, digits) => Number(S[key][k]).toFixed(digits);
+    return "θ " + f("theta_deg", 2) + " deg (ref " + f("theta_ref_deg", 2) + " deg), q " + f("q_deg_s", 2) +
+      " deg/s, n " + f("n_g", 3) + " g, h " + f("h_m", 1) + " m, γ " + f("gamma_deg", 2) + " deg, δe " +
+      f("delta_e_deg", 2) + " deg";
+  }
+
+  function renderDecision() {
+    const k = cursor, st = D.steps[k], g = st.g;
+    setText($("cursor-time"), st.t.toFixed(2));
+    $("cursor-time").dataset.t = String(st.t);
+    setText($("cursor-step"), String(k));
+    setText($("decision-time"), st.t.toFixed(2));
+    const act = $("action-taken");
+    setText(act, D.action_names[g]);
+    act.dataset.action = String(g);
+    setText($("state-line"), stateLine(k));
+    const note = $("decision-note");
+    if (st.f !== g) {
+      note.textContent = "The flight took " + D.action_names[st.f] + " here (float32 argmax); the float64 totals favour " +
+        D.action_names[g] + ": the two are tied to round-off.";
+      note.hidden = false;
+    } else note.hidden = true;
+    const slider = $("cursor");
+    if (Number(slider.value) !== k) slider.value = String(k);
+    renderQTable(st);
+    const byVs = new Map(st.c.map((c) => [c.vs, c]));
+    for (let a = 0; a < A; a++) {
+      const c = byVs.get(a), card = cards[a];
+      if (!c) { card.card.hidden = true; continue; }
+      card.card.hidden = false;
+      renderComparison(card, st, c);
+    }
+    for (const b of document.querySelectorAll("#instant-buttons button")) b.classList.toggle("active", Number(b.dataset.step) === k);
+  }
+
+  function renderQTable(st) {
+    const t = $("q-table");
+    t.textContent = "";
+    const head = el("tr");
+    head.append(el("th", null, "action"));
+    D.q_names.forEach((n, i) => { const th = el("th"); th.append(swatch(COL.types[i]), n); head.append(th); });
+    if (C > 1) head.append(el("th", null, "total"));
+    const thead = el("thead"); thead.append(head); t.append(thead);
+    const body = el("tbody");
+    for (let a = 0; a < A; a++) {
+      const tr = el("tr", { class: a === st.g ? "taken" : null });
+      tr.append(el("td", null, D.action_names[a] + (a === st.g ? " (taken)" : "")));
+      for (let c = 0; c < C; c++) tr.append(el("td", { "data-testid": "q-" + a + "-" + c, "data-value": String(st.q[a][c]), title: String(st.q[a][c]) }, fmtQ(st.q[a][c])));
+      if (C > 1) tr.append(el("td", { "data-testid": "qtotal-" + a, "data-value": String(st.qt[a]) }, fmtQ(st.qt[a])));
+      body.append(tr);
+    }
+    t.append(body);
+  }
+
+  function renderComparison(card, st, c) {
+    const g = st.g, a = c.vs;
+    setText(card.title, D.action_names[g] + " vs " + D.action_names[a]);
+    card.alarm.hidden = !c.al;
+    setText(card.sentence, c.s);
+    const t = card.table;
+    t.textContent = "";
+    const head = el("tr");
+    head.append(el("th", null, "reward type"), el("th", null, "RDX"));
+    if (D.verified) head.append(el("th", null, "realised"));
+    head.append(el("th", null, "role"));
+    const thead = el("thead"); thead.append(head); t.append(thead);
+    const body = el("tbody");
+    for (let i = 0; i < C; i++) {
+      const tr = el("tr");
+      const name = el("td"); name.append(swatch(COL.types[i]), D.q_names[i]);
+      tr.append(name);
+      tr.append(el("td", { "data-testid": "rdx-" + a + "-" + i, "data-value": String(c.rdx[i]), title: String(c.rdx[i]) }, fmtSigned(c.rdx[i])));
+      if (D.verified) tr.append(el("td", { "data-testid": "rdx-real-" + a + "-" + i, "data-value": String(c.r[i]), title: String(c.r[i]) }, fmtSigned(c.r[i])));
+      let role = c.p.includes(i) ? (c.ba === i ? "MSX+ (boundary rule)" : "MSX+") : (c.m.includes(i) ? "MSX−" : "");
+      tr.append(el("td", null, role));
+      body.append(tr);
+    }
+    t.append(body);
+    const foot = el("tfoot"), fr = el("tr");
+    fr.append(el("td", null, "sum"), el("td", { "data-testid": "rdx-sum-" + a, "data-value": String(c.sum) }, fmtSigned(c.sum)));
+    if (D.verified) fr.append(el("td", { "data-testid": "rdx-real-sum-" + a }, fmtSigned(c.r.reduce((s, x) => s + x, 0))));
+    fr.append(el("td", null, ""));
+    foot.append(fr); t.append(foot);
+    setText(card.plus, c.p.length ? names(c.p).join(", ") : "none");
+    setText(card.minus, c.m.length ? names(c.m).join(", ") : "none");
+    const v = card.verify;
+    v.textContent = "";
+    v.className = "verify";
+    if (!D.verified) {
+      card.check.hidden = true;
+    } else {
+      card.check.hidden = false;
+      if (c.x.length) {
+        card.check.className = "badge warn"; card.check.textContent = "contradicted by realised values";
+        v.classList.add("warn");
+        v.append("The realised values contradict this explanation:");
+        const ul = el("ul");
+        for (const r of c.x) ul.append(el("li", null, r));
+        v.append(ul);
+      } else {
+        card.check.className = "badge ok"; card.check.textContent = "realised values agree";
+        v.append("Realised MSX+: " + (c.rp.length ? names(c.rp).join(", ") : "none") + (c.ral ? " (realised values: a near-tie)" : "") + ".");
+      }
+    }
+    card.card.dataset.contradicted = D.verified && c.x.length ? "1" : "0";
+  }
+
+  function qBarsFigure(st) {
+    const labels = D.action_names.map((n, a) => (a === st.g ? n + " (taken)" : n));
+    const traces = D.q_names.map((n, c) => ({ type: "bar", name: n, x: labels, y: st.q.map((r) => r[c]),
+      marker: { color: COL.types[c] }, hovertemplate: n + ": %{y:.5g}<extra></extra>" }));
+    if (C > 1) traces.push({ type: "scatter", mode: "markers", name: "total", x: labels, y: st.qt,
+      marker: { symbol: "line-ew-open", size: 46, line: { width: 3, color: COL.total }, color: COL.total },
+      hovertemplate: "total: %{y:.5g}<extra></extra>" });
+    const layout = { font: FONT, margin: { l: 62, r: 8, t: 8, b: 40 }, barmode: "group", showlegend: true,
+      legend: { orientation: "h", y: -0.18, font: { size: 11 } },
+      yaxis: { title: { text: "expected return Q [-]" }, zeroline: true, zerolinecolor: "#444", gridcolor: "#eee" },
+      xaxis: { title: { text: "" }, fixedrange: true }, hovermode: "closest" };
+    layout.yaxis.fixedrange = true;
+    return { traces, layout };
+  }
+
+  function rdxFigure(st, c) {
+    const x = D.q_names;
+    const lineW = x.map((_, i) => (c.p.includes(i) ? 3 : 0));
+    const text = x.map((_, i) => (c.p.includes(i) ? "MSX+" : c.m.includes(i) ? "MSX−" : ""));
+    const traces = [{ type: "bar", name: "predicted RDX", x, y: c.rdx, text, textposition: "outside",
+      marker: { color: COL.types, line: { color: "#000", width: lineW } },
+      hovertemplate: "%{x}: %{y:.4g} (predicted)<extra></extra>", cliponaxis: false }];
+    if (D.verified) traces.push({ type: "bar", name: "realised RDX", x, y: c.r,
+      marker: { color: "#fff", line: { color: COL.types, width: 1.5 }, pattern: { shape: "/", fgcolor: COL.types, solidity: 0.45 } },
+      hovertemplate: "%{x}: %{y:.4g} (realised)<extra></extra>" });
+    const layout = { font: FONT, margin: { l: 62, r: 8, t: 14, b: 40 }, barmode: "group", showlegend: D.verified,
+      legend: { orientation: "h", y: -0.2, font: { size: 11 } },
+      yaxis: { title: { text: "RDX ΔQ [-] (" + D.action_names[st.g] + " − " + D.action_names[c.vs] + ")" }, zeroline: true,
+        zerolinecolor: "#444", gridcolor: "#eee", fixedrange: true, automargin: true },
+      xaxis: { fixedrange: true }, hovermode: "closest" };
+    return { traces, layout };
+  }
+
+  function drxFigure() {
+    const groups = D.segments.map((s) => ({ label: s.label + " " + fmtG(s.t_start_s) + "–" + fmtG(s.t_end_s) + " s", r: drx(s.first_step, s.end_step) }));
+    if (segment) groups.push({ label: "selected " + fmtG(segment.a) + "–" + fmtG(segment.b) + " s", r: segment.r });
+    const traces = D.q_names.map((n, c) => ({ type: "bar", name: n, x: groups.map((g) => g.label), y: groups.map((g) => g.r.counts[c]),
+      text: groups.map((g) => fmtPct(g.r.shares[c])), textposition: "outside", cliponaxis: false,
+      marker: { color: COL.types[c] }, hovertemplate: n + ": %{y} comparisons (%{text})<extra></extra>" }));
+    const layout = { font: FONT, margin: { l: 62, r: 8, t: 16, b: 40 }, barmode: "group", showlegend: true,
+      legend: { orientation: "h", y: -0.2, font: { size: 11 } },
+      yaxis: { title: { text: "comparisons with the type in MSX+ [count]" }, gridcolor: "#eee", fixedrange: true, rangemode: "tozero" },
+      xaxis: { fixedrange: true }, hovermode: "closest" };
+    return { traces, layout };
+  }
+
+  function drawCharts() {
+    chartsDirty = false;
+    if (!P) return;
+    const st = D.steps[cursor];
+    const gd = $("ts-plot");
+    const x = st.t;
+    const upd = { "shapes[0].x0": x, "shapes[0].x1": x };
+    if (segment) Object.assign(upd, { "shapes[1].x0": segment.a, "shapes[1].x1": segment.b, "shapes[1].visible": true });
+    else upd["shapes[1].visible"] = false;
+    P.relayout(gd, upd);
+    const q = qBarsFigure(st);
+    P.react($("qbars-plot"), q.traces, q.layout, PLOT_CONFIG);
+    const byVs = new Map(st.c.map((c) => [c.vs, c]));
+    for (let a = 0; a < A; a++) {
+      const c = byVs.get(a);
+      if (!c) continue;
+      const f = rdxFigure(st, c);
+      P.react(cards[a].plot, f.traces, f.layout, PLOT_CONFIG);
+    }
+    const d = drxFigure();
+    P.react($("drx-plot"), d.traces, d.layout, PLOT_CONFIG);
+  }
+  function scheduleCharts() {
+    if (chartsDirty) return;
+    chartsDirty = true;
+    requestAnimationFrame(drawCharts);
+  }
+
+  function setCursor(k) {
+    k = Math.min(N - 1, Math.max(0, k | 0));
+    const moved = k !== cursor;
+    cursor = k;
+    renderDecision();
+    if (moved) scheduleCharts();
+  }
+
+  // ---- segments ------------------------------------------------------------------------------
+  function selectSegment(a, b, how) {
+    const err = $("seg-error");
+    let first, end;
+    try { [first, end] = segmentSteps(a, b); }
+    catch (e) { err.textContent = e.message; return false; }
+    err.textContent = "";
+    segment = { a, b, first, end, how, r: drx(first, end) };
+    $("seg-start").value = String(a);
+    $("seg-end").value = String(b);
+    renderSegment();
+    scheduleCharts();
+    return true;
+  }
+  function renderSegment() {
+    const s = segment, r = s.r;
+    const range = $("drx-range");
+    range.textContent = fmtG(s.a) + "–" + fmtG(s.b) + " s (decisions " + s.first + "–" + (s.end - 1) + ", " + s.how + ")";
+    range.dataset.tStart = String(s.a);
+    range.dataset.tEnd = String(s.b);
+    const t = $("drx-table");
+    t.textContent = "";
+    const head = el("tr");
+    head.append(el("th", null, "reward type"), el("th", null, "in MSX+ [count]"), el("th", null, "share"));
+    const thead = el("thead"); thead.append(head); t.append(thead);
+    const body = el("tbody");
+    D.q_names.forEach((n, i) => {
+      const tr = el("tr");
+      const name = el("td"); name.append(swatch(COL.types[i]), n);
+      tr.append(name, el("td", { "data-testid": "drx-count-" + i, "data-type": n }, String(r.counts[i])),
+        el("td", { "data-testid": "drx-share-" + i }, fmtPct(r.shares[i])));
+      body.append(tr);
+    });
+    t.append(body);
+    const foot = el("tfoot");
+    for (const [label, id, v] of [["decisions", "drx-steps", r.steps], ["comparisons", "drx-comparisons", r.n_comparisons],
+      ["equal-reward alarms (no count)", "drx-alarms", r.n_alarms], ["comparisons adding no count", "drx-empty", r.n_empty]]) {
+      const tr = el("tr");
+      tr.append(el("td", null, label), el("td", { "data-testid": id }, String(v)), el("td", null, ""));
+      foot.append(tr);
+    }
+    t.append(foot);
+    let best = -1, bi = -1;
+    r.counts.forEach((x, i) => { if (x > best) { best = x; bi = i; } });
+    $("drx-sentence").textContent = best > 0
+      ? "From " + fmtG(s.a) + " s to " + fmtG(s.b) + " s, " + D.q_names[bi] + " was most often among the deciding reasons (" +
+        best + " of " + r.n_comparisons + " comparisons, " + fmtPct(r.shares[bi]) + ")."
+      : "From " + fmtG(s.a) + " s to " + fmtG(s.b) + " s, no reward type decided a comparison (all near-ties or ties).";
+    for (const b of document.querySelectorAll("#preset-buttons button"))
+      b.classList.toggle("active", Number(b.dataset.a) === s.a && Number(b.dataset.b) === s.b);
+  }
+
+  // ---- controls ------------------------------------------------------------------------------
+  function buildControls() {
+    const slider = $("cursor");
+    slider.max = String(N - 1);
+    slider.value = String(cursor);
+    slider.addEventListener("input", () => setCursor(Number(slider.value)));
+    $("step-back").addEventListener("click", () => setCursor(cursor - 1));
+    $("step-fwd").addEventListener("click", () => setCursor(cursor + 1));
+    const ib = $("instant-buttons");
+    if (D.instants.length) ib.append(el("span", { class: "muted" }, "explained in the thesis:"));
+    D.instants.forEach((m) => {
+      const b = el("button", { type: "button", "data-step": String(m.step), "data-testid": "instant-" + fmtTime(m.t_s) }, fmtTime(m.t_s) + " s");
+      b.addEventListener("click", () => setCursor(m.step));
+      ib.append(b);
+    });
+    const pb = $("preset-buttons");
+    const presets = D.segments.map((s) => ({ label: s.label, a: s.t_start_s, b: s.t_end_s }));
+    presets.push({ label: "whole flight", a: 0, b: roundT(N * DT) });
+    presets.forEach((s) => {
+      const b = el("button", { type: "button", "data-a": String(s.a), "data-b": String(s.b), "data-testid": "preset-" + s.label.replace(/\s+/g, "-") },
+        s.label + (s.label === "whole flight" ? "" : " " + fmtG(s.a) + "–" + fmtG(s.b) + " s"));
+      b.addEventListener("click", () => selectSegment(s.a, s.b, s.label === "whole flight" ? "the whole flight" : "preset segment " + s.label));
+      pb.append(b);
+    });
+    const apply = () => selectSegment(Number($("seg-start").value === "" ? NaN : $("seg-start").value),
+      Number($("seg-end").value === "" ? NaN : $("seg-end").value), "typed in");
+    $("seg-apply").addEventListener("click", apply);
+    for (const id of ["seg-start", "seg-end"]) $(id).addEventListener("keydown", (e) => { if (e.key === "Enter") apply(); });
+    document.addEventListener("keydown", onKey);
+  }
+  function onKey(e) {
+    const tg = e.target, tag = (tg && tg.tagName || "").toLowerCase();
+    if ((tag === "input" && tg.type !== "range") || tag === "textarea" || tag === "select" || (tg && tg.isContentEditable)) return;
+    if (e.altKey || e.ctrlKey || e.metaKey) return;
+    let k = null;
+    switch (e.key) {
+      case "ArrowRight": k = cursor + (e.shiftKey ? STEPS_PER_S : 1); break;
+      case "ArrowLeft": k = cursor - (e.shiftKey ? STEPS_PER_S : 1); break;
+      case "PageDown": k = cursor + STEPS_PER_S; break;
+      case "PageUp": k = cursor - STEPS_PER_S; break;
+      case "Home": k = 0; break;
+      case "End": k = N - 1; break;
+      default: return;
+    }
+    e.preventDefault();
+    setCursor(k);
+  }
+
+  function renderLegend() {
+    const dl = $("legend");
+    for (const item of D.legend) { dl.append(el("dt", null, item.term), el("dd", null, item.text)); }
+    const key = $("colour-key");
+    key.append(el("span", { class: "muted" }, "Colours, one per reward type everywhere (Okabe-Ito, colour-blind safe):"));
+    D.q_names.forEach((n, i) => { const s = el("span"); s.append(swatch(COL.types[i]), n); key.append(s); });
+    const inst = el("span"); inst.append(swatch(COL.instant), "instants the thesis explains (dotted)"); key.append(inst);
+    const sel = el("span"); sel.append(swatch(COL.selection), "selected segment"); key.append(sel);
+    if (D.verified) { const x = el("span"); x.append(swatch(COL.contradiction), "contradicted by realised values"); key.append(x); }
+  }
+
+  // ---- start ----------------------------------------------------------------------------------
+  async function loadPlotly() {
+    if (window.Plotly) return window.Plotly;
+    if (typeof DecompressionStream === "undefined") throw new Error("this browser cannot unpack the embedded chart library (it needs DecompressionStream: Chrome 80, Firefox 113, Safari 16.4 or newer)");
+    const b64 = document.getElementById("plotly-gz").textContent.trim();
+    const bin = atob(b64);
+    const bytes = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+    const text = await new Response(stream).text();
+    (0, eval)(text); // defines window.Plotly
+    return window.Plotly;
+  }
+
+  function start() {
+    renderHeader();
+    buildCards();
+    buildControls();
+    renderLegend();
+    renderDecision();
+    const presetIndex = D.segments.findIndex((s) => s.first_step <= cursor && cursor < s.end_step);
+    if (presetIndex >= 0) { const s = D.segments[presetIndex]; selectSegment(s.t_start_s, s.t_end_s, "preset segment " + s.label); }
+    else selectSegment(0, roundT(N * DT), "the whole flight");
+    loadPlotly().then((plotly) => {
+      P = plotly;
+      initTimeHistory();
+      drawCharts();
+      document.body.dataset.charts = "1";
+    }).catch((err) => {
+      const b = $("banner");
+      b.textContent = "The charts could not be drawn: " + err.message + ". The numbers and sentences below are complete.";
+      b.hidden = false;
+    }).finally(() => { document.body.dataset.ready = "1"; });
+  }
+  start();
+})();

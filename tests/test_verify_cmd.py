@@ -1,0 +1,84 @@
+"""`xrlflight verify` end to end on a small real agent."""
+
+import json
+
+import numpy as np
+import pytest
+
+from xrlflight.cli import main
+from xrlflight.experiments.agent_file import load_agent
+from xrlflight.experiments.flight import fly
+from xrlflight.experiments.verify import verify_flight
+from xrlflight.experiments.verify_report import comparisons, summarise
+
+
+@pytest.fixture(scope="module")
+def verified(tiny_agent_path):
+    agent = load_agent(tiny_agent_path)
+    flight = fly(agent, "scenario-1")
+    return agent, flight, verify_flight(agent, flight, "scenario-1")
+
+
+def test_greedy_values_from_the_flight_equal_rolled_out_values(verified):
+    """verify_flight gets the greedy action's values from the recorded flight by a backward
+    recursion; rolling those (state, action) pairs out explicitly must give the same."""
+    import jax.numpy as jnp
+
+    from xrlflight.envs import citation
+    from xrlflight.experiments.verify import realised_q
+
+    agent, flight, v = verified
+    env = citation.make_citation_env(agent.config.citation, "scenario-1")
+    steps = np.array([0, 1, 250, 598, 599])
+    states = citation.CitationState(
+        x=jnp.asarray(flight.x[steps]),
+        delta_e_rad=jnp.asarray(flight.delta_e_rad[steps]),
+        step=jnp.asarray(steps, jnp.int32),
+        profile=jnp.zeros(steps.size, jnp.int32),
+    )
+    rolled = realised_q(env, agent.params, states, flight.action[steps], 0.99, 600)
+    np.testing.assert_allclose(
+        v.realised[steps, flight.action[steps]], rolled, rtol=1e-4, atol=1e-3
+    )
+
+
+def test_summary_definitions(verified):
+    _, _, v = verified
+    s = summarise(v)
+    steps, alts, d_pred, _ = comparisons(v.predicted, v.greedy)
+    assert s["n_comparisons"] == 2 * v.predicted.shape[0] == steps.size
+    err = np.abs(v.predicted[..., 0] - v.realised[..., 0])
+    assert s["per_type"]["theta tracking"]["q_abs_error_mean"] == pytest.approx(err.mean())
+    assert s["per_type"]["theta tracking"]["q_abs_error_max"] == pytest.approx(err.max())
+    best = v.realised.sum(-1).argmax(-1)
+    assert s["greedy_is_best_realised_share"] == pytest.approx(np.mean(best == v.greedy))
+    for item in s["contradicted"]:
+        assert item["action"] != item["vs_action"] and item["why"]
+
+
+def test_verify_command_json_and_figures(tiny_agent_path, tmp_path, capsys):
+    assert (
+        main(
+            [
+                "verify",
+                "--agent",
+                str(tiny_agent_path),
+                "--reference",
+                "scenario-2",
+                "--json",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    s = json.loads(capsys.readouterr().out)
+    assert s["schema"] == "xrlflight-verify/1" and s["n_decisions"] == 600
+    assert set(s["per_type"]) == {"theta tracking", "load factor", "altitude"}
+    for name in ("verify_scatter.png", "verify_error_over_time.png"):
+        assert (tmp_path / name).stat().st_size > 5000
+
+
+def test_verify_missing_agent(tmp_path, capsys):
+    assert main(["verify", "--agent", str(tmp_path / "none.npz")]) == 2
+    assert "no such file" in capsys.readouterr().err

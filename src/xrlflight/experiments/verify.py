@@ -23,7 +23,6 @@ import numpy as np
 from xrlflight.agents import networks
 from xrlflight.envs.core import FunctionalEnv
 
-
 N_GROUPS = 8  # rollouts grouped by length: less masked work, few compiled shapes
 
 

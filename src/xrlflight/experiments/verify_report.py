@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from xrlflight.explain import comparison_scale, msx_masks
 from xrlflight.experiments.verify import FlightVerification
+from xrlflight.explain import comparison_scale, msx_masks
 
 SCHEMA = "xrlflight-verify/1"
 

@@ -82,3 +82,42 @@ def test_verify_command_json_and_figures(tiny_agent_path, tmp_path, capsys):
 def test_verify_missing_agent(tmp_path, capsys):
     assert main(["verify", "--agent", str(tmp_path / "none.npz")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_explain_shows_realised_rdx_beside_predicted(tiny_agent_path, capsys):
+    assert (
+        main(
+            [
+                "explain",
+                "--agent",
+                str(tiny_agent_path),
+                "--reference",
+                "scenario-2",
+                "--at",
+                "20.6",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    report = json.loads(capsys.readouterr().out)
+    assert report["verified"] is True
+    agent = load_agent(tiny_agent_path)
+    flight = fly(agent, "scenario-2")
+    v = verify_flight(agent, flight, "scenario-2")
+    inst = report["instants"][0]
+    k, g = inst["step"], inst["greedy_action"]
+    for c in inst["comparisons"]:
+        want = v.realised[k, g] - v.realised[k, c["vs_action"]]
+        np.testing.assert_allclose(c["rdx_realised"], want, rtol=1e-6, atol=1e-9)
+        assert isinstance(c["contradicted"], bool)
+        assert (c["contradiction"] is None) == (not c["contradicted"])
+    assert (
+        main(["explain", "--agent", str(tiny_agent_path), "--at", "20.6", "--json", "--no-verify"])
+        == 0
+    )
+    report = json.loads(capsys.readouterr().out)
+    assert (
+        report["verified"] is False
+        and "rdx_realised" not in report["instants"][0]["comparisons"][0]
+    )

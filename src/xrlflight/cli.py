@@ -10,7 +10,9 @@ from pathlib import Path
 DEFAULT_MODEL_OUT = Path("results/model")
 SINGLE_THREAD_COMMANDS = ("train", "study", "sweep", "cliffworld")
 # Subcommands kept in their own modules (xrlflight.commands.<name>.add_parser).
-COMMAND_MODULES: tuple[str, ...] = ("explain_cmd", "verify_cmd")
+COMMAND_MODULES: tuple[str, ...] = (
+    "explain_cmd", "verify_cmd", "study_cmd", "cliffworld_cmd", "report_cmd", "demo_cmd",
+)
 
 
 def _cmd_model(args: argparse.Namespace) -> int:

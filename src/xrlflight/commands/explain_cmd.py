@@ -49,6 +49,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="switch off the equal-reward alarm (thesis modification 1)")
     p.add_argument("--no-boundary-rule", action="store_true",
                    help="switch off the 3 %% MSX boundary rule (thesis modification 2)")
+    p.add_argument("--no-verify", action="store_true",
+                   help="skip the realised values (simulated rollouts from each explained "
+                        "state, about a second) shown beside the predicted RDX")
     p.add_argument("--alarm-tol", type=float, default=None, metavar="FRACTION",
                    help="the alarm's relative tolerance (default 0.01: 1 %% of the "
                         "comparison's size)")
@@ -104,8 +107,13 @@ def run(args: argparse.Namespace) -> int:
     flight = fly(agent, args.reference)
     if times is None:
         times = er.default_times(flight.reference)
+    verification = None
+    if not args.no_verify and agent.config.env == "citation":
+        from xrlflight.experiments.verify import verify_flight
+
+        verification = verify_flight(agent, flight, args.reference)
     report = er.explain_flight(agent, flight, times, segments=segments, vs=vs, options=options,
-                               reference=args.reference)
+                               reference=args.reference, verification=verification)
     if args.out:
         from xrlflight.experiments.explain_figures import write_figures
 

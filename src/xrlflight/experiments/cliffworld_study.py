@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import json
 import math
@@ -143,6 +144,7 @@ class MethodResult:
     q_under: np.ndarray  # [R, 4, 5, 4, 6] at StudyConfig.undertrained_episode
     training_time_s: float  # inside the compiled training calls (compilation included)
     wall_time_s: float  # the whole method: training, evaluations, host work
+    cpu_time_s: float  # process CPU time of the whole method (robust to a shared core)
 
 
 # ---- compiled pieces ---------------------------------------------------------------------
@@ -183,6 +185,11 @@ def make_evaluator(env, n_episodes: int, seed: int):
     return evaluate, cells
 
 
+@functools.lru_cache(maxsize=4)
+def _evaluator(n_episodes: int, seed: int):
+    return make_evaluator(cw.make_cliffworld(), n_episodes, seed)
+
+
 _OBS_ALL = jnp.eye(cw.NUM_CELLS, dtype=jnp.float32)
 
 
@@ -209,10 +216,8 @@ def train_method(
     """Train every run of one method with evaluations between chunks (see module docstring)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    t_method = time.perf_counter()
-    env = cw.make_cliffworld()
-    agent = preset(f"cliffworld-{method}").agent
-    trainer = trainer_mod.make_trainer(env, agent, chunk_episodes=cfg.eval_every)
+    t_method, c_method = time.perf_counter(), time.process_time()
+    trainer = _trainer(method, cfg.eval_every)
     n_chunks = cfg.episodes // cfg.eval_every
     under_chunk = cfg.undertrained_episode // cfg.eval_every
     train_time = 0.0
@@ -262,6 +267,17 @@ def train_method(
         q_under=out["q_under"],
         training_time_s=train_time,
         wall_time_s=time.perf_counter() - t_method,
+        cpu_time_s=time.process_time() - c_method,
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _trainer(method: str, chunk_episodes: int) -> trainer_mod.Trainer:
+    """One compiled trainer per (method, chunk) and process, so that repeated studies (tests)
+    compile once."""
+    env = cw.make_cliffworld()
+    return trainer_mod.make_trainer(
+        env, preset(f"cliffworld-{method}").agent, chunk_episodes=chunk_episodes
     )
 
 
@@ -372,7 +388,8 @@ def convergence_episode(episodes, scores, optimum: float, tol: float) -> int | N
 
 def evaluation_optimum(start_cells: np.ndarray) -> float:
     """Mean undiscounted optimal return over the evaluation start cells (the score's ceiling)."""
-    v = np.nanmax(exact_q(1.0).sum(-1), axis=-1)  # [4, 5]
+    q = exact_q(1.0).sum(-1)  # [4, 5, 4], NaN on grey cells
+    v = np.where(np.isnan(q), -np.inf, q).max(axis=-1)
     return float(np.mean([v[r, c] for r, c in start_cells]))
 
 
@@ -446,9 +463,8 @@ def run_study(
 ) -> dict:
     """Run the study, write summary.json (+ curves.csv and figures) to out_dir, return it."""
     cfg = cfg or StudyConfig()
-    t0 = time.perf_counter()
-    env = cw.make_cliffworld()
-    evaluate, starts = make_evaluator(env, cfg.eval_episodes, cfg.eval_seed)
+    t0, c0 = time.perf_counter(), time.process_time()
+    evaluate, starts = _evaluator(cfg.eval_episodes, cfg.eval_seed)
     results = {m: train_method(m, cfg, evaluate, log) for m in cfg.methods}
     summary = summarise(cfg, results, starts)
     if out_dir is not None:
@@ -460,6 +476,7 @@ def run_study(
             paths += write_figures(results, summary, out)
         summary["files"] = [p.name for p in paths] + ["summary.json"]
     summary["wall_time_s"] = round(time.perf_counter() - t0, 2)
+    summary["cpu_time_s"] = round(time.process_time() - c0, 2)
     if out_dir is not None:
         _write_text(Path(out_dir) / "summary.json", json.dumps(summary, indent=1) + "\n")
     return summary
@@ -485,6 +502,7 @@ def summarise(cfg: StudyConfig, results: dict[str, MethodResult], starts: np.nda
             "seeds": res.seeds,
             "wall_time_s": round(res.wall_time_s, 2),
             "training_time_s": round(res.training_time_s, 2),
+            "cpu_time_s": round(res.cpu_time_s, 2),
             "env_steps": [int(x) for x in res.env_steps],
             "policy": {
                 "consensus": policy_names(_consensus(policies)),
@@ -596,6 +614,38 @@ def curves_csv(results: dict[str, MethodResult], window: int) -> str:
     return buf.getvalue()
 
 
+def json_report(summary: dict) -> dict:
+    """What `xrlflight cliffworld --json` prints: per method the greedy policy per cell, the
+    learned Q_c at the four states, the largest Q errors, convergence and the wall time."""
+    keys = (
+        "label",
+        "seeds",
+        "policy",
+        "q_four_states",
+        "q_error_greedy",
+        "q_error_four_states",
+        "convergence_episode",
+        "convergence_episode_runs",
+        "every_run_optimal_from",
+        "final_evaluation_gap",
+        "wall_time_s",
+        "training_time_s",
+        "cpu_time_s",
+    )
+    return {
+        "schema": summary["schema"],
+        "protocol": summary["protocol"],
+        "evaluation_optimum": summary["evaluation"]["optimum"],
+        "convergence_definition": summary["evaluation"]["convergence_definition"],
+        "exact_q_four_states": summary["exact"]["q_four_states"],
+        "methods": {m: {k: v[k] for k in keys if k in v} for m, v in summary["methods"].items()},
+        "claims": summary["claims"],
+        "training_time_s": summary["training_time_s"],
+        "wall_time_s": summary.get("wall_time_s"),
+        "cpu_time_s": summary.get("cpu_time_s"),
+    }
+
+
 def format_summary(summary: dict) -> str:
     """The study's headline numbers as text."""
     lines = []
@@ -623,7 +673,8 @@ def format_summary(summary: dict) -> str:
             f"{m['evaluation']['mean_score'][-1]:+.3f} (optimum {opt:+.3f})"
         )
         lines.append(
-            f"  wall time {m['wall_time_s']:.1f} s (training {m['training_time_s']:.1f} s)"
+            f"  wall time {m['wall_time_s']:.1f} s (inside the training calls "
+            f"{m['training_time_s']:.1f} s; CPU time {m['cpu_time_s']:.1f} s)"
         )
     c = summary.get("claims") or {}
     if c:
@@ -649,7 +700,8 @@ def format_summary(summary: dict) -> str:
         )
     lines.append(
         f"training {summary['training_time_s']:.1f} s; whole study "
-        f"{summary.get('wall_time_s', float('nan')):.1f} s"
+        f"{summary.get('wall_time_s', float('nan')):.1f} s wall, "
+        f"{summary.get('cpu_time_s', float('nan')):.1f} s CPU"
     )
     return "\n".join(lines)
 
@@ -658,6 +710,7 @@ def format_summary(summary: dict) -> str:
 
 
 ALARM_COLOUR = "#D55E00"
+LOSS_SMOOTHING = 25  # episodes averaged in the per-network loss curves
 
 
 def write_figures(results: dict[str, MethodResult], summary: dict, out: Path) -> list[Path]:
@@ -762,23 +815,36 @@ def plot_loss(res: MethodResult, path: Path) -> Path:
     loss = res.loss.mean(0)  # [E, C]
     ep = np.arange(1, loss.shape[0] + 1)
     fig, ax = plt.subplots(figsize=(8, 4))
-    for c, name in enumerate(TYPES):
-        y = np.where(loss[:, c] > 0, loss[:, c], np.nan)
-        ax.plot(ep, y, color=REWARD_COLOURS[c], lw=0.6, alpha=0.8, label=f"{name} network")
     total = loss.sum(-1)
     ax.plot(
         ep,
         np.where(total > 0, total, np.nan),
-        color=TOTAL_COLOUR,
-        lw=1.2,
-        label="sum of the 6 networks",
+        color="#999999",
+        lw=0.5,
+        label="sum of the 6 networks, per episode",
     )
+    ax.plot(
+        ep,
+        _positive(moving_average(total, LOSS_SMOOTHING)),
+        color=TOTAL_COLOUR,
+        lw=1.3,
+        label=f"sum, mean over {LOSS_SMOOTHING} episodes",
+    )
+    for c, name in enumerate(TYPES):
+        y = _positive(moving_average(loss[:, c], LOSS_SMOOTHING))
+        ax.plot(
+            ep,
+            y,
+            color=REWARD_COLOURS[c],
+            lw=0.9,
+            label=f"{name} network (mean over {LOSS_SMOOTHING})",
+        )
     ax.set_yscale("log")
     ax.set_xlabel("training episode")
     ax.set_ylabel("SmoothL1 loss (mean per update) [-]")
     ax.set_title(f"{METHOD_LABELS[res.method]}: loss (mean of {len(res.loss)} runs)")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="upper right", fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=7)
     return save_figure(fig, path)
 
 
@@ -920,99 +986,72 @@ def plot_state(expl: dict, state, path: Path, title: str) -> Path:
 
     plt = _plt()
     comps = expl["comparisons"]
-    fig = plt.figure(figsize=(13, 3.1 * (1 + len(comps))))
+    fig = plt.figure(figsize=(10.5, 2.7 * (1 + len(comps))))
     grid = fig.add_gridspec(1 + len(comps), 3)
     ax = fig.add_subplot(grid[0, :])
     q = np.asarray(expl["q"])
+    tot = np.asarray(expl["totals"])
     width = 0.8 / len(TYPES)
     x = np.arange(len(ACTIONS))
     for c, name in enumerate(TYPES):
-        ax.bar(
-            x - 0.4 + width * (c + 0.5),
-            q[:, c],
-            width,
-            color=REWARD_COLOURS[c],
-            label=name,
-            edgecolor="white",
-            lw=0.4,
-        )
-    ax.hlines(
-        np.asarray(expl["totals"]), x - 0.42, x + 0.42, color=TOTAL_COLOUR, lw=2.0, label="total"
-    )
-    for xi, t in zip(x, expl["totals"], strict=True):
-        ax.annotate(
-            f"total {t:+.2f}",
-            (xi, max(q[xi].max(), t)),
-            xytext=(0, 4),
-            textcoords="offset points",
-            ha="center",
-            fontsize=7,
-        )
+        offset = x - 0.4 + width * (c + 0.5)
+        ax.bar(offset, q[:, c], width, color=REWARD_COLOURS[c], label=name, lw=0)
+    ax.hlines(tot, x - 0.42, x + 0.42, color=TOTAL_COLOUR, lw=2.0, label="total")
+    top = max(1.0, float(np.abs(q).max()))
+    for xi, t in zip(x, tot, strict=True):
+        ax.text(xi, 1.12 * top, f"total {t:+.3f}", ha="center", va="bottom", fontsize=7)
+    ax.set_ylim(-1.15 * top, 1.3 * top)
     ax.axhline(0, color="#333333", lw=0.8)
     ax.set_xticks(x)
-    ax.set_xticklabels([f"{a}\n(greedy)" if a == expl["greedy"] else a for a in ACTIONS])
-    ax.set_ylabel(r"$Q_c(s, a)$ [-]")
-    ax.set_title(f"Q-value bars at state {state}: {title}", fontsize=10)
+    ax.set_xticklabels([f"{a} (greedy)" if a == expl["greedy"] else a for a in ACTIONS])
+    ax.set_xlabel("action", fontsize=8)
+    ax.set_ylabel(r"$Q_c(s, a)$ [-]", fontsize=8)
+    ax.set_title(f"State {state}, Q-value bars: {title}", fontsize=9)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
     xt = np.arange(len(TYPES))
     for row, cmp in enumerate(comps, start=1):
         delta = np.asarray(cmp["rdx"])
-        lim = max(1.0, float(np.abs(delta).max())) * 1.35
+        lim = max(1.0, float(np.abs(delta).max())) * 1.3
+        pair = f"{cmp['a1']} vs {cmp['a2']}"
         ax = fig.add_subplot(grid[row, 0])
         ax.bar(xt, delta, 0.6, color=REWARD_COLOURS, edgecolor="black", lw=0.5)
         _bar_labels(ax, xt, delta)
-        pair = f"{cmp['a1']} vs {cmp['a2']}"
+        a, b = cmp["totals"]
         if cmp["alarm"]:
-            a, b = cmp["totals"]
-            ax.text(
-                0.5,
-                0.97,
-                f"EQUAL-REWARD ALARM\ntotals {a:+.3f} and {b:+.3f}",
-                transform=ax.transAxes,
-                ha="center",
-                va="top",
-                fontsize=7.5,
-                color=ALARM_COLOUR,
-                fontweight="bold",
-                bbox=dict(boxstyle="round", fc="white", ec=ALARM_COLOUR),
-            )
-        ax.set_title(f"RDX {pair} (sum {sum(delta):+.3f})", fontsize=9)
-        ax.set_ylabel(r"$\Delta_c$ in favour of " + cmp["a1"] + " [-]", fontsize=8)
+            head, colour = f"EQUAL-REWARD ALARM (totals {a:+.3f}, {b:+.3f})", ALARM_COLOUR
+        else:
+            head, colour = f"no alarm (totals {a:+.3f}, {b:+.3f})", "black"
+        ax.set_title(f"RDX {pair}, sum {a - b:+.3f}\n{head}", fontsize=8, color=colour)
+        ax.set_ylabel(r"$\Delta_c$ for " + cmp["a1"] + " [-]", fontsize=8)
         _type_axis(ax, xt, lim)
+        minus = [TYPES.index(n) for n in cmp["msx_minus"]]
         for col, key, label in (
-            (1, "msx_plus", "MSX, paper's definition"),
-            (2, "msx_plus_boundary_rule", "MSX with the boundary rule"),
+            (1, "msx_plus", "MSX (paper)"),
+            (2, "msx_plus_boundary_rule", "MSX (boundary rule)"),
         ):
             ax = fig.add_subplot(grid[row, col])
             plus = [TYPES.index(n) for n in cmp[key]]
-            minus = [TYPES.index(n) for n in cmp["msx_minus"]]
-            members = plus + minus
-            colours = [REWARD_COLOURS[i] if i in members else "none" for i in range(len(TYPES))]
-            shown = np.where(np.isin(xt, members), delta, 0.0)
+            members = np.isin(xt, plus + minus)
             bars = ax.bar(
-                xt,
-                shown,
+                xt[members],
+                delta[members],
                 0.6,
-                color=colours,
-                edgecolor=["black" if i in members else "none" for i in xt],
+                edgecolor="black",
                 lw=0.5,
+                color=[REWARD_COLOURS[i] for i in xt[members]],
             )
-            if col == 2 and cmp["boundary_added"]:
-                bars[TYPES.index(cmp["boundary_added"])].set_hatch("//")
-            _bar_labels(ax, xt[members], delta[members]) if members else None
-            note = f"d = {cmp['disadvantage']:.3f}, v = {cmp['just_insufficient']:.3f}"
-            if col == 2:
-                note += (
-                    "\nboundary rule added " + cmp["boundary_added"] + " (hatched)"
-                    if cmp["boundary_added"]
-                    else "\nboundary rule: nothing added"
-                )
+            _bar_labels(ax, xt[members], delta[members])
+            added = cmp["boundary_added"] if col == 2 else None
+            if added:
+                bars[list(xt[members]).index(TYPES.index(added))].set_hatch("//")
+            sets = f"+{{{', '.join(cmp[key])}}}  -{{{', '.join(cmp['msx_minus'])}}}"
             if not plus:
-                note = f"{cmp['a1']} not preferred: no MSX\n" + note
-            ax.text(0.02, 0.03, note, transform=ax.transAxes, fontsize=7, va="bottom")
-            sets = f"MSX+ {{{', '.join(cmp[key])}}}, MSX- {{{', '.join(cmp['msx_minus'])}}}"
-            ax.set_title(f"{label}: {pair}\n{sets}", fontsize=8.5)
+                sets = f"{cmp['a1']} not preferred: no MSX"
+            note = f"d {cmp['disadvantage']:.3f}, v {cmp['just_insufficient']:.3f}"
+            if col == 2:
+                note += f"; added {added} (hatched)" if added else "; nothing added"
+            ax.set_title(f"{label} {pair}\n{sets}\n{note}", fontsize=7.5)
             _type_axis(ax, xt, lim)
     fig.tight_layout()
     return save_figure(fig, path)
@@ -1028,6 +1067,11 @@ def _type_axis(ax, xt, lim):
 
 
 # ---- helpers -----------------------------------------------------------------------------
+
+
+def _positive(y: np.ndarray) -> np.ndarray:
+    """NaN where y <= 0 (for log axes)."""
+    return np.where(y > 0, y, np.nan)
 
 
 def _consensus(policies: list[np.ndarray]) -> np.ndarray:

@@ -207,7 +207,8 @@ def _names(idx: Sequence[int], names: Sequence[str]) -> list[str]:
 
 def explain_instant(q_state, t_requested_s: float, t_s: float, step: int, state: dict,
                     q_names: Sequence[str], action_names: Sequence[str],
-                    vs: int | None = None, options: ExplainOptions | None = None) -> dict:
+                    vs: int | None = None, options: ExplainOptions | None = None,
+                    q_realised=None) -> dict:
     """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``)."""
     options = options or ExplainOptions()
     q_state = np.asarray(q_state, dtype=np.float64)
@@ -248,6 +249,9 @@ def explain_instant(q_state, t_requested_s: float, t_s: float, step: int, state:
             "scale": float(c.scale),
             "sentence": comparison_sentence(c, t_s, action_names, q_names),
         })
+        if q_realised is not None:
+            comparisons[-1].update(_realised_fields(q_realised, greedy, other, c, q_names,
+                                                    options))
     return {
         "t_requested_s": float(t_requested_s),
         "t_s": float(t_s),
@@ -258,6 +262,25 @@ def explain_instant(q_state, t_requested_s: float, t_s: float, step: int, state:
         "q_total": _floats(bars.totals),
         "state": {k: float(state[k]) for k in STATE_KEYS if k in state},
         "comparisons": comparisons,
+    }
+
+
+def _realised_fields(q_realised, greedy: int, other: int, predicted, q_names, options) -> dict:
+    """The realised RDX / MSX+ beside the predicted ones, and whether they contradict it."""
+    from xrlflight.experiments.verify_report import contradiction
+
+    real = explain_comparison(
+        np.asarray(q_realised, np.float64), greedy, other,
+        equal_reward_alarm=options.equal_reward_alarm, boundary_rule=options.boundary_rule,
+        rel_tol=options.alarm_rel_tol, boundary_tol=options.boundary_tol,
+    )
+    why = contradiction(predicted.delta, real.delta, predicted.plus, bool(predicted.alarm),
+                        q_names)
+    return {
+        "rdx_realised": list(real.delta),
+        "msx_plus_realised": _names(real.plus, q_names),
+        "contradicted": why is not None,
+        "contradiction": why,
     }
 
 
@@ -315,6 +338,7 @@ def explain_flight(
     vs: int | None = None,
     options: ExplainOptions | None = None,
     reference: str | None = None,
+    verification=None,
 ) -> dict:
     """The whole report (schema ``xrlflight-explain/1``) for a recorded flight.
 
@@ -323,6 +347,8 @@ def explain_flight(
     vs: compare the greedy action with this action only (an error where it is the greedy
     one); None compares with every other action.
     reference: how the user named the reference (default: the flight's profile name).
+    verification: a FlightVerification of this flight; adds realised RDX and MSX+ and a
+    contradiction flag to every comparison.
     """
     options = options or ExplainOptions()
     if not times_s:
@@ -347,6 +373,7 @@ def explain_flight(
         instants.append(explain_instant(
             flight.q[k], float(t), float(flight.t_s[k]), k, state, q_names, action_names,
             vs=vs, options=options,
+            q_realised=None if verification is None else verification.realised[k],
         ))
 
     segs = []
@@ -394,6 +421,7 @@ def explain_flight(
             "vs_action": None if vs is None else int(vs),
             "vs_action_name": None if vs is None else action_names[int(vs)],
         },
+        "verified": verification is not None,
         "instants": instants,
         "segments": segs,
         "notes": notes,
@@ -498,6 +526,13 @@ def format_report(report: dict) -> str:
                      else ("no" if opt["equal_reward_alarm"] else "off"))
             lines.append(f"    equal-reward alarm: {alarm}")
             lines.append(f"    {c['sentence']}")
+            if "rdx_realised" in c:
+                real = ", ".join(f"{n} {format_signed(v)}"
+                                 for n, v in zip(q_names, c["rdx_realised"], strict=True))
+                lines.append(f"    realised RDX (simulated from this state): {real}")
+                lines.append("    check: " + (f"CONTRADICTED: {c['contradiction']}"
+                                               if c["contradicted"] else
+                                               "the realised values support this explanation"))
     if report["segments"]:
         lines.append("")
         lines.append("DRX per segment (times each type was in MSX+ of the greedy action against "

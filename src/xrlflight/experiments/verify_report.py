@@ -17,6 +17,19 @@ from xrlflight.explain import comparison_scale, msx_masks
 SCHEMA = "xrlflight-verify/1"
 
 
+def contradiction(
+    rdx_predicted, rdx_realised, msx_plus_predicted, alarm_predicted: bool, names
+) -> str | None:
+    """Why realised values contradict one comparison's explanation, or None (see module doc)."""
+    why = []
+    if float(np.sum(rdx_realised)) <= 0 and not alarm_predicted:
+        why.append("the realised values prefer the alternative")
+    bad = [names[int(c)] for c in msx_plus_predicted if rdx_realised[int(c)] <= 0]
+    if bad:
+        why.append(f"MSX+ names {', '.join(bad)}, which realised values do not support")
+    return "; ".join(why) or None
+
+
 def comparisons(q: np.ndarray, greedy: np.ndarray):
     """(steps, alternatives, delta [K, C], scale [K]) for greedy vs every other action."""
     n, n_act, _ = q.shape
@@ -43,17 +56,15 @@ def summarise(
     rdx_err = np.abs(d_pred - d_real)  # [K, C]
     sign_agree = np.sign(np.round(d_pred, 9)) == np.sign(np.round(d_real, 9))
     best_real = real.sum(-1).argmax(-1)
-    pref_wrong = (d_real.sum(-1) <= 0) & ~m_pred.alarm
-    reason_wrong = (m_pred.plus & (d_real <= 0)).any(-1)
-    wrong = pref_wrong | reason_wrong
+    reasons = [
+        contradiction(
+            d_pred[k], d_real[k], np.flatnonzero(m_pred.plus[k]), bool(m_pred.alarm[k]), names
+        )
+        for k in range(steps.size)
+    ]
+    wrong = np.array([r is not None for r in reasons])
     listed = []
     for k in np.flatnonzero(wrong)[:max_listed]:
-        why = []
-        if pref_wrong[k]:
-            why.append("the realised values prefer the alternative")
-        bad = [names[c] for c in np.flatnonzero(m_pred.plus[k] & (d_real[k] <= 0))]
-        if bad:
-            why.append(f"MSX+ names {', '.join(bad)}, which realised values do not support")
         listed.append(
             {
                 "t_s": float(v.t_s[steps[k]]),
@@ -64,7 +75,7 @@ def summarise(
                 "rdx_realised": d_real[k].tolist(),
                 "msx_plus_predicted": [names[c] for c in np.flatnonzero(m_pred.plus[k])],
                 "msx_plus_realised": [names[c] for c in np.flatnonzero(m_real.plus[k])],
-                "why": "; ".join(why),
+                "why": reasons[k],
             }
         )
     per_type = {

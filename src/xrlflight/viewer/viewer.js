@@ -19,8 +19,8 @@
   let P = null; // Plotly, once unpacked
   let cursor = Math.min(Math.max(D.initial_step | 0, 0), N - 1);
   let segment = null; // {a, b, first, end, label}
-  let chartsDirty = false;
-  let tsShapesBase = null;
+  let decisionDirty = false;
+  let segmentDirty = false;
 
   // ---- formatting: ports of xrlflight.explain.sentences -----------------------------------
   function fmtSigned(x) {
@@ -134,57 +134,55 @@
   function timeHistory() {
     const S = D.series, t = S.t_s, lim = D.limits;
     const rows = ROWS.slice();
-    if (D.verified || D.options.equal_reward_alarm) rows.push({ title: "flags [count]", weight: 0.55 });
+    const flags = D.verified || D.options.equal_reward_alarm;
+    if (flags) rows.push({ title: "flags", weight: 0.45 });
     const doms = rowDomains(rows);
     const ax = (i) => (i === 0 ? "y" : "y" + (i + 1));
-    const line = (y, name, row, colour, dash, width, hover, unit) => ({
-      type: "scatter", mode: "lines", x: t, y, name, yaxis: ax(row), xaxis: "x",
+    const line = (y, name, row, colour, dash, width, hover, unit, legend) => ({
+      type: "scatter", mode: "lines", x: t, y, name, yaxis: ax(row), xaxis: "x", showlegend: !!legend,
       line: { color: colour, dash: dash || "solid", width: width || 1.6 },
       hovertemplate: hover ? name + ": %{y:.4g} " + unit + "<extra></extra>" : undefined,
       hoverinfo: hover ? undefined : "skip",
     });
     const flat = (v) => t.map(() => v);
     const traces = [
-      line(S.theta_deg, "θ", 0, "#000", "solid", 1.8, true, "deg"),
-      line(S.theta_ref_deg, "θ_ref (what theta tracking rewards)", 0, COL.reference, "dash", 1.8, true, "deg"),
+      line(S.theta_deg, "θ", 0, "#000", "solid", 1.8, true, "deg", true),
+      line(S.theta_ref_deg, "θ_ref (what theta tracking rewards)", 0, COL.reference, "dash", 1.8, true, "deg", true),
       line(S.q_deg_s, "q", 1, "#000", "solid", 1.6, true, "deg/s"),
       line(S.n_g, "n", 2, "#000", "solid", 1.6, true, "g"),
-      line(flat(lim.n_min_g), "n limits " + fmtG(lim.n_min_g) + " / " + fmtG(lim.n_max_g) + " g (load factor)", 2, COL.n_limit, "dash", 1.5, false),
-      Object.assign(line(flat(lim.n_max_g), "n max", 2, COL.n_limit, "dash", 1.5, false), { showlegend: false }),
+      line(flat(lim.n_min_g), "load-factor limits " + fmtG(lim.n_min_g) + " / " + fmtG(lim.n_max_g) + " g", 2, COL.n_limit, "dash", 1.5, false, "", true),
+      line(flat(lim.n_max_g), "n max", 2, COL.n_limit, "dash", 1.5, false),
       line(S.h_m, "h", 3, "#000", "solid", 1.6, true, "m"),
-      line(flat(lim.h_limit_m), "h limit " + fmtG(lim.h_limit_m) + " m (altitude)", 3, COL.h_limit, "dash", 1.5, false),
-      line(flat(lim.h_break_m), "rewards ×10 above " + fmtG(lim.h_break_m) + " m", 3, COL.h_limit, "dot", 1.1, false),
+      line(flat(lim.h_limit_m), "altitude limit " + fmtG(lim.h_limit_m) + " m", 3, COL.h_limit, "dash", 1.5, false, "", true),
+      line(flat(lim.h_break_m), "rewards ×10 above " + fmtG(lim.h_break_m) + " m", 3, COL.h_limit, "dot", 1.1, false, "", true),
       line(S.delta_e_deg, "δe", 4, "#000", "solid", 1.6, true, "deg"),
       line(S.gamma_deg, "γ", 5, "#000", "solid", 1.6, true, "deg"),
     ];
-    if (rows.length > ROWS.length) {
+    const flagRows = [];
+    if (flags) {
       const tk = D.steps.map((s) => s.t);
-      traces.push({ type: "bar", x: tk, y: D.steps.map((s) => s.c.filter((c) => c.al).length),
-        name: "equal-reward alarms (of " + (A - 1) + " comparisons)", yaxis: ax(6), xaxis: "x",
-        marker: { color: COL.alarm }, hovertemplate: "alarms: %{y}<extra></extra>", width: DT });
-      if (D.verified) traces.push({ type: "bar", x: tk, y: D.steps.map((s) => s.c.filter((c) => c.x && c.x.length).length),
-        name: "contradicted by realised values", yaxis: ax(6), xaxis: "x",
-        marker: { color: COL.contradiction }, hovertemplate: "contradicted: %{y}<extra></extra>", width: DT });
+      const strip = (name, colour, z) => ({ type: "heatmap", x: tk, y: [flagRows.length], z: [z], xaxis: "x", yaxis: ax(6),
+        zmin: 0, zmax: A - 1, colorscale: [[0, "rgba(255,255,255,0)"], [1, colour]], showscale: false,
+        hovertemplate: name + ": %{z} of " + (A - 1) + "<extra></extra>", xgap: 0, name });
+      if (D.options.equal_reward_alarm) { traces.push(strip("alarms", COL.alarm, D.steps.map((s) => s.c.filter((c) => c.al).length))); flagRows.push("alarms"); }
+      if (D.verified) { traces.push(strip("contradicted", COL.contradiction, D.steps.map((s) => s.c.filter((c) => c.x.length).length))); flagRows.push("contradicted"); }
     }
     const layout = {
-      font: FONT, margin: { l: 72, r: 16, t: 70, b: 44 }, hovermode: "x unified", dragmode: "select",
-      selectdirections: "h", showlegend: true, barmode: "overlay",
+      font: FONT, margin: { l: 88, r: 16, t: 34, b: 44 }, hovermode: "x unified", dragmode: "select",
+      selectdirections: "h", showlegend: true,
       legend: { orientation: "h", x: 0, y: 1.0, yanchor: "bottom", font: { size: 11 } },
       xaxis: { title: { text: "time t [s]" }, range: [0, N * DT], anchor: ax(rows.length - 1),
-        showspikes: true, spikemode: "across", spikethickness: 1, spikecolor: "#999", spikedash: "solid",
-        zeroline: false, showgrid: true, gridcolor: "#eee" },
-      shapes: [], annotations: [],
+        showspikes: false, zeroline: false, showgrid: true, gridcolor: "#eee" },
       plot_bgcolor: "#fff", paper_bgcolor: "#fff",
     };
     rows.forEach((r, i) => {
       layout["yaxis" + (i === 0 ? "" : i + 1)] = { domain: doms[i], title: { text: r.title, font: { size: 12 } },
-        anchor: "x", zeroline: false, gridcolor: "#eee", fixedrange: true, automargin: false };
+        anchor: "x", zeroline: false, gridcolor: "#eee", fixedrange: true };
     });
-    if (rows.length > ROWS.length) layout["yaxis" + rows.length].range = [0, A - 1 + 0.2];
-    // shapes: 0 cursor, 1 selected segment, then instants and presets
+    if (flags) Object.assign(layout["yaxis" + rows.length], { range: [flagRows.length - 0.5, -0.5],
+      tickvals: flagRows.map((_, i) => i), ticktext: flagRows, showgrid: false, tickfont: { size: 10 }, title: { text: "" } });
+    // shapes: 0 the selected segment, then the preset segments and the instants
     const shapes = [
-      { type: "line", xref: "x", yref: "paper", x0: 0, x1: 0, y0: 0, y1: 1, layer: "above",
-        line: { color: COL.cursor, width: 2 }, editable: true, name: "cursor" },
       { type: "rect", xref: "x", yref: "paper", x0: 0, x1: 0, y0: 0, y1: 1, layer: "below",
         fillcolor: COL.selection, opacity: 0.35, line: { width: 0 }, visible: false },
     ];
@@ -201,20 +199,53 @@
       seen.add(m.step);
       shapes.push({ type: "line", xref: "x", yref: "paper", x0: m.t_s, x1: m.t_s, y0: 0, y1: 1, layer: "above",
         line: { color: COL.instant, width: 2, dash: "dot" } });
-      annotations.push({ xref: "x", yref: "paper", x: m.t_s, y: 0, yanchor: "bottom", xanchor: "right", textangle: -90,
-        text: "t = " + fmtTime(m.t_s) + " s", showarrow: false, font: { size: 10, color: COL.instant } });
+      annotations.push({ xref: "x", yref: "paper", x: m.t_s, y: doms[4][1], yanchor: "top", xanchor: "right",
+        text: fmtTime(m.t_s) + " s", showarrow: false, font: { size: 11, color: COL.instant }, bgcolor: "rgba(255,255,255,0.8)" });
     });
     layout.shapes = shapes;
     layout.annotations = annotations;
-    tsShapesBase = shapes;
     return { traces, layout };
+  }
+
+  // The cursor is an HTML line over the chart (moving a Plotly shape redraws the whole figure).
+  function xAxis() { const gd = $("ts-plot"); return gd._fullLayout && gd._fullLayout.xaxis; }
+  function positionCursor() {
+    const xa = xAxis(), line = $("ts-cursor");
+    if (!xa || !line) return;
+    const size = $("ts-plot")._fullLayout._size;
+    const px = xa._offset + xa.l2p(D.steps[cursor].t);
+    const inside = px >= xa._offset - 0.5 && px <= xa._offset + xa._length + 0.5;
+    line.style.display = inside ? "block" : "none";
+    line.style.left = px + "px";
+    line.style.top = size.t + "px";
+    line.style.height = size.h + "px";
+  }
+  function timeAtClientX(clientX) {
+    const xa = xAxis();
+    const rect = $("ts-plot").getBoundingClientRect();
+    return xa.p2l(clientX - rect.left - xa._offset);
+  }
+  function initCursorDrag() {
+    const line = $("ts-cursor");
+    let dragging = false;
+    line.addEventListener("pointerdown", (e) => {
+      dragging = true;
+      line.setPointerCapture(e.pointerId);
+      line.classList.add("dragging");
+      e.preventDefault();
+      e.stopPropagation();
+    });
+    line.addEventListener("pointermove", (e) => { if (dragging) setCursor(stepOfTime(timeAtClientX(e.clientX))); });
+    const stop = (e) => { if (!dragging) return; dragging = false; line.classList.remove("dragging");
+      try { line.releasePointerCapture(e.pointerId); } catch (err) { /* already released */ } };
+    line.addEventListener("pointerup", stop);
+    line.addEventListener("pointercancel", stop);
   }
 
   function initTimeHistory() {
     const gd = $("ts-plot");
     const { traces, layout } = timeHistory();
-    const config = Object.assign({}, PLOT_CONFIG, { edits: { shapePosition: false } });
-    config.modeBarButtonsToRemove = ["lasso2d", "autoScale2d"];
+    const config = Object.assign({}, PLOT_CONFIG, { modeBarButtonsToRemove: ["lasso2d", "autoScale2d"] });
     P.newPlot(gd, traces, layout, config);
     gd.on("plotly_click", (ev) => {
       if (!ev || !ev.points || !ev.points.length) return;
@@ -229,16 +260,11 @@
       P.relayout(gd, { selections: [] });
       selectSegment(roundT(a), roundT(b), "selected on the chart");
     });
-    gd.on("plotly_relayout", (ev) => {
-      if (ev && ev["shapes[0].x0"] !== undefined) {
-        // The cursor line was dragged: snap it to the nearest decision (our own relayout
-        // below puts it on the grid, which ends the exchange).
-        const x = (Number(ev["shapes[0].x0"]) + Number(ev["shapes[0].x1"])) / 2;
-        const k = stepOfTime(x);
-        if (k !== cursor) setCursor(k);
-        else if (Math.abs(x - D.steps[k].t) > 1e-9) scheduleCharts();
-      }
-    });
+    gd.on("plotly_afterplot", positionCursor);
+    gd.on("plotly_relayout", positionCursor);
+    window.addEventListener("resize", () => requestAnimationFrame(positionCursor));
+    initCursorDrag();
+    positionCursor();
   }
   function roundT(x) { return Number(x.toFixed(6)); }
   function stepOfTime(x) { return Math.min(N - 1, Math.max(0, Math.round(Number(x) / DT))); }
@@ -423,16 +449,10 @@
     return { traces, layout };
   }
 
-  function drawCharts() {
-    chartsDirty = false;
+  function drawDecisionCharts() {
+    decisionDirty = false;
     if (!P) return;
     const st = D.steps[cursor];
-    const gd = $("ts-plot");
-    const x = st.t;
-    const upd = { "shapes[0].x0": x, "shapes[0].x1": x };
-    if (segment) Object.assign(upd, { "shapes[1].x0": segment.a, "shapes[1].x1": segment.b, "shapes[1].visible": true });
-    else upd["shapes[1].visible"] = false;
-    P.relayout(gd, upd);
     const q = qBarsFigure(st);
     P.react($("qbars-plot"), q.traces, q.layout, PLOT_CONFIG);
     const byVs = new Map(st.c.map((c) => [c.vs, c]));
@@ -442,13 +462,26 @@
       const f = rdxFigure(st, c);
       P.react(cards[a].plot, f.traces, f.layout, PLOT_CONFIG);
     }
+  }
+  function drawSegmentCharts() {
+    segmentDirty = false;
+    if (!P) return;
+    const upd = segment ? { "shapes[0].x0": segment.a, "shapes[0].x1": segment.b, "shapes[0].visible": true }
+      : { "shapes[0].visible": false };
+    P.relayout($("ts-plot"), upd);
     const d = drxFigure();
     P.react($("drx-plot"), d.traces, d.layout, PLOT_CONFIG);
   }
-  function scheduleCharts() {
-    if (chartsDirty) return;
-    chartsDirty = true;
-    requestAnimationFrame(drawCharts);
+  function scheduleDecision() {
+    positionCursor();
+    if (decisionDirty) return;
+    decisionDirty = true;
+    requestAnimationFrame(drawDecisionCharts);
+  }
+  function scheduleSegment() {
+    if (segmentDirty) return;
+    segmentDirty = true;
+    requestAnimationFrame(drawSegmentCharts);
   }
 
   function setCursor(k) {
@@ -456,7 +489,7 @@
     const moved = k !== cursor;
     cursor = k;
     renderDecision();
-    if (moved) scheduleCharts();
+    if (moved) scheduleDecision();
   }
 
   // ---- segments ------------------------------------------------------------------------------
@@ -470,7 +503,7 @@
     $("seg-start").value = String(a);
     $("seg-end").value = String(b);
     renderSegment();
-    scheduleCharts();
+    scheduleSegment();
     return true;
   }
   function renderSegment() {
@@ -576,10 +609,13 @@
     if (typeof DecompressionStream === "undefined") throw new Error("this browser cannot unpack the embedded chart library (it needs DecompressionStream: Chrome 80, Firefox 113, Safari 16.4 or newer)");
     const b64 = document.getElementById("plotly-gz").textContent.trim();
     const bin = atob(b64);
+    window.xrlflightTiming.atob = performance.now();
     const bytes = new Uint8Array(bin.length);
     for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    window.xrlflightTiming.bytes = performance.now();
     const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
     const text = await new Response(stream).text();
+    window.xrlflightTiming.unpacked = performance.now();
     (0, eval)(text); // defines window.Plotly
     return window.Plotly;
   }
@@ -593,12 +629,18 @@
     const presetIndex = D.segments.findIndex((s) => s.first_step <= cursor && cursor < s.end_step);
     if (presetIndex >= 0) { const s = D.segments[presetIndex]; selectSegment(s.t_start_s, s.t_end_s, "preset segment " + s.label); }
     else selectSegment(0, roundT(N * DT), "the whole flight");
+    const timing = (window.xrlflightTiming = { start: performance.now() });
     loadPlotly().then((plotly) => {
+      timing.plotly = performance.now();
       P = plotly;
       initTimeHistory();
-      drawCharts();
+      timing.history = performance.now();
+      drawDecisionCharts();
+      drawSegmentCharts();
+      timing.charts = performance.now();
       document.body.dataset.charts = "1";
     }).catch((err) => {
+      console.error(err && err.stack ? err.stack : String(err));
       const b = $("banner");
       b.textContent = "The charts could not be drawn: " + err.message + ". The numbers and sentences below are complete.";
       b.hidden = false;

@@ -1,0 +1,102 @@
+"""`xrlflight cliffworld`: the thesis's CliffWorld study (drDQN and drDSARSA, 5 runs).
+
+Thin argument parsing: the study is :mod:`xrlflight.experiments.cliffworld_study`;
+docs/cliffworld-study.md is the manual.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+DEFAULT_OUT = Path("results/cliffworld")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the `cliffworld` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "cliffworld",
+        help="the CliffWorld study: drDQN and drDSARSA, learning curves, policy, explanations",
+        description=(
+            "Train drDQN and drDSARSA on CliffWorld with the thesis protocol (2000 episodes, "
+            "a greedy evaluation of 50 episodes every 25, several runs with seeds shared "
+            "between the methods), compare with the exact values and write the figures "
+            "(training score, loss, evaluation score, policy grid, explanations at (0,0), "
+            "(1,1), (1,2), (0,2) for the trained and an under-trained drDQN) and "
+            "summary.json into --out."
+        ),
+    )
+    p.add_argument("--runs", type=int, default=5, help="runs per method (default 5)")
+    p.add_argument(
+        "--out",
+        default=str(DEFAULT_OUT),
+        metavar="DIR",
+        help=f"folder for summary.json, curves.csv and the figures (default {DEFAULT_OUT})",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print the headline results as JSON (the full summary is written to DIR/summary.json)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=2000,
+        help="training episodes per run, a multiple of 25 (default 2000)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="base seed: run r uses seed + r for both methods (default 0)",
+    )
+    p.add_argument(
+        "--undertrained-episode",
+        type=int,
+        default=250,
+        metavar="N",
+        help="the under-trained agent is the one after N episodes (default 250)",
+    )
+    p.add_argument(
+        "--methods",
+        default="drdqn,drdsarsa",
+        help="comma-separated methods (default drdqn,drdsarsa)",
+    )
+    p.add_argument("--no-figures", action="store_true", help="skip drawing the figures")
+    p.add_argument(
+        "--vectorise",
+        action="store_true",
+        help="train the runs together with jax.vmap (measured much slower on CPU)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from xrlflight.experiments.cliffworld_study import (
+        StudyConfig,
+        format_summary,
+        json_report,
+        run_study,
+    )
+
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    cfg = StudyConfig(
+        runs=args.runs,
+        episodes=args.episodes,
+        seed=args.seed,
+        undertrained_episode=min(args.undertrained_episode, args.episodes),
+        methods=methods,
+        vectorise=args.vectorise,
+    )
+    log = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+    summary = run_study(cfg, args.out, figures=not args.no_figures, log=log)
+    if args.json:
+        print(json.dumps(json_report(summary), indent=1))
+        return 0
+    print(format_summary(summary))
+    print(f"written to {args.out}: {', '.join(summary.get('files', []))}")
+    return 0

@@ -1,0 +1,276 @@
+"""`xrlflight report`: the page's data equals the explain report, the page is self-contained
+and light, the embedded MSX+ sets reproduce DRX, and the realised values are checked."""
+
+import base64
+import gzip
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from xrlflight.experiments import explain_report as er
+from xrlflight.experiments.agent_file import load_agent
+from xrlflight.experiments.flight import fly
+from xrlflight.explain import drx_detail
+from xrlflight.viewer import LEGEND, MAX_REPORT_BYTES, build_report_data, render_html
+from xrlflight.viewer import report as viewer
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_cli(argv, capsys):
+    from xrlflight.cli import main
+
+    capsys.readouterr()
+    rc = main(argv)
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def page_data(html: str) -> dict:
+    m = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', html, re.S)
+    assert m, "no report-data script in the page"
+    return json.loads(m.group(1))
+
+
+@pytest.fixture(scope="module")
+def agent(tiny_agent_path):
+    return load_agent(tiny_agent_path)
+
+
+@pytest.fixture(scope="module")
+def flight(agent):
+    return fly(agent, "scenario-2")
+
+
+@pytest.fixture(scope="module")
+def report_file(tiny_agent_path, tmp_path_factory):
+    """The CLI's report of the tiny agent on scenario-2, with realised values."""
+    from xrlflight.cli import main
+
+    out = tmp_path_factory.mktemp("report") / "report.html"
+    assert main(["report", "--agent", str(tiny_agent_path), "--reference", "scenario-2",
+                 "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def html(report_file):
+    return report_file.read_text(encoding="utf-8")
+
+
+def test_cli_writes_one_light_self_contained_page(report_file, html):
+    size = report_file.stat().st_size
+    assert size < MAX_REPORT_BYTES, f"report is {size / 1e6:.2f} MB"
+    assert html.startswith("<!DOCTYPE html>")
+    # Every script and style is inline: nothing the page could fetch.
+    assert "http://" not in html and "https://" not in html
+    assert not re.search(r"<script[^>]*\bsrc\s*=", html, re.I)
+    assert not re.search(r"<link\b", html, re.I)
+    assert not re.search(r"@import|url\(", html, re.I)
+    assert not re.search(r"<(iframe|img|object|embed)\b", html, re.I)
+
+
+def test_plotly_bundle_is_plotly_min_js_compressed():
+    from plotly.offline import get_plotlyjs
+
+    version, packed = viewer.plotly_bundle()
+    assert gzip.decompress(base64.b64decode(packed)).decode("utf-8") == get_plotlyjs()
+    assert re.fullmatch(r"\d+\.\d+\.\d+.*", version)
+
+
+def test_every_step_equals_explain_json(tiny_agent_path, html, capsys):
+    data = page_data(html)
+    assert data["schema"] == "xrlflight-report/1"
+    assert data["n_decisions"] == len(data["steps"]) == 600
+    rc, out, err = run_cli(["explain", "--agent", str(tiny_agent_path), "--reference",
+                            "scenario-2", "--at", "0,4.2,18.6,20.6,29.95", "--json"], capsys)
+    assert rc == 0, err
+    rep = json.loads(out)
+    for key in ("agent", "reference", "reward_names", "q_names", "action_names", "limits"):
+        assert data[key] == rep[key]
+    assert {k: v for k, v in data["options"].items()} == rep["options"]
+    for inst in rep["instants"]:
+        st = data["steps"][inst["step"]]
+        assert st["t"] == inst["t_s"]
+        assert st["g"] == inst["greedy_action"]
+        assert st["q"] == inst["q"] and st["qt"] == inst["q_total"]
+        assert len(st["c"]) == len(inst["comparisons"]) == 2
+        for c, cmp in zip(st["c"], inst["comparisons"], strict=True):
+            assert c["vs"] == cmp["vs_action"]
+            assert c["rdx"] == cmp["rdx"] and c["sum"] == cmp["rdx_sum"]
+            assert c["p"] == cmp["msx_plus_idx"] and c["m"] == cmp["msx_minus_idx"]
+            assert bool(c["al"]) == cmp["alarm"] and bool(c["pref"]) == cmp["preferred"]
+            assert c["tot"] == cmp["totals"] and c["ba"] == cmp["boundary_added_idx"]
+            assert c["s"] == cmp["sentence"]
+    # The thesis's instants are marked, and the page opens on the last one.
+    assert [m["t_requested_s"] for m in data["instants"]] == [18.6, 20.6]
+    assert data["initial_step"] == 412
+
+
+def test_preset_segments_equal_explain_segments(tiny_agent_path, html, capsys):
+    data = page_data(html)
+    presets = viewer.PRESET_SEGMENTS_S["scenario-2"]
+    text = ",".join(f"{a:g}-{b:g}" for a, b in presets)
+    rc, out, err = run_cli(["explain", "--agent", str(tiny_agent_path), "--reference",
+                            "scenario-2", "--at", "1", "--segments", text, "--json"], capsys)
+    assert rc == 0, err
+    rep = json.loads(out)
+    assert len(data["segments"]) == len(rep["segments"]) == 5
+    for mine, theirs in zip(data["segments"], rep["segments"], strict=True):
+        assert mine == {k: theirs[k] for k in mine}
+
+
+def js_drx(data: dict, first: int, end: int) -> dict:
+    """The page's DRX rule (viewer.js drx()), in Python, on the embedded comparisons."""
+    counts = [0] * len(data["q_names"])
+    n_alarms = n_empty = 0
+    for st in data["steps"][first:end]:
+        for c in st["c"]:
+            if c["al"]:
+                n_alarms += 1
+                n_empty += 1
+                continue
+            if not c["pref"]:
+                n_empty += 1
+                continue
+            for i in c["p"]:
+                counts[i] += 1
+    return {"counts": counts, "n_alarms": n_alarms, "n_empty": n_empty,
+            "n_comparisons": (end - first) * (len(data["action_names"]) - 1)}
+
+
+@pytest.mark.parametrize("alarm,boundary", [(True, True), (False, False), (True, False),
+                                            (False, True)])
+def test_embedded_msx_sets_reproduce_drx_of_any_segment(agent, flight, alarm, boundary):
+    opts = er.ExplainOptions(equal_reward_alarm=alarm, boundary_rule=boundary)
+    data, _ = build_report_data(agent, flight, reference="scenario-2", options=opts)
+    rng = np.random.default_rng(0)
+    cuts = [(0, 600), (300, 410), (412, 413)] + [
+        tuple(sorted(rng.choice(601, size=2, replace=False))) for _ in range(20)]
+    for first, end in cuts:
+        want = drx_detail(flight.q[first:end], equal_reward_alarm=alarm, boundary_rule=boundary)
+        got = js_drx(data, first, end)
+        assert got["counts"] == [int(x) for x in want.counts], (first, end)
+        assert got["n_alarms"] == want.n_alarms and got["n_empty"] == want.n_empty
+        assert got["n_comparisons"] == want.n_comparisons
+
+
+def test_realised_values_and_contradictions(agent, flight, html):
+    from xrlflight.experiments.verify import verify_flight
+
+    data = page_data(html)
+    assert data["verified"] is True
+    real = verify_flight(agent, flight, "scenario-2").realised.astype(np.float64)
+    n_flagged = 0
+    for k in (0, 100, 372, 412, 599):
+        st = data["steps"][k]
+        for c in st["c"]:
+            want = real[k, st["g"]] - real[k, c["vs"]]
+            np.testing.assert_allclose(c["r"], want, rtol=0, atol=1e-9)
+    for st in data["steps"]:
+        for c in st["c"]:
+            flips = [i for i in c["p"] if c["r"][i] <= 0]
+            if not c["al"] and (flips or set(c["rp"]) != set(c["p"])):
+                assert c["x"], "a contradiction that is not flagged"
+            n_flagged += bool(c["x"])
+    assert n_flagged == data["n_contradicted"]
+
+
+def test_contradiction_rules_on_a_made_up_state():
+    opts = er.ExplainOptions()
+    names, actions = ["theta tracking", "load factor", "altitude"], ["-0.1", "0", "+0.1"]
+    cmp = {"vs_action": 0, "alarm": False, "msx_plus_idx": [2], "rdx": [-0.1, 0.0, 0.5]}
+    # Realised: altitude now favours action 0 and theta tracking decides instead.
+    realised = np.array([[-1.0, -1.0, -1.0], [0, 0, 0], [0.0, -1.0, -1.2]])
+    out = viewer._verify_comparison(realised, 2, cmp, names, opts, actions)
+    assert out["r"] == [1.0, 0.0, -0.19999999999999996]
+    assert out["rp"] == [0]
+    assert any("altitude favours -0.1" in r for r in out["x"])
+    assert any("MSX+ from the realised values is {theta tracking}" in r for r in out["x"])
+    # The same ranking realised: no contradiction.
+    agree = np.array([[-1.0, -1.0, -2.0], [0, 0, 0], [-1.05, -1.0, -1.0]])
+    assert viewer._verify_comparison(agree, 2, cmp, names, opts, actions)["x"] == []
+    # An alarmed explanation ("about the same") is contradicted by a clear realised winner.
+    alarmed = dict(cmp, alarm=True)
+    out = viewer._verify_comparison(realised, 2, alarmed, names, opts, actions)
+    assert len(out["x"]) == 1 and "not a near-tie" in out["x"][0]
+
+
+def test_no_verify_leaves_the_realised_values_out(tiny_agent_path, tmp_path, capsys):
+    out = tmp_path / "r.html"
+    rc, stdout, err = run_cli(["report", "--agent", str(tiny_agent_path), "--reference",
+                               "scenario-1", "--out", str(out), "--no-verify",
+                               "--no-boundary-rule"], capsys)
+    assert rc == 0, err
+    assert str(out) in stdout and "not computed" in stdout
+    data = page_data(out.read_text())
+    assert data["verified"] is False and "r" not in data["steps"][0]["c"][0]
+    assert data["options"]["boundary_rule"] is False
+    assert [m["t_requested_s"] for m in data["instants"]] == [2.5, 4.2, 12.0]
+    assert [s["label"] for s in data["segments"]] == ["I", "II", "III", "IV"]
+
+
+def test_custom_instants_and_segments(tiny_agent_path, tmp_path, capsys):
+    out = tmp_path / "r.html"
+    rc, _, err = run_cli(["report", "--agent", str(tiny_agent_path), "--out", str(out),
+                          "--no-verify", "--at", "3,7.5", "--segments", "1-2,2-9.5"], capsys)
+    assert rc == 0, err
+    data = page_data(out.read_text())
+    assert [m["step"] for m in data["instants"]] == [60, 150]
+    assert [(s["t_start_s"], s["t_end_s"]) for s in data["segments"]] == [(1, 2), (2, 9.5)]
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--at", "40"], "--at 40"),
+    (["--at", "x"], "not a time"),
+    (["--segments", "5-3"], "must start before it ends"),
+    (["--segments", "0-31"], "ends after the flight"),
+    (["--reference", "nowhere.csv"], "nowhere.csv"),
+])
+def test_bad_arguments_are_errors(tiny_agent_path, tmp_path, capsys, argv, message):
+    rc, _, err = run_cli(["report", "--agent", str(tiny_agent_path), "--out",
+                          str(tmp_path / "r.html"), "--no-verify", *argv], capsys)
+    assert rc == 2 and message in err
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_a_missing_agent_is_an_error(tmp_path, capsys):
+    rc, _, err = run_cli(["report", "--agent", str(tmp_path / "none.npz"), "--out",
+                          str(tmp_path / "r.html")], capsys)
+    assert rc == 2 and "none.npz" in err
+
+
+def test_default_out():
+    from xrlflight.commands.report_cmd import default_out
+
+    assert default_out("scenario-2") == Path("results/report-scenario-2.html")
+    assert default_out("my profile") == Path("results/report-my_profile.html")
+
+
+def test_page_ids_the_browser_test_relies_on(html):
+    for testid in ("cursor-time", "cursor-step", "action-taken", "cursor-slider", "seg-start",
+                   "seg-end", "seg-apply", "drx-range", "drx-table", "time-history",
+                   "legend", "cursor-line"):
+        assert f'data-testid="{testid}"' in html
+    for marker in ('"rdx-"', '"sentence-"', '"drx-count-"', '"msx-plus-"', '"alarm-"'):
+        assert marker in html
+
+
+def test_render_html_escapes_the_data():
+    data = {"agent": {"method": "<b>x</b>"}, "reference": {"name": "a&b"},
+            "xrlflight_version": "0", "notes": ["</script><script>alert(1)</script>"]}
+    page = render_html(data)
+    assert "</script><script>alert(1)" not in page
+    assert "&lt;b&gt;x&lt;/b&gt;" in page
+    assert page_data(page)["notes"] == data["notes"]
+
+
+def test_docs_give_the_legend_texts():
+    doc = (ROOT / "docs" / "viewer.md").read_text(encoding="utf-8")
+    flat = " ".join(doc.split())
+    for term, text in LEGEND:
+        assert term in doc
+        assert " ".join(text.split()) in flat, term

@@ -1,0 +1,462 @@
+"""Studies and sweeps: the plan, the local process pool, resume after a kill, failures, the
+vectorised (vmapped) mode, the aggregate, summary, projection and figures."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from xrlflight.agents.drdqn import AgentConfig
+from xrlflight.experiments import config_io, study, study_report
+from xrlflight.experiments.config import TrainConfig, preset
+from xrlflight.experiments.config_io import ConfigError
+from xrlflight.experiments.training import train_run
+
+QUIET = {"progress": False, "log": lambda s: None}
+
+
+def tiny_cfg(**kw):
+    agent = AgentConfig(
+        hidden=(16,),
+        buffer_size=3000,
+        learning_starts=300,
+        target_update_steps=400,
+        learning_rate=1e-3,
+        epsilon_decay_episodes=4,
+    )
+    base = dict(episodes=4, seed=0, chunk_episodes=2, checkpoint_every_episodes=2, agent=agent,
+                moving_average_episodes=3)
+    return TrainConfig(**(base | kw))
+
+
+def rows_of(run_dir):
+    with open(Path(run_dir) / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r.pop("wall_time_s")
+    return rows
+
+
+def assert_same_metrics(a, b, rtol=1e-3, atol=1e-5):
+    """Equal episodes and counters; returns and losses equal to float tolerance."""
+    ra, rb = rows_of(a), rows_of(b)
+    assert [r["episode"] for r in ra] == [r["episode"] for r in rb]
+    for x, y in zip(ra, rb, strict=True):
+        assert x.keys() == y.keys()
+        for k in x:
+            if k in ("episode", "env_steps", "updates", "epsilon"):
+                assert x[k] == y[k], k
+            else:
+                assert float(x[k]) == pytest.approx(float(y[k]), rel=rtol, abs=atol), k
+
+
+def mtimes(run_dir):
+    return {n: (Path(run_dir) / n).stat().st_mtime_ns
+            for n in ("run.json", "agent.npz", "metrics.csv", "checkpoint.npz")}
+
+
+# ------------------------------------------------------------------------------------------
+# The plan (no training)
+
+
+def test_parse_values_and_dotted_settings():
+    base = preset("thesis-dqn")
+    assert study.set_dotted(base, "agent.hidden", "128x128").agent.hidden == (128, 128)
+    assert study.set_dotted(base, "agent.hidden", "none").agent.hidden == ()
+    assert study.set_dotted(base, "agent.learning_rate", "5e-4").agent.learning_rate == 5e-4
+    assert study.set_dotted(base, "agent.batch_size", "256").agent.batch_size == 256
+    assert study.set_dotted(base, "agent.target_update_steps", "3.2768e4").agent.target_update_steps == 32768
+    assert study.set_dotted(base, "agent.init_std", "none").agent.init_std is None
+    assert study.set_dotted(base, "episodes", "20").episodes == 20
+    with pytest.raises(ConfigError, match="unknown setting 'agent.lr'"):
+        study.set_dotted(base, "agent.lr", "1")
+    with pytest.raises(ConfigError, match="agent.batch_size: expected an integer"):
+        study.set_dotted(base, "agent.batch_size", "6.5")
+    with pytest.raises(ConfigError, match="table of settings"):
+        study.set_dotted(base, "agent", "1")
+    with pytest.raises(ConfigError, match="learning_rate"):
+        study.set_dotted(base, "agent.learning_rate", "-1")
+    assert study.parse_param("agent.hidden=128x128x128, 64x64") == (
+        "agent.hidden", ("128x128x128", "64x64"))
+    with pytest.raises(ConfigError):
+        study.parse_param("agent.hidden")
+    assert study.parse_seeds("3") == (0, 1, 2)
+    assert study.parse_seeds("3", first=10) == (10, 11, 12)
+    assert study.parse_seeds("4,1") == (4, 1)
+    with pytest.raises(ConfigError):
+        study.parse_seeds("1,1")
+
+
+def test_plans():
+    base = tiny_cfg()
+    p = study.study_plan(base, ["drdqn", "dqn"], (0, 1))
+    pairs = p.pairs()
+    assert [(s.group, s.seed, s.run_dir) for s in pairs] == [
+        ("drdqn", 0, "runs/drdqn/seed_0"), ("drdqn", 1, "runs/drdqn/seed_1"),
+        ("dqn", 0, "runs/dqn/seed_0"), ("dqn", 1, "runs/dqn/seed_1")]
+    cfg = config_io.from_dict(TrainConfig, pairs[3].config)
+    assert cfg.seed == 1 and cfg.agent.method == "dqn" and cfg.agent.hidden == (16,)
+    assert study.Plan.from_dict(json.loads(json.dumps(p.to_dict()))) == p
+    with pytest.raises(ConfigError):
+        study.study_plan(base, ["dqn", "dqn"], (0,))
+
+    s = study.sweep_plan(base, [("agent.hidden", ("8x8", "16")), ("agent.learning_rate",
+                                                                  ("1e-3", "-1"))], (0,))
+    assert [g.label for g in s.groups] == ["agent.hidden=8x8", "agent.hidden=16",
+                                           "agent.learning_rate=1e-3", "agent.learning_rate=-1"]
+    assert s.groups[0].config["agent"]["hidden"] == [8, 8]
+    assert s.groups[0].config["agent"]["learning_rate"] == 1e-3  # the others at base values
+    assert s.groups[3].config is None and "learning_rate" in s.groups[3].error
+    with pytest.raises(ConfigError, match="unknown setting"):
+        study.sweep_plan(base, [("agent.nope", ("1",))], (0,))
+    # A folder keeps its base configuration.
+    other = study.study_plan(base.replace(episodes=5), ["dqn"], (0,))
+    with pytest.raises(ConfigError, match="episodes: 4 -> 5"):
+        study.check_same_study(p, other)
+
+
+def test_projection_and_scheduling():
+    assert study_report.lpt_makespan([3, 3, 2, 2, 2], 2) == 6
+    assert study_report.lpt_makespan([5], 4) == 5
+    p = study_report.projection(
+        {"drdqn": {"process_s_per_episode": 0.45, "seeds_per_process": 1, "overhead_s": 10},
+         "dqn": {"process_s_per_episode": 0.15, "seeds_per_process": 1, "overhead_s": 10}},
+        slots_per_machine=2, machines=(1, 25))
+    run_d, run_q = 10 + 7000 * 0.45, 10 + 7000 * 0.15
+    assert p["core_hours"] == pytest.approx(25 * (run_d + run_q) / 3600, abs=0.01)
+    one, many = p["wall_time"]
+    assert one["worker_slots"] == 2
+    assert one["wall_hours"] == pytest.approx(13 * run_d / 3600 + 0 * run_q, rel=0.05)
+    assert many["wall_hours"] == pytest.approx(run_d / 3600, abs=1e-3)  # 50 slots, 50 runs
+    # Vectorised: 25 seeds in groups of 4 make 7 processes per method.
+    p = study.projection_only({"dqn": 1.0}, slots_per_machine=1, machines=(1,))
+    assert p["per_method"]["dqn"]["processes"] == 25
+    assert p["wall_time"][0]["wall_hours"] == pytest.approx(25 * 7000 / 3600, abs=1e-3)
+
+
+def test_trailing_mean_is_the_training_logs():
+    x = np.array([1.0, 2, 3, 4, 5])
+    assert study_report.trailing_mean(x, 2).tolist() == [1, 1.5, 2.5, 3.5, 4.5]
+    assert study_report.trailing_mean(x, 10).tolist() == [1, 1.5, 2, 2.5, 3]
+
+
+# ------------------------------------------------------------------------------------------
+# The local pool, through the command line, killed and resumed
+
+
+def _wait_for(path: Path, proc, timeout=300):
+    t0 = time.monotonic()
+    while not path.exists():
+        if proc.poll() is not None:
+            raise AssertionError(f"the study ended before {path} appeared: {proc.returncode}")
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"{path} did not appear in {timeout} s")
+        time.sleep(0.05)
+
+
+def _gone(pgid, timeout=60):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.fixture(scope="module")
+def killed_and_resumed(tmp_path_factory):
+    """`xrlflight study` on the local pool (one worker), SIGKILLed once the second pair has
+    its first checkpoint, then run again to the end."""
+    tmp = tmp_path_factory.mktemp("study")
+    cfg_file = tmp / "tiny.toml"
+    config_io.save(tiny_cfg(episodes=6), cfg_file)
+    out = tmp / "s"
+    args = ["study", "--config", str(cfg_file), "--seeds", "2", "--methods", "drdqn,dqn",
+            "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen([sys.executable, "-m", "xrlflight.cli", *args],
+                            start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(out / "runs/drdqn/seed_1/checkpoint.npz", proc)
+        first = mtimes(out / "runs/drdqn/seed_0")
+        # Kill the parent only: its worker must die with it (and so free the run folder).
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        assert _gone(proc.pid), "a worker outlived the killed study"
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+    broken = json.loads((out / "study.json").read_text())
+    assert not (out / "runs/drdqn/seed_1/run.json").exists()
+
+    from xrlflight.cli import main
+
+    t0 = time.perf_counter()
+    rc = main(args[:-2])  # default workers: one per allowed core
+    return {"out": out, "rc": rc, "first": first, "plan": broken,
+            "seconds": time.perf_counter() - t0, "args": args}
+
+
+def test_killed_study_resumes_without_redoing_finished_pairs(killed_and_resumed, capsys):
+    r = killed_and_resumed
+    out = r["out"]
+    assert r["rc"] == 0
+    assert mtimes(out / "runs/drdqn/seed_0") == r["first"]  # finished before: untouched
+    for m in ("drdqn", "dqn"):
+        for s in (0, 1):
+            info = json.loads((out / f"runs/{m}/seed_{s}/run.json").read_text())
+            assert info["episodes"] == 6 and info["seed"] == s and info["method"] == m
+            assert [int(x["episode"]) for x in rows_of(out / f"runs/{m}/seed_{s}")] == list(
+                range(1, 7))
+    # The broken pair was resumed from its checkpoint, not started over.
+    with open(out / "runs/drdqn/seed_1/metrics.csv") as f:
+        walls = [float(row["wall_time_s"]) for row in csv.DictReader(f)]
+    assert walls == sorted(walls)
+    # A third call has nothing to train.
+    from xrlflight.cli import main
+
+    before = {p: mtimes(p) for p in (out / "runs").glob("*/seed_*")}
+    capsys.readouterr()
+    assert main(r["args"]) == 0
+    assert {p: mtimes(p) for p in (out / "runs").glob("*/seed_*")} == before
+    assert "drdqn" in capsys.readouterr().out
+
+
+def test_resume_reports_the_resumed_pair(tmp_path):
+    """A run folder with a checkpoint (a killed pair) is resumed from it by the runner."""
+    cfg = tiny_cfg(seed=3)
+    plan = study.study_plan(cfg, ["dqn"], (3,))
+    run_dir = tmp_path / "runs/dqn/seed_3"
+    with pytest.raises(KeyboardInterrupt):
+        train_run(cfg.replace(agent=cfg.agent), run_dir, stop_after_episodes=2, **QUIET)
+    res = study.run_study(plan, tmp_path, workers=1, figures=False, log=lambda s: None)
+    (o,) = res.outcomes
+    assert o["status"] == study.TRAINED and o["resumed_from"] == 2 and o["episodes"] == 4
+
+
+def test_study_results(killed_and_resumed):
+    out = killed_and_resumed["out"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["kind"] == "study" and summary["failed"] == []
+    g = summary["groups"]
+    assert g["drdqn"]["runs_finished"] == 2 and g["dqn"]["runs_finished"] == 2
+    assert g["drdqn"]["training_time_s"]["n"] == 2
+    ratio = summary["time_ratio_drdqn_dqn"]["training_time_per_run"]
+    assert ratio == pytest.approx(g["drdqn"]["cost_per_run_s"]["mean"]
+                                  / g["dqn"]["cost_per_run_s"]["mean"], rel=1e-2)
+    proj = summary["projection"]
+    assert set(proj["per_method"]) == {"drdqn", "dqn"} and proj["seeds"] == 25
+    assert [r["machines"] for r in proj["wall_time"]] == [1, 2, 5, 10, 25]
+    hours = [r["wall_hours"] for r in proj["wall_time"]]
+    assert hours == sorted(hours, reverse=True) and hours[0] > 0
+    md = (out / "summary.md").read_text()
+    assert "drDQN / DQN training time" in md and "| machines |" in md
+    for name in ("learning_curves.png", "loss_curves.png", "reward_types.png",
+                 "loss_types_drdqn.png"):
+        assert (out / "figures" / name).stat().st_size > 1000, name
+
+    # The aggregate is the mean and sample sigma over the runs' own metrics.
+    agg = study_report.read_metrics(out / "aggregate/drdqn.csv")
+    runs = [study_report.read_metrics(out / f"runs/drdqn/seed_{s}/metrics.csv") for s in (0, 1)]
+    assert agg["episode"].tolist() == list(range(1, 7)) and set(agg["runs"]) == {2}
+    for col in ("return_total", "return_altitude", "return_total_ma", "loss_theta_tracking"):
+        x = np.stack([r[col] for r in runs])
+        np.testing.assert_allclose(agg[f"{col}_mean"], x.mean(0), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(agg[f"{col}_std"], x.std(0, ddof=1), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(agg[f"{col}_hi"] - agg[f"{col}_lo"],
+                                   2 * x.std(0, ddof=1), rtol=1e-4, atol=1e-5)
+    loss_sum = sum(r[c] for r in runs[:1] for c in r if c.startswith("loss_"))
+    assert agg["loss_sum_mean"][0] == pytest.approx(
+        (loss_sum[0] + sum(runs[1][c][0] for c in runs[1] if c.startswith("loss_"))) / 2,
+        rel=1e-5)
+    # The per-type moving average uses the run's window (3 here), like return_total_ma.
+    ma = np.mean([study_report.trailing_mean(r["return_altitude"], 3) for r in runs], axis=0)
+    np.testing.assert_allclose(agg["return_altitude_ma_mean"], ma, rtol=1e-5, atol=1e-6)
+    dqn = study_report.read_metrics(out / "aggregate/dqn.csv")
+    assert "loss_total_mean" in dqn and "loss_theta_tracking_mean" not in dqn
+
+
+def test_summary_only_redoes_results(killed_and_resumed, capsys):
+    from xrlflight.cli import main
+
+    out = killed_and_resumed["out"]
+    (out / "summary.md").unlink()
+    assert main(["study", "--out", str(out), "--summary-only", "--no-figures",
+                 "--machines", "1,3"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [r["machines"] for r in summary["projection"]["wall_time"]] == [1, 3]
+    assert (out / "summary.md").is_file()
+    # Another base configuration in the same folder is refused.
+    capsys.readouterr()
+    assert main(["study", "--preset", "thesis", "--episodes", "4", "--out", str(out)]) == 2
+    assert "another base configuration" in capsys.readouterr().err
+
+
+def test_projection_flag(capsys):
+    from xrlflight.cli import main
+
+    assert main(["study", "--out", "unused", "--project", "drdqn=0.45,dqn=0.15",
+                 "--workers", "2", "--machines", "1,10"]) == 0
+    text = capsys.readouterr().out
+    assert "| 1 | 2 |" in text and "| 10 | 20 |" in text and "drdqn" in text
+    assert not Path("unused").exists()
+
+
+# ------------------------------------------------------------------------------------------
+# Failures
+
+
+def test_failed_pairs_are_reported_and_the_others_finish(tmp_path, capsys):
+    """A sweep where one value is invalid and one pair's worker raises (corrupt checkpoint)."""
+    from xrlflight.cli import main
+
+    cfg_file = tmp_path / "tiny.toml"
+    config_io.save(tiny_cfg(), cfg_file)
+    out = tmp_path / "sweep"
+    bad = out / "runs/agent.learning_rate=1e-3/seed_1"
+    bad.mkdir(parents=True)
+    config_io.save(tiny_cfg(seed=1), bad / "config.toml")
+    (bad / "checkpoint.npz").write_bytes(b"not a checkpoint")
+    rc = main(["sweep", "--config", str(cfg_file), "--param", "agent.learning_rate=1e-3,-1",
+               "--seeds", "2", "--out", str(out), "--no-figures"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    summary = json.loads((out / "summary.json").read_text())
+    failed = {(f["group"], f["seed"]): f["error"] for f in summary["failed"]}
+    assert set(failed) == {("agent.learning_rate=1e-3", 1), ("agent.learning_rate=-1", 0),
+                           ("agent.learning_rate=-1", 1)}
+    assert "CheckpointError" in failed[("agent.learning_rate=1e-3", 1)]
+    assert "learning_rate" in failed[("agent.learning_rate=-1", 0)]
+    assert "FAILED" in err
+    good = summary["groups"]["agent.learning_rate=1e-3"]
+    assert good["runs_finished"] == 1 and good["seeds_finished"] == [0]
+    assert (out / "runs/agent.learning_rate=1e-3/seed_0/agent.npz").is_file()
+    assert "## Failed pairs" in (out / "summary.md").read_text()
+
+
+def test_a_dying_worker_is_reported(tmp_path):
+    """A worker process that dies without a word (here: killed by a signal) fails its pair."""
+    plan = study.study_plan(tiny_cfg(), ["dqn"], (0,))
+    (spec,) = plan.pairs()
+    seen = []
+    study.run_local([[spec]], tmp_path, 1, seen.append, stop_after_episodes=-9)
+    (o,) = seen
+    assert o["status"] == study.FAILED and "exit code" in o["error"]
+
+
+def test_sweep_figures(tmp_path):
+    """Figures 5.1-5.12 style: one curve per value, from finished runs (made here directly)."""
+    base = tiny_cfg(episodes=2, chunk_episodes=1, checkpoint_every_episodes=1)
+    plan = study.sweep_plan(base, [("agent.batch_size", ("32", "64"))], (0, 1))
+    for spec in plan.pairs():
+        # Fake finished runs: real folders would take training; the report only reads files.
+        d = tmp_path / spec.run_dir
+        d.mkdir(parents=True)
+        config_io.save(config_io.from_dict(TrainConfig, spec.config), d / "config.toml")
+        cols = ["episode", "env_steps", "return_theta_tracking", "return_load_factor",
+                "return_altitude", "return_total", "return_total_ma", "loss_total", "epsilon",
+                "updates", "wall_time_s"]
+        rng = np.random.default_rng(spec.seed)
+        with open(d / "metrics.csv", "w") as f:
+            f.write(",".join(cols) + "\n")
+            for ep in (1, 2):
+                r = rng.normal(size=3)
+                f.write(f"{ep},{600 * ep},{r[0]},{r[1]},{r[2]},{r.sum()},{r.sum()},0.5,0.7,"
+                        f"600,{ep * 1.5}\n")
+        (d / "agent.npz").write_bytes(b"x")
+        (d / "run.json").write_text(json.dumps({"episodes": 2, "training_time_s": 3.0,
+                                                "final_moving_average": -1.0}))
+    summary = study_report.write_results(plan, tmp_path, [], workers=1)
+    assert summary["figures"] == ["figures/sweep_agent.batch_size_learning.png",
+                                  "figures/sweep_agent.batch_size_loss.png"]
+    assert "projection" not in summary
+    assert summary["groups"]["agent.batch_size=64"]["process_s_per_episode"]["mean"] == 1.5
+
+
+# ------------------------------------------------------------------------------------------
+# Vectorised: several seeds in one vmapped program
+
+
+def test_vectorised_seeds_match_seeds_trained_alone(tmp_path):
+    """Seeds trained as one vmapped group (and resumed from their own checkpoints, and mixed
+    with a seed that was trained alone for a while) give the metrics of each seed alone.
+
+    Tolerance rtol 1e-3 on returns and losses (counters exact): a batched matrix product may
+    round differently from a single one (float32, relative 1e-7 per operation, a few 1e-6
+    after these episodes as measured), while any real difference (another key, a missed
+    update, a wrong slice) changes them at order 1."""
+    cfg = tiny_cfg()
+    alone = tmp_path / "alone"
+    for s in (1, 2, 3):
+        train_run(cfg.replace(seed=s), alone / f"seed_{s}", **QUIET)
+
+    plan = study.study_plan(cfg, ["drdqn"], (1, 2, 3))
+    specs = plan.pairs()
+    sdir = tmp_path / "group"
+    with pytest.raises(KeyboardInterrupt):  # seed 1 trained alone to episode 2, then stopped
+        train_run(cfg.replace(seed=1), sdir / specs[0].run_dir, stop_after_episodes=2, **QUIET)
+    # Seeds 2 and 3 start together; seed 1 goes on from its checkpoint (another subgroup).
+    # The group is stopped at episode 2 like a killed study.
+    got = study.execute_task(specs, sdir, stop_after_episodes=2)
+    by_seed = {o["seed"]: o for o in got}
+    assert by_seed[1]["status"] == study.TRAINED and by_seed[1]["resumed_from"] == 2
+    assert by_seed[2]["status"] == by_seed[3]["status"] == study.FAILED
+    assert "interrupted" in by_seed[2]["error"]
+    # Resume: seed 1 is skipped; seeds 2 and 3 go on together from their own checkpoints.
+    got = study.execute_task(specs, sdir)
+    by_seed = {o["seed"]: o for o in got}
+    assert by_seed[1]["status"] == study.SKIPPED
+    assert by_seed[2]["resumed_from"] == by_seed[3]["resumed_from"] == 2
+    assert by_seed[2]["group_size"] == 2
+    for s in (1, 2, 3):
+        assert_same_metrics(alone / f"seed_{s}", sdir / f"runs/drdqn/seed_{s}")
+    info = json.loads((sdir / "runs/drdqn/seed_3/run.json").read_text())
+    assert info["group_size"] == 2 and info["group_seeds"] == [2, 3]
+    assert info["multiseed_mode"] == "lockstep"
+    # Each seed's folder is an ordinary run folder: its agent loads on its own.
+    from xrlflight.experiments.agent_file import load_agent
+
+    a = load_agent(sdir / "runs/drdqn/seed_2")
+    b = load_agent(alone / "seed_2")
+    import jax
+
+    for x, y in zip(jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(b.params),
+                    strict=True):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-3, atol=1e-4)
+
+
+def test_multiseed_modes_agree():
+    """The plain vmap of the trainer and the lockstep trainer compute the same thing."""
+    import jax
+
+    from xrlflight.agents import multiseed
+    from xrlflight.envs.citation import make_citation_env
+
+    env = make_citation_env()
+    agent = AgentConfig(method="dqn", hidden=(8,), buffer_size=1000, learning_starts=200,
+                        target_update_steps=300, learning_rate=1e-3, epsilon_decay_episodes=2)
+    out = {}
+    for mode in multiseed.MODES:
+        mt = multiseed.make_multiseed_trainer(env, agent, 2, chunk_episodes=1, mode=mode)
+        c = mt.init(multiseed.seed_keys([4, 5]))
+        c, m = mt.train_chunk(c)
+        assert not bool(m["desync"])
+        assert m["return"].shape == (2, 1, 3) and m["loss"].shape == (2, 1, 1)
+        out[mode] = jax.device_get(m)
+    for k in ("return", "loss", "updates", "length", "epsilon"):
+        np.testing.assert_allclose(out["lockstep"][k], out["vmap"][k], rtol=1e-5, atol=1e-6)
+    assert multiseed.default_mode(env) == "lockstep"
+    with pytest.raises(ValueError):
+        multiseed.make_multiseed_trainer(env, agent, 0)

@@ -31,8 +31,12 @@ def main() -> None:
     ap.add_argument("--methods", default="drdqn,dqn")
     ap.add_argument("--ks", default="2,4,8", help="group sizes to time (default 2,4,8)")
     ap.add_argument("--rounds", type=int, default=5, help="timed rounds per contender")
-    ap.add_argument("--vmap-k", type=int, default=2,
-                    help="also time the plain jax.vmap of the trainer at this K (0: skip)")
+    ap.add_argument(
+        "--vmap-k",
+        type=int,
+        default=2,
+        help="also time the plain jax.vmap of the trainer at this K (0: skip)",
+    )
     ap.add_argument("--buffer", type=int, default=1_000_000, help="replay capacity")
     ap.add_argument("--hidden", default="128x128x128", help="hidden layers, e.g. 16x16")
     ap.add_argument("--json", help="also write the figures to this JSON file")
@@ -49,13 +53,17 @@ def main() -> None:
     ks = [int(k) for k in args.ks.split(",") if k]
     hidden = tuple(int(h) for h in args.hidden.split("x") if h)
     affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
-    print(f"CPUs allowed: {affinity}; single XLA thread; {args.rounds} rounds of one episode "
-          f"(600 steps per seed); buffer {args.buffer:,}; hidden {hidden}", flush=True)
+    print(
+        f"CPUs allowed: {affinity}; single XLA thread; {args.rounds} rounds of one episode "
+        f"(600 steps per seed); buffer {args.buffer:,}; hidden {hidden}",
+        flush=True,
+    )
 
     results = {}
     for method in args.methods.split(","):
-        cfg = drdqn.AgentConfig(method=method, hidden=hidden, buffer_size=args.buffer,
-                                learning_starts=64)
+        cfg = drdqn.AgentConfig(
+            method=method, hidden=hidden, buffer_size=args.buffer, learning_starts=64
+        )
         contenders = {}  # name -> (seeds, chunk function, carry)
         single = trainer.make_trainer(env, cfg, chunk_episodes=1)
         contenders["1 seed alone"] = [1, single.train_chunk, single.init(jax.random.PRNGKey(0))]
@@ -64,14 +72,19 @@ def main() -> None:
             plans.append((args.vmap_k, "vmap"))
         for k, mode in plans:
             mt = multiseed.make_multiseed_trainer(env, cfg, k, chunk_episodes=1, mode=mode)
-            contenders[f"{k} seeds, {mode}"] = [k, mt.train_chunk,
-                                                mt.init(multiseed.seed_keys(range(k)))]
+            contenders[f"{k} seeds, {mode}"] = [
+                k,
+                mt.train_chunk,
+                mt.init(multiseed.seed_keys(range(k))),
+            ]
         for name, entry in contenders.items():  # compile and warm up
             t = time.perf_counter()
             entry[2], _ = entry[1](entry[2])
             jax.block_until_ready(entry[2].params)
-            print(f"  {method}: {name}: compiled + first episode in "
-                  f"{time.perf_counter() - t:.1f} s", flush=True)
+            print(
+                f"  {method}: {name}: compiled + first episode in {time.perf_counter() - t:.1f} s",
+                flush=True,
+            )
         best = {name: float("inf") for name in contenders}
         for _ in range(args.rounds):
             for name, entry in contenders.items():
@@ -84,20 +97,34 @@ def main() -> None:
         for name, entry in contenders.items():
             k = entry[0]
             total = k * env.max_steps / best[name]
-            rows[name] = {"seeds": k, "total_steps_per_s": round(total, 1),
-                          "per_seed_steps_per_s": round(total / k, 1),
-                          "speedup_total": round(total / base, 3)}
+            rows[name] = {
+                "seeds": k,
+                "total_steps_per_s": round(total, 1),
+                "per_seed_steps_per_s": round(total / k, 1),
+                "speedup_total": round(total / base, 3),
+            }
         results[method] = rows
         print(f"\n{method} (C = {drdqn.num_nets(cfg, env.num_rewards)} networks)")
         print(f"{'contender':<22} {'total steps/s':>14} {'per seed':>10} {'total vs 1 seed':>16}")
         for name, r in rows.items():
-            print(f"{name:<22} {r['total_steps_per_s']:>14,.0f} {r['per_seed_steps_per_s']:>10,.0f}"
-                  f" {r['speedup_total']:>15.2f}x")
+            print(
+                f"{name:<22} {r['total_steps_per_s']:>14,.0f} {r['per_seed_steps_per_s']:>10,.0f}"
+                f" {r['speedup_total']:>15.2f}x"
+            )
         print(flush=True)
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"affinity": affinity, "rounds": args.rounds, "buffer": args.buffer,
-                       "hidden": list(hidden), "results": results}, f, indent=2)
+            json.dump(
+                {
+                    "affinity": affinity,
+                    "rounds": args.rounds,
+                    "buffer": args.buffer,
+                    "hidden": list(hidden),
+                    "results": results,
+                },
+                f,
+                indent=2,
+            )
             f.write("\n")
 
 

@@ -23,8 +23,7 @@ CLIFF, COIN = cw.REWARD_NAMES.index("cliff"), cw.REWARD_NAMES.index("coin")
 @pytest.fixture(scope="module")
 def drdqn_study():
     cfg = cs.StudyConfig(runs=2, episodes=2000, seed=0, methods=("drdqn",))
-    env = cw.make_cliffworld()
-    evaluate, starts = cs.make_evaluator(env, cfg.eval_episodes, cfg.eval_seed)
+    evaluate, starts = cs._evaluator(cfg.eval_episodes, cfg.eval_seed)  # shared, compiled once
     res = cs.train_method("drdqn", cfg, evaluate)
     return cfg, res, cs.summarise(cfg, {"drdqn": res}, starts)
 
@@ -279,3 +278,17 @@ def test_cliffworld_command_rejects_bad_input(tmp_path, capsys):
 
     assert main(["cliffworld", "--episodes", "30", "--out", str(tmp_path), "--quiet"]) == 2
     assert "multiple" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_vectorised_runs_give_the_sequential_results():
+    """jax.vmap over the seeds computes the same runs (it is only much slower on CPU)."""
+    evaluate, _ = cs._evaluator(50, 2024)
+    kw = dict(runs=2, episodes=10, eval_every=5, undertrained_episode=5, methods=("drdqn",))
+    seq = cs.train_method("drdqn", cs.StudyConfig(**kw), evaluate)
+    vec = cs.train_method("drdqn", cs.StudyConfig(**kw, vectorise=True), evaluate)
+    np.testing.assert_allclose(vec.q_final, seq.q_final, atol=1e-4)
+    np.testing.assert_allclose(vec.q_under, seq.q_under, atol=1e-4)
+    np.testing.assert_allclose(vec.train_return, seq.train_return, atol=1e-4)
+    np.testing.assert_allclose(vec.eval_score, seq.eval_score, atol=1e-4)
+    np.testing.assert_array_equal(vec.env_steps, seq.env_steps)

@@ -51,8 +51,20 @@ def report_file(tiny_agent_path, tmp_path_factory):
     from xrlflight.cli import main
 
     out = tmp_path_factory.mktemp("report") / "report.html"
-    assert main(["report", "--agent", str(tiny_agent_path), "--reference", "scenario-2",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "report",
+                "--agent",
+                str(tiny_agent_path),
+                "--reference",
+                "scenario-2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -82,16 +94,39 @@ def test_plotly_bundle_is_plotly_min_js_compressed():
 
 
 def test_every_step_equals_explain_json(tiny_agent_path, html, capsys):
+    """All 600 decisions, realised values included, are what `explain --json` gives."""
     data = page_data(html)
     assert data["schema"] == "xrlflight-report/1"
     assert data["n_decisions"] == len(data["steps"]) == 600
-    rc, out, err = run_cli(["explain", "--agent", str(tiny_agent_path), "--reference",
-                            "scenario-2", "--at", "0,4.2,18.6,20.6,29.95", "--json"], capsys)
+    times = ",".join(f"{k * 0.05:.2f}" for k in range(600))
+    rc, out, err = run_cli(
+        [
+            "explain",
+            "--agent",
+            str(tiny_agent_path),
+            "--reference",
+            "scenario-2",
+            "--at",
+            times,
+            "--json",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     rep = json.loads(out)
-    for key in ("agent", "reference", "reward_names", "q_names", "action_names", "limits"):
-        assert data[key] == rep[key]
-    assert {k: v for k, v in data["options"].items()} == rep["options"]
+    assert rep["verified"] is True and data["verified"] is True
+    for key in (
+        "agent",
+        "reference",
+        "reward_names",
+        "q_names",
+        "action_names",
+        "limits",
+        "options",
+    ):
+        assert data[key] == rep[key], key
+    q_names = rep["q_names"]
+    n_contradicted = 0
     for inst in rep["instants"]:
         st = data["steps"][inst["step"]]
         assert st["t"] == inst["t_s"]
@@ -105,6 +140,12 @@ def test_every_step_equals_explain_json(tiny_agent_path, html, capsys):
             assert bool(c["al"]) == cmp["alarm"] and bool(c["pref"]) == cmp["preferred"]
             assert c["tot"] == cmp["totals"] and c["ba"] == cmp["boundary_added_idx"]
             assert c["s"] == cmp["sentence"]
+            assert c["r"] == cmp["rdx_realised"]
+            assert [q_names[i] for i in c["rp"]] == cmp["msx_plus_realised"]
+            assert c["x"] == (cmp["contradiction"] if cmp["contradicted"] else "")
+            n_contradicted += cmp["contradicted"]
+    assert data["n_contradicted"] == n_contradicted
+    assert data["n_comparisons"] == 1200
     # The thesis's instants are marked, and the page opens on the last one.
     assert [m["t_requested_s"] for m in data["instants"]] == [18.6, 20.6]
     assert data["initial_step"] == 412
@@ -114,8 +155,21 @@ def test_preset_segments_equal_explain_segments(tiny_agent_path, html, capsys):
     data = page_data(html)
     presets = viewer.PRESET_SEGMENTS_S["scenario-2"]
     text = ",".join(f"{a:g}-{b:g}" for a, b in presets)
-    rc, out, err = run_cli(["explain", "--agent", str(tiny_agent_path), "--reference",
-                            "scenario-2", "--at", "1", "--segments", text, "--json"], capsys)
+    rc, out, err = run_cli(
+        [
+            "explain",
+            "--agent",
+            str(tiny_agent_path),
+            "--reference",
+            "scenario-2",
+            "--at",
+            "1",
+            "--segments",
+            text,
+            "--json",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     rep = json.loads(out)
     assert len(data["segments"]) == len(rep["segments"]) == 5
@@ -138,18 +192,24 @@ def js_drx(data: dict, first: int, end: int) -> dict:
                 continue
             for i in c["p"]:
                 counts[i] += 1
-    return {"counts": counts, "n_alarms": n_alarms, "n_empty": n_empty,
-            "n_comparisons": (end - first) * (len(data["action_names"]) - 1)}
+    return {
+        "counts": counts,
+        "n_alarms": n_alarms,
+        "n_empty": n_empty,
+        "n_comparisons": (end - first) * (len(data["action_names"]) - 1),
+    }
 
 
-@pytest.mark.parametrize("alarm,boundary", [(True, True), (False, False), (True, False),
-                                            (False, True)])
+@pytest.mark.parametrize(
+    "alarm,boundary", [(True, True), (False, False), (True, False), (False, True)]
+)
 def test_embedded_msx_sets_reproduce_drx_of_any_segment(agent, flight, alarm, boundary):
     opts = er.ExplainOptions(equal_reward_alarm=alarm, boundary_rule=boundary)
     data, _ = build_report_data(agent, flight, reference="scenario-2", options=opts)
     rng = np.random.default_rng(0)
     cuts = [(0, 600), (300, 410), (412, 413)] + [
-        tuple(sorted(rng.choice(601, size=2, replace=False))) for _ in range(20)]
+        tuple(sorted(rng.choice(601, size=2, replace=False))) for _ in range(20)
+    ]
     for first, end in cuts:
         want = drx_detail(flight.q[first:end], equal_reward_alarm=alarm, boundary_rule=boundary)
         got = js_drx(data, first, end)
@@ -158,52 +218,22 @@ def test_embedded_msx_sets_reproduce_drx_of_any_segment(agent, flight, alarm, bo
         assert got["n_comparisons"] == want.n_comparisons
 
 
-def test_realised_values_and_contradictions(agent, flight, html):
-    from xrlflight.experiments.verify import verify_flight
-
-    data = page_data(html)
-    assert data["verified"] is True
-    real = verify_flight(agent, flight, "scenario-2").realised.astype(np.float64)
-    n_flagged = 0
-    for k in (0, 100, 372, 412, 599):
-        st = data["steps"][k]
-        for c in st["c"]:
-            want = real[k, st["g"]] - real[k, c["vs"]]
-            np.testing.assert_allclose(c["r"], want, rtol=0, atol=1e-9)
-    for st in data["steps"]:
-        for c in st["c"]:
-            flips = [i for i in c["p"] if c["r"][i] <= 0]
-            if not c["al"] and (flips or set(c["rp"]) != set(c["p"])):
-                assert c["x"], "a contradiction that is not flagged"
-            n_flagged += bool(c["x"])
-    assert n_flagged == data["n_contradicted"]
-
-
-def test_contradiction_rules_on_a_made_up_state():
-    opts = er.ExplainOptions()
-    names, actions = ["theta tracking", "load factor", "altitude"], ["-0.1", "0", "+0.1"]
-    cmp = {"vs_action": 0, "alarm": False, "msx_plus_idx": [2], "rdx": [-0.1, 0.0, 0.5]}
-    # Realised: altitude now favours action 0 and theta tracking decides instead.
-    realised = np.array([[-1.0, -1.0, -1.0], [0, 0, 0], [0.0, -1.0, -1.2]])
-    out = viewer._verify_comparison(realised, 2, cmp, names, opts, actions)
-    assert out["r"] == [1.0, 0.0, -0.19999999999999996]
-    assert out["rp"] == [0]
-    assert any("altitude favours -0.1" in r for r in out["x"])
-    assert any("MSX+ from the realised values is {theta tracking}" in r for r in out["x"])
-    # The same ranking realised: no contradiction.
-    agree = np.array([[-1.0, -1.0, -2.0], [0, 0, 0], [-1.05, -1.0, -1.0]])
-    assert viewer._verify_comparison(agree, 2, cmp, names, opts, actions)["x"] == []
-    # An alarmed explanation ("about the same") is contradicted by a clear realised winner.
-    alarmed = dict(cmp, alarm=True)
-    out = viewer._verify_comparison(realised, 2, alarmed, names, opts, actions)
-    assert len(out["x"]) == 1 and "not a near-tie" in out["x"][0]
-
-
 def test_no_verify_leaves_the_realised_values_out(tiny_agent_path, tmp_path, capsys):
     out = tmp_path / "r.html"
-    rc, stdout, err = run_cli(["report", "--agent", str(tiny_agent_path), "--reference",
-                               "scenario-1", "--out", str(out), "--no-verify",
-                               "--no-boundary-rule"], capsys)
+    rc, stdout, err = run_cli(
+        [
+            "report",
+            "--agent",
+            str(tiny_agent_path),
+            "--reference",
+            "scenario-1",
+            "--out",
+            str(out),
+            "--no-verify",
+            "--no-boundary-rule",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     assert str(out) in stdout and "not computed" in stdout
     data = page_data(out.read_text())
@@ -215,31 +245,58 @@ def test_no_verify_leaves_the_realised_values_out(tiny_agent_path, tmp_path, cap
 
 def test_custom_instants_and_segments(tiny_agent_path, tmp_path, capsys):
     out = tmp_path / "r.html"
-    rc, _, err = run_cli(["report", "--agent", str(tiny_agent_path), "--out", str(out),
-                          "--no-verify", "--at", "3,7.5", "--segments", "1-2,2-9.5"], capsys)
+    rc, _, err = run_cli(
+        [
+            "report",
+            "--agent",
+            str(tiny_agent_path),
+            "--out",
+            str(out),
+            "--no-verify",
+            "--at",
+            "3,7.5",
+            "--segments",
+            "1-2,2-9.5",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     data = page_data(out.read_text())
     assert [m["step"] for m in data["instants"]] == [60, 150]
     assert [(s["t_start_s"], s["t_end_s"]) for s in data["segments"]] == [(1, 2), (2, 9.5)]
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["--at", "40"], "--at 40"),
-    (["--at", "x"], "not a time"),
-    (["--segments", "5-3"], "must start before it ends"),
-    (["--segments", "0-31"], "ends after the flight"),
-    (["--reference", "nowhere.csv"], "nowhere.csv"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--at", "40"], "--at 40"),
+        (["--at", "x"], "not a time"),
+        (["--segments", "5-3"], "must start before it ends"),
+        (["--segments", "0-31"], "ends after the flight"),
+        (["--reference", "nowhere.csv"], "nowhere.csv"),
+    ],
+)
 def test_bad_arguments_are_errors(tiny_agent_path, tmp_path, capsys, argv, message):
-    rc, _, err = run_cli(["report", "--agent", str(tiny_agent_path), "--out",
-                          str(tmp_path / "r.html"), "--no-verify", *argv], capsys)
+    rc, _, err = run_cli(
+        [
+            "report",
+            "--agent",
+            str(tiny_agent_path),
+            "--out",
+            str(tmp_path / "r.html"),
+            "--no-verify",
+            *argv,
+        ],
+        capsys,
+    )
     assert rc == 2 and message in err
     assert not (tmp_path / "r.html").exists()
 
 
 def test_a_missing_agent_is_an_error(tmp_path, capsys):
-    rc, _, err = run_cli(["report", "--agent", str(tmp_path / "none.npz"), "--out",
-                          str(tmp_path / "r.html")], capsys)
+    rc, _, err = run_cli(
+        ["report", "--agent", str(tmp_path / "none.npz"), "--out", str(tmp_path / "r.html")], capsys
+    )
     assert rc == 2 and "none.npz" in err
 
 
@@ -251,17 +308,32 @@ def test_default_out():
 
 
 def test_page_ids_the_browser_test_relies_on(html):
-    for testid in ("cursor-time", "cursor-step", "action-taken", "cursor-slider", "seg-start",
-                   "seg-end", "seg-apply", "drx-range", "drx-table", "time-history",
-                   "legend", "cursor-line"):
+    for testid in (
+        "cursor-time",
+        "cursor-step",
+        "action-taken",
+        "cursor-slider",
+        "seg-start",
+        "seg-end",
+        "seg-apply",
+        "drx-range",
+        "drx-table",
+        "time-history",
+        "legend",
+        "cursor-line",
+    ):
         assert f'data-testid="{testid}"' in html
     for marker in ('"rdx-"', '"sentence-"', '"drx-count-"', '"msx-plus-"', '"alarm-"'):
         assert marker in html
 
 
 def test_render_html_escapes_the_data():
-    data = {"agent": {"method": "<b>x</b>"}, "reference": {"name": "a&b"},
-            "xrlflight_version": "0", "notes": ["</script><script>alert(1)</script>"]}
+    data = {
+        "agent": {"method": "<b>x</b>"},
+        "reference": {"name": "a&b"},
+        "xrlflight_version": "0",
+        "notes": ["</script><script>alert(1)</script>"],
+    }
     page = render_html(data)
     assert "</script><script>alert(1)" not in page
     assert "&lt;b&gt;x&lt;/b&gt;" in page

@@ -31,8 +31,14 @@ def tiny_cfg(**kw):
         learning_rate=1e-3,
         epsilon_decay_episodes=4,
     )
-    base = dict(episodes=4, seed=0, chunk_episodes=2, checkpoint_every_episodes=2, agent=agent,
-                moving_average_episodes=3)
+    base = dict(
+        episodes=4,
+        seed=0,
+        chunk_episodes=2,
+        checkpoint_every_episodes=2,
+        agent=agent,
+        moving_average_episodes=3,
+    )
     return TrainConfig(**(base | kw))
 
 
@@ -58,8 +64,10 @@ def assert_same_metrics(a, b, rtol=1e-3, atol=1e-5):
 
 
 def mtimes(run_dir):
-    return {n: (Path(run_dir) / n).stat().st_mtime_ns
-            for n in ("run.json", "agent.npz", "metrics.csv", "checkpoint.npz")}
+    return {
+        n: (Path(run_dir) / n).stat().st_mtime_ns
+        for n in ("run.json", "agent.npz", "metrics.csv", "checkpoint.npz")
+    }
 
 
 # ------------------------------------------------------------------------------------------
@@ -72,7 +80,10 @@ def test_parse_values_and_dotted_settings():
     assert study.set_dotted(base, "agent.hidden", "none").agent.hidden == ()
     assert study.set_dotted(base, "agent.learning_rate", "5e-4").agent.learning_rate == 5e-4
     assert study.set_dotted(base, "agent.batch_size", "256").agent.batch_size == 256
-    assert study.set_dotted(base, "agent.target_update_steps", "3.2768e4").agent.target_update_steps == 32768
+    assert (
+        study.set_dotted(base, "agent.target_update_steps", "3.2768e4").agent.target_update_steps
+        == 32768
+    )
     assert study.set_dotted(base, "agent.init_std", "none").agent.init_std is None
     assert study.set_dotted(base, "episodes", "20").episodes == 20
     with pytest.raises(ConfigError, match="unknown setting 'agent.lr'"):
@@ -84,7 +95,9 @@ def test_parse_values_and_dotted_settings():
     with pytest.raises(ConfigError, match="learning_rate"):
         study.set_dotted(base, "agent.learning_rate", "-1")
     assert study.parse_param("agent.hidden=128x128x128, 64x64") == (
-        "agent.hidden", ("128x128x128", "64x64"))
+        "agent.hidden",
+        ("128x128x128", "64x64"),
+    )
     with pytest.raises(ConfigError):
         study.parse_param("agent.hidden")
     assert study.parse_seeds("3") == (0, 1, 2)
@@ -99,18 +112,26 @@ def test_plans():
     p = study.study_plan(base, ["drdqn", "dqn"], (0, 1))
     pairs = p.pairs()
     assert [(s.group, s.seed, s.run_dir) for s in pairs] == [
-        ("drdqn", 0, "runs/drdqn/seed_0"), ("drdqn", 1, "runs/drdqn/seed_1"),
-        ("dqn", 0, "runs/dqn/seed_0"), ("dqn", 1, "runs/dqn/seed_1")]
+        ("drdqn", 0, "runs/drdqn/seed_0"),
+        ("drdqn", 1, "runs/drdqn/seed_1"),
+        ("dqn", 0, "runs/dqn/seed_0"),
+        ("dqn", 1, "runs/dqn/seed_1"),
+    ]
     cfg = config_io.from_dict(TrainConfig, pairs[3].config)
     assert cfg.seed == 1 and cfg.agent.method == "dqn" and cfg.agent.hidden == (16,)
     assert study.Plan.from_dict(json.loads(json.dumps(p.to_dict()))) == p
     with pytest.raises(ConfigError):
         study.study_plan(base, ["dqn", "dqn"], (0,))
 
-    s = study.sweep_plan(base, [("agent.hidden", ("8x8", "16")), ("agent.learning_rate",
-                                                                  ("1e-3", "-1"))], (0,))
-    assert [g.label for g in s.groups] == ["agent.hidden=8x8", "agent.hidden=16",
-                                           "agent.learning_rate=1e-3", "agent.learning_rate=-1"]
+    s = study.sweep_plan(
+        base, [("agent.hidden", ("8x8", "16")), ("agent.learning_rate", ("1e-3", "-1"))], (0,)
+    )
+    assert [g.label for g in s.groups] == [
+        "agent.hidden=8x8",
+        "agent.hidden=16",
+        "agent.learning_rate=1e-3",
+        "agent.learning_rate=-1",
+    ]
     assert s.groups[0].config["agent"]["hidden"] == [8, 8]
     assert s.groups[0].config["agent"]["learning_rate"] == 1e-3  # the others at base values
     assert s.groups[3].config is None and "learning_rate" in s.groups[3].error
@@ -123,22 +144,35 @@ def test_plans():
 
 
 def test_projection_and_scheduling():
-    assert study_report.lpt_makespan([3, 3, 2, 2, 2], 2) == 6
+    assert study_report.lpt_makespan([3, 3, 2, 2], 2) == 5
+    assert study_report.lpt_makespan([3, 3, 2, 2, 2], 2) == 7  # LPT, not the optimum 6
     assert study_report.lpt_makespan([5], 4) == 5
     p = study_report.projection(
-        {"drdqn": {"process_s_per_episode": 0.45, "seeds_per_process": 1, "overhead_s": 10},
-         "dqn": {"process_s_per_episode": 0.15, "seeds_per_process": 1, "overhead_s": 10}},
-        slots_per_machine=2, machines=(1, 25))
+        {
+            "drdqn": {"process_s_per_episode": 0.45, "seeds_per_process": 1, "overhead_s": 10},
+            "dqn": {"process_s_per_episode": 0.15, "seeds_per_process": 1, "overhead_s": 10},
+        },
+        slots_per_machine=2,
+        machines=(1, 25),
+    )
     run_d, run_q = 10 + 7000 * 0.45, 10 + 7000 * 0.15
     assert p["core_hours"] == pytest.approx(25 * (run_d + run_q) / 3600, abs=0.01)
     one, many = p["wall_time"]
     assert one["worker_slots"] == 2
-    assert one["wall_hours"] == pytest.approx(13 * run_d / 3600 + 0 * run_q, rel=0.05)
+    total = 25 * (run_d + run_q)
+    assert total / 2 <= one["wall_hours"] * 3600 + 2 <= total / 2 + run_d
     assert many["wall_hours"] == pytest.approx(run_d / 3600, abs=1e-3)  # 50 slots, 50 runs
-    # Vectorised: 25 seeds in groups of 4 make 7 processes per method.
     p = study.projection_only({"dqn": 1.0}, slots_per_machine=1, machines=(1,))
     assert p["per_method"]["dqn"]["processes"] == 25
     assert p["wall_time"][0]["wall_hours"] == pytest.approx(25 * 7000 / 3600, abs=1e-3)
+    # Vectorised: 25 seeds in groups of 4 make 7 processes.
+    p = study_report.projection(
+        {"dqn": {"process_s_per_episode": 2.0, "seeds_per_process": 4}},
+        slots_per_machine=7,
+        machines=(1,),
+    )
+    assert p["per_method"]["dqn"]["processes"] == 7
+    assert p["wall_time"][0]["wall_hours"] == pytest.approx(2.0 * 7000 / 3600, abs=1e-3)
 
 
 def test_trailing_mean_is_the_training_logs():
@@ -180,11 +214,26 @@ def killed_and_resumed(tmp_path_factory):
     cfg_file = tmp / "tiny.toml"
     config_io.save(tiny_cfg(episodes=6), cfg_file)
     out = tmp / "s"
-    args = ["study", "--config", str(cfg_file), "--seeds", "2", "--methods", "drdqn,dqn",
-            "--out", str(out), "--workers", "1"]
-    proc = subprocess.Popen([sys.executable, "-m", "xrlflight.cli", *args],
-                            start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    args = [
+        "study",
+        "--config",
+        str(cfg_file),
+        "--seeds",
+        "2",
+        "--methods",
+        "drdqn,dqn",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "xrlflight.cli", *args],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         _wait_for(out / "runs/drdqn/seed_1/checkpoint.npz", proc)
         first = mtimes(out / "runs/drdqn/seed_0")
@@ -201,29 +250,41 @@ def killed_and_resumed(tmp_path_factory):
     broken = json.loads((out / "study.json").read_text())
     assert not (out / "runs/drdqn/seed_1/run.json").exists()
 
-    from xrlflight.cli import main
-
+    plan = study.load_plan(out)[0]
     t0 = time.perf_counter()
-    rc = main(args[:-2])  # default workers: one per allowed core
-    return {"out": out, "rc": rc, "first": first, "plan": broken,
-            "seconds": time.perf_counter() - t0, "args": args}
+    res = study.run_study(plan, out, log=lambda s: None)  # one worker per allowed core
+    return {
+        "out": out,
+        "result": res,
+        "first": first,
+        "plan": broken,
+        "seconds": time.perf_counter() - t0,
+        "args": args,
+    }
 
 
 def test_killed_study_resumes_without_redoing_finished_pairs(killed_and_resumed, capsys):
     r = killed_and_resumed
     out = r["out"]
-    assert r["rc"] == 0
+    by_pair = {(o["group"], o["seed"]): o for o in r["result"].outcomes}
+    assert r["result"].failed == []
+    assert by_pair[("drdqn", 0)]["status"] == study.SKIPPED
     assert mtimes(out / "runs/drdqn/seed_0") == r["first"]  # finished before: untouched
+    # The broken pair was resumed from its checkpoint (episode 2, or 4 if the kill came
+    # late), not started over; the others were trained.
+    assert by_pair[("drdqn", 1)]["status"] == study.TRAINED
+    assert by_pair[("drdqn", 1)]["resumed_from"] in (2, 4)
+    assert by_pair[("dqn", 0)]["status"] == by_pair[("dqn", 1)]["status"] == study.TRAINED
     for m in ("drdqn", "dqn"):
         for s in (0, 1):
             info = json.loads((out / f"runs/{m}/seed_{s}/run.json").read_text())
             assert info["episodes"] == 6 and info["seed"] == s and info["method"] == m
             assert [int(x["episode"]) for x in rows_of(out / f"runs/{m}/seed_{s}")] == list(
-                range(1, 7))
-    # The broken pair was resumed from its checkpoint, not started over.
+                range(1, 7)
+            )
     with open(out / "runs/drdqn/seed_1/metrics.csv") as f:
         walls = [float(row["wall_time_s"]) for row in csv.DictReader(f)]
-    assert walls == sorted(walls)
+    assert walls == sorted(walls)  # the resumed run's clock went on from its checkpoint
     # A third call has nothing to train.
     from xrlflight.cli import main
 
@@ -234,18 +295,6 @@ def test_killed_study_resumes_without_redoing_finished_pairs(killed_and_resumed,
     assert "drdqn" in capsys.readouterr().out
 
 
-def test_resume_reports_the_resumed_pair(tmp_path):
-    """A run folder with a checkpoint (a killed pair) is resumed from it by the runner."""
-    cfg = tiny_cfg(seed=3)
-    plan = study.study_plan(cfg, ["dqn"], (3,))
-    run_dir = tmp_path / "runs/dqn/seed_3"
-    with pytest.raises(KeyboardInterrupt):
-        train_run(cfg.replace(agent=cfg.agent), run_dir, stop_after_episodes=2, **QUIET)
-    res = study.run_study(plan, tmp_path, workers=1, figures=False, log=lambda s: None)
-    (o,) = res.outcomes
-    assert o["status"] == study.TRAINED and o["resumed_from"] == 2 and o["episodes"] == 4
-
-
 def test_study_results(killed_and_resumed):
     out = killed_and_resumed["out"]
     summary = json.loads((out / "summary.json").read_text())
@@ -254,8 +303,9 @@ def test_study_results(killed_and_resumed):
     assert g["drdqn"]["runs_finished"] == 2 and g["dqn"]["runs_finished"] == 2
     assert g["drdqn"]["training_time_s"]["n"] == 2
     ratio = summary["time_ratio_drdqn_dqn"]["training_time_per_run"]
-    assert ratio == pytest.approx(g["drdqn"]["cost_per_run_s"]["mean"]
-                                  / g["dqn"]["cost_per_run_s"]["mean"], rel=1e-2)
+    assert ratio == pytest.approx(
+        g["drdqn"]["cost_per_run_s"]["mean"] / g["dqn"]["cost_per_run_s"]["mean"], rel=1e-2
+    )
     proj = summary["projection"]
     assert set(proj["per_method"]) == {"drdqn", "dqn"} and proj["seeds"] == 25
     assert [r["machines"] for r in proj["wall_time"]] == [1, 2, 5, 10, 25]
@@ -263,8 +313,12 @@ def test_study_results(killed_and_resumed):
     assert hours == sorted(hours, reverse=True) and hours[0] > 0
     md = (out / "summary.md").read_text()
     assert "drDQN / DQN training time" in md and "| machines |" in md
-    for name in ("learning_curves.png", "loss_curves.png", "reward_types.png",
-                 "loss_types_drdqn.png"):
+    for name in (
+        "learning_curves.png",
+        "loss_curves.png",
+        "reward_types.png",
+        "loss_types_drdqn.png",
+    ):
         assert (out / "figures" / name).stat().st_size > 1000, name
 
     # The aggregate is the mean and sample sigma over the runs' own metrics.
@@ -275,12 +329,11 @@ def test_study_results(killed_and_resumed):
         x = np.stack([r[col] for r in runs])
         np.testing.assert_allclose(agg[f"{col}_mean"], x.mean(0), rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(agg[f"{col}_std"], x.std(0, ddof=1), rtol=1e-5, atol=1e-6)
-        np.testing.assert_allclose(agg[f"{col}_hi"] - agg[f"{col}_lo"],
-                                   2 * x.std(0, ddof=1), rtol=1e-4, atol=1e-5)
-    loss_sum = sum(r[c] for r in runs[:1] for c in r if c.startswith("loss_"))
-    assert agg["loss_sum_mean"][0] == pytest.approx(
-        (loss_sum[0] + sum(runs[1][c][0] for c in runs[1] if c.startswith("loss_"))) / 2,
-        rel=1e-5)
+        np.testing.assert_allclose(
+            agg[f"{col}_hi"] - agg[f"{col}_lo"], 2 * x.std(0, ddof=1), rtol=1e-4, atol=1e-5
+        )
+    sums = [sum(r[c] for c in r if c.startswith("loss_")) for r in runs]
+    np.testing.assert_allclose(agg["loss_sum_mean"], np.mean(sums, axis=0), rtol=1e-5, atol=1e-6)
     # The per-type moving average uses the run's window (3 here), like return_total_ma.
     ma = np.mean([study_report.trailing_mean(r["return_altitude"], 3) for r in runs], axis=0)
     np.testing.assert_allclose(agg["return_altitude_ma_mean"], ma, rtol=1e-5, atol=1e-6)
@@ -293,8 +346,10 @@ def test_summary_only_redoes_results(killed_and_resumed, capsys):
 
     out = killed_and_resumed["out"]
     (out / "summary.md").unlink()
-    assert main(["study", "--out", str(out), "--summary-only", "--no-figures",
-                 "--machines", "1,3"]) == 0
+    assert (
+        main(["study", "--out", str(out), "--summary-only", "--no-figures", "--machines", "1,3"])
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     assert [r["machines"] for r in summary["projection"]["wall_time"]] == [1, 3]
     assert (out / "summary.md").is_file()
@@ -307,8 +362,22 @@ def test_summary_only_redoes_results(killed_and_resumed, capsys):
 def test_projection_flag(capsys):
     from xrlflight.cli import main
 
-    assert main(["study", "--out", "unused", "--project", "drdqn=0.45,dqn=0.15",
-                 "--workers", "2", "--machines", "1,10"]) == 0
+    assert (
+        main(
+            [
+                "study",
+                "--out",
+                "unused",
+                "--project",
+                "drdqn=0.45,dqn=0.15",
+                "--workers",
+                "2",
+                "--machines",
+                "1,10",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "| 1 | 2 |" in text and "| 10 | 20 |" in text and "drdqn" in text
     assert not Path("unused").exists()
@@ -329,14 +398,29 @@ def test_failed_pairs_are_reported_and_the_others_finish(tmp_path, capsys):
     bad.mkdir(parents=True)
     config_io.save(tiny_cfg(seed=1), bad / "config.toml")
     (bad / "checkpoint.npz").write_bytes(b"not a checkpoint")
-    rc = main(["sweep", "--config", str(cfg_file), "--param", "agent.learning_rate=1e-3,-1",
-               "--seeds", "2", "--out", str(out), "--no-figures"])
+    rc = main(
+        [
+            "sweep",
+            "--config",
+            str(cfg_file),
+            "--param",
+            "agent.learning_rate=1e-3,-1",
+            "--seeds",
+            "2",
+            "--out",
+            str(out),
+            "--no-figures",
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 1
     summary = json.loads((out / "summary.json").read_text())
     failed = {(f["group"], f["seed"]): f["error"] for f in summary["failed"]}
-    assert set(failed) == {("agent.learning_rate=1e-3", 1), ("agent.learning_rate=-1", 0),
-                           ("agent.learning_rate=-1", 1)}
+    assert set(failed) == {
+        ("agent.learning_rate=1e-3", 1),
+        ("agent.learning_rate=-1", 0),
+        ("agent.learning_rate=-1", 1),
+    }
     assert "CheckpointError" in failed[("agent.learning_rate=1e-3", 1)]
     assert "learning_rate" in failed[("agent.learning_rate=-1", 0)]
     assert "FAILED" in err
@@ -348,12 +432,28 @@ def test_failed_pairs_are_reported_and_the_others_finish(tmp_path, capsys):
 
 def test_a_dying_worker_is_reported(tmp_path):
     """A worker process that dies without a word (here: killed by a signal) fails its pair."""
+    import multiprocessing
+    import threading
+
     plan = study.study_plan(tiny_cfg(), ["dqn"], (0,))
     (spec,) = plan.pairs()
     seen = []
-    study.run_local([[spec]], tmp_path, 1, seen.append, stop_after_episodes=-9)
+    before = {p.pid for p in multiprocessing.active_children()}
+    t = threading.Thread(target=study.run_local, args=([[spec]], tmp_path, 1, seen.append))
+    t.start()
+    try:
+        t0 = time.monotonic()
+        while True:
+            new = [p for p in multiprocessing.active_children() if p.pid not in before]
+            if new or time.monotonic() - t0 > 60:
+                break
+            time.sleep(0.01)
+        assert new, "no worker process started"
+        os.kill(new[0].pid, signal.SIGKILL)
+    finally:
+        t.join(timeout=120)
     (o,) = seen
-    assert o["status"] == study.FAILED and "exit code" in o["error"]
+    assert o["status"] == study.FAILED and "worker process died (exit code -9)" in o["error"]
 
 
 def test_sweep_figures(tmp_path):
@@ -365,22 +465,37 @@ def test_sweep_figures(tmp_path):
         d = tmp_path / spec.run_dir
         d.mkdir(parents=True)
         config_io.save(config_io.from_dict(TrainConfig, spec.config), d / "config.toml")
-        cols = ["episode", "env_steps", "return_theta_tracking", "return_load_factor",
-                "return_altitude", "return_total", "return_total_ma", "loss_total", "epsilon",
-                "updates", "wall_time_s"]
+        cols = [
+            "episode",
+            "env_steps",
+            "return_theta_tracking",
+            "return_load_factor",
+            "return_altitude",
+            "return_total",
+            "return_total_ma",
+            "loss_total",
+            "epsilon",
+            "updates",
+            "wall_time_s",
+        ]
         rng = np.random.default_rng(spec.seed)
         with open(d / "metrics.csv", "w") as f:
             f.write(",".join(cols) + "\n")
             for ep in (1, 2):
                 r = rng.normal(size=3)
-                f.write(f"{ep},{600 * ep},{r[0]},{r[1]},{r[2]},{r.sum()},{r.sum()},0.5,0.7,"
-                        f"600,{ep * 1.5}\n")
+                f.write(
+                    f"{ep},{600 * ep},{r[0]},{r[1]},{r[2]},{r.sum()},{r.sum()},0.5,0.7,"
+                    f"600,{ep * 1.5}\n"
+                )
         (d / "agent.npz").write_bytes(b"x")
-        (d / "run.json").write_text(json.dumps({"episodes": 2, "training_time_s": 3.0,
-                                                "final_moving_average": -1.0}))
+        (d / "run.json").write_text(
+            json.dumps({"episodes": 2, "training_time_s": 3.0, "final_moving_average": -1.0})
+        )
     summary = study_report.write_results(plan, tmp_path, [], workers=1)
-    assert summary["figures"] == ["figures/sweep_agent.batch_size_learning.png",
-                                  "figures/sweep_agent.batch_size_loss.png"]
+    assert summary["figures"] == [
+        "figures/sweep_agent.batch_size_learning.png",
+        "figures/sweep_agent.batch_size_loss.png",
+    ]
     assert "projection" not in summary
     assert summary["groups"]["agent.batch_size=64"]["process_s_per_episode"]["mean"] == 1.5
 
@@ -432,8 +547,9 @@ def test_vectorised_seeds_match_seeds_trained_alone(tmp_path):
     b = load_agent(alone / "seed_2")
     import jax
 
-    for x, y in zip(jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(b.params),
-                    strict=True):
+    for x, y in zip(
+        jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(b.params), strict=True
+    ):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-3, atol=1e-4)
 
 
@@ -445,8 +561,15 @@ def test_multiseed_modes_agree():
     from xrlflight.envs.citation import make_citation_env
 
     env = make_citation_env()
-    agent = AgentConfig(method="dqn", hidden=(8,), buffer_size=1000, learning_starts=200,
-                        target_update_steps=300, learning_rate=1e-3, epsilon_decay_episodes=2)
+    agent = AgentConfig(
+        method="dqn",
+        hidden=(8,),
+        buffer_size=1000,
+        learning_starts=200,
+        target_update_steps=300,
+        learning_rate=1e-3,
+        epsilon_decay_episodes=2,
+    )
     out = {}
     for mode in multiseed.MODES:
         mt = multiseed.make_multiseed_trainer(env, agent, 2, chunk_episodes=1, mode=mode)

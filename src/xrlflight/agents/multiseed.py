@@ -95,9 +95,7 @@ def make_multiseed_trainer(
 
     else:
         train_chunk = _lockstep_chunk(env, cfg, single.optimizer, chunk_episodes)
-    return MultiSeedTrainer(
-        single, num_seeds, mode, init, jax.jit(train_chunk, donate_argnums=0)
-    )
+    return MultiSeedTrainer(single, num_seeds, mode, init, jax.jit(train_chunk, donate_argnums=0))
 
 
 def _lockstep_chunk(env: FunctionalEnv, cfg: drdqn.AgentConfig, optimizer, chunk_episodes: int):
@@ -157,8 +155,18 @@ def _lockstep_chunk(env: FunctionalEnv, cfg: drdqn.AgentConfig, optimizer, chunk
 
         def idle(args):
             c, env_state, obs, action, ret, loss_sum, n_upd, length, desync = args
-            return (c, env_state, obs, action, jnp.zeros((), bool), ret, loss_sum, n_upd, length,
-                    desync)
+            return (
+                c,
+                env_state,
+                obs,
+                action,
+                jnp.zeros((), bool),
+                ret,
+                loss_sum,
+                n_upd,
+                length,
+                desync,
+            )
 
         out = jax.lax.cond(
             active, live, idle, (c, env_state, obs, action, ret, loss_sum, n_upd, length, desync)

@@ -17,7 +17,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "demo",
         help="fly the shipped agent through both scenarios; write reports and figures, print "
-             "the key decisions",
+        "the key decisions",
         description=(
             "Fly the agent (default: the shipped one) through scenario-1 and scenario-2, write "
             "for each an HTML report of every decision, the explain report of the thesis's "
@@ -25,11 +25,17 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "with their sentences and the DRX of the preset segments."
         ),
     )
-    p.add_argument("--agent", metavar="PATH",
-                   help="an exported agent file (agent.npz) or its run folder "
-                        "(default: the shipped agent)")
-    p.add_argument("--out", metavar="DIR", default="results/demo",
-                   help="the folder to write into (default: results/demo)")
+    p.add_argument(
+        "--agent",
+        metavar="PATH",
+        help="an exported agent file (agent.npz) or its run folder (default: the shipped agent)",
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="results/demo",
+        help="the folder to write into (default: results/demo)",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     add_explain_options(p)
     p.set_defaults(func=run)
@@ -42,7 +48,13 @@ def run(args: argparse.Namespace) -> int:
 
     options = _options(args)
     agent = _load(args.agent)
-    out = run_demo(agent, args.out, verify=not args.no_verify, figures=not args.no_figures,
-                   options=options, log=lambda s: print(s, file=sys.stderr, flush=True))
+    out = run_demo(
+        agent,
+        args.out,
+        verify=not args.no_verify,
+        figures=not args.no_figures,
+        options=options,
+        log=lambda s: print(s, file=sys.stderr, flush=True),
+    )
     print(format_demo(out))
     return 0

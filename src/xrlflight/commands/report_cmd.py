@@ -20,17 +20,35 @@ def default_out(reference_name: str) -> Path:
 
 def add_explain_options(p: argparse.ArgumentParser) -> None:
     """The explanation switches of `xrlflight explain`, with the same names and meaning."""
-    p.add_argument("--no-alarm", action="store_true",
-                   help="switch off the equal-reward alarm (thesis modification 1)")
-    p.add_argument("--no-boundary-rule", action="store_true",
-                   help="switch off the 3 %% MSX boundary rule (thesis modification 2)")
-    p.add_argument("--alarm-tol", type=float, default=None, metavar="FRACTION",
-                   help="the alarm's relative tolerance (default 0.01)")
-    p.add_argument("--boundary-tol", type=float, default=None, metavar="FRACTION",
-                   help="the boundary rule's tolerance (default 0.03)")
-    p.add_argument("--no-verify", action="store_true",
-                   help="skip the realised values (a simulation of every decision and action; "
-                        "a few seconds)")
+    p.add_argument(
+        "--no-alarm",
+        action="store_true",
+        help="switch off the equal-reward alarm (thesis modification 1)",
+    )
+    p.add_argument(
+        "--no-boundary-rule",
+        action="store_true",
+        help="switch off the 3 %% MSX boundary rule (thesis modification 2)",
+    )
+    p.add_argument(
+        "--alarm-tol",
+        type=float,
+        default=None,
+        metavar="FRACTION",
+        help="the alarm's relative tolerance (default 0.01)",
+    )
+    p.add_argument(
+        "--boundary-tol",
+        type=float,
+        default=None,
+        metavar="FRACTION",
+        help="the boundary rule's tolerance (default 0.03)",
+    )
+    p.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="skip the realised values (a simulation of every decision and action; a few seconds)",
+    )
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -45,20 +63,34 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "MSX-, the sentence, realised values), and DRX over preset or selected segments."
         ),
     )
-    p.add_argument("--agent", metavar="PATH",
-                   help="an exported agent file (agent.npz) or its run folder "
-                        "(default: the shipped agent)")
-    p.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="REF",
-                   help=f"scenario-1, scenario-2 or a profile file (.csv) "
-                        f"(default: {DEFAULT_REFERENCE})")
-    p.add_argument("--out", metavar="FILE",
-                   help="the HTML file to write (default: results/report-<reference>.html)")
-    p.add_argument("--at", metavar="TIMES",
-                   help="instants to mark, comma-separated seconds (default for the built-in "
-                        "scenarios: the thesis's, 2.5,4.2,12 and 18.6,20.6)")
-    p.add_argument("--segments", metavar="SEGMENTS",
-                   help="preset DRX segments, START-END in seconds, comma separated (default "
-                        "for the built-in scenarios: see docs/viewer.md)")
+    p.add_argument(
+        "--agent",
+        metavar="PATH",
+        help="an exported agent file (agent.npz) or its run folder (default: the shipped agent)",
+    )
+    p.add_argument(
+        "--reference",
+        default=DEFAULT_REFERENCE,
+        metavar="REF",
+        help=f"scenario-1, scenario-2 or a profile file (.csv) (default: {DEFAULT_REFERENCE})",
+    )
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        help="the HTML file to write (default: results/report-<reference>.html)",
+    )
+    p.add_argument(
+        "--at",
+        metavar="TIMES",
+        help="instants to mark, comma-separated seconds (default for the built-in "
+        "scenarios: the thesis's, 2.5,4.2,12 and 18.6,20.6)",
+    )
+    p.add_argument(
+        "--segments",
+        metavar="SEGMENTS",
+        help="preset DRX segments, START-END in seconds, comma separated (default "
+        "for the built-in scenarios: see docs/viewer.md)",
+    )
     add_explain_options(p)
     p.set_defaults(func=run)
     return p
@@ -84,11 +116,24 @@ def run(args: argparse.Namespace) -> int:
         for a, b in segments:
             er.segment_steps(flight, a, b)  # the command's error message for a bad segment
     out = Path(args.out) if args.out else default_out(flight.reference)
-    res = write_report(agent, args.reference, out, flight=flight, instants_s=times,
-                       segments=segments, options=options, verify=not args.no_verify)
+    res = write_report(
+        agent,
+        args.reference,
+        out,
+        flight=flight,
+        instants_s=times,
+        segments=segments,
+        options=options,
+        verify=not args.no_verify,
+    )
     d = res.data
-    check = (f"realised values contradict {res.n_contradicted} of {d['n_comparisons']} "
-             "explanations" if res.verified else "realised values not computed (--no-verify)")
-    print(f"report: {res.path} ({res.n_bytes / 1e6:.2f} MB; {d['reference']['name']}, "
-          f"{d['n_decisions']} decisions; {check})")
+    check = (
+        f"realised values contradict {res.n_contradicted} of {d['n_comparisons']} explanations"
+        if res.verified
+        else "realised values not computed (--no-verify)"
+    )
+    print(
+        f"report: {res.path} ({res.n_bytes / 1e6:.2f} MB; {d['reference']['name']}, "
+        f"{d['n_decisions']} decisions; {check})"
+    )
     return 0

@@ -16,30 +16,55 @@ DEFAULT_METHODS = "drdqn,dqn"
 
 def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
     p.add_argument("--config", metavar="FILE", help="base configuration (.toml or .json)")
-    p.add_argument("--preset", metavar="NAME",
-                   help=f"a named base configuration (default {default_preset}; with neither, "
-                        "a study folder that exists keeps its own)")
-    p.add_argument("--seeds", default=None, metavar="N|LIST",
-                   help="number of seeds (0..N-1, see --first-seed) or a list like 0,3,7 "
-                        "(default 5)")
+    p.add_argument(
+        "--preset",
+        metavar="NAME",
+        help=f"a named base configuration (default {default_preset}; with neither, "
+        "a study folder that exists keeps its own)",
+    )
+    p.add_argument(
+        "--seeds",
+        default=None,
+        metavar="N|LIST",
+        help="number of seeds (0..N-1, see --first-seed) or a list like 0,3,7 (default 5)",
+    )
     p.add_argument("--first-seed", type=int, default=0, help="first seed for --seeds N")
     p.add_argument("--episodes", type=int, help="episodes per run (overrides the configuration)")
     p.add_argument("--out", required=True, metavar="DIR", help="the study folder")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="processes at once (default: one per core this process may use); "
-                        "with --ray ADDRESS of a cluster: most tasks in flight")
-    p.add_argument("--ray", metavar="ADDRESS",
-                   help="run on Ray: 'local' starts one for this command, 'auto' or HOST:PORT "
-                        "joins a running cluster (pip install 'xrlflight[ray]')")
-    p.add_argument("--vectorize", type=int, default=1, metavar="K",
-                   help="train up to K seeds of a group in one process as one vmapped program "
-                        "(default 1; see docs/studies.md for when it pays)")
-    p.add_argument("--summary-only", action="store_true",
-                   help="train nothing: redo the aggregate, summary and figures from the runs")
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="processes at once (default: one per core this process may use); "
+        "with --ray ADDRESS of a cluster: most tasks in flight",
+    )
+    p.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run on Ray: 'local' starts one for this command, 'auto' or HOST:PORT "
+        "joins a running cluster (pip install 'xrlflight[ray]')",
+    )
+    p.add_argument(
+        "--vectorize",
+        type=int,
+        default=1,
+        metavar="K",
+        help="train up to K seeds of a group in one process as one vmapped program "
+        "(default 1; see docs/studies.md for when it pays)",
+    )
+    p.add_argument(
+        "--summary-only",
+        action="store_true",
+        help="train nothing: redo the aggregate, summary and figures from the runs",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--machines", default="1,2,5,10,25", metavar="LIST",
-                   help="machine counts for the projection of the thesis's 25-seed, "
-                        "7000-episode study (default 1,2,5,10,25)")
+    p.add_argument(
+        "--machines",
+        default="1,2,5,10,25",
+        metavar="LIST",
+        help="machine counts for the projection of the thesis's 25-seed, "
+        "7000-episode study (default 1,2,5,10,25)",
+    )
     p.add_argument("--json", action="store_true", help="print summary.json at the end")
 
 
@@ -56,11 +81,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         ),
     )
     _common(p, "thesis")
-    p.add_argument("--methods", default=None,
-                   help=f"comma-separated methods (default {DEFAULT_METHODS})")
-    p.add_argument("--project", metavar="METHOD=SEC,...",
-                   help="print only the projection from given seconds per episode, e.g. "
-                        "drdqn=0.45,dqn=0.16 (with --workers slots per machine); trains nothing")
+    p.add_argument(
+        "--methods", default=None, help=f"comma-separated methods (default {DEFAULT_METHODS})"
+    )
+    p.add_argument(
+        "--project",
+        metavar="METHOD=SEC,...",
+        help="print only the projection from given seconds per episode, e.g. "
+        "drdqn=0.45,dqn=0.16 (with --workers slots per machine); trains nothing",
+    )
     p.set_defaults(func=run_study_cmd, kind="study")
 
     s = subparsers.add_parser(
@@ -73,10 +102,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         ),
     )
     _common(s, "thesis-dqn")
-    s.add_argument("--param", action="append", default=[], metavar="NAME=V1,V2,...",
-                   help="a dotted setting and its values, e.g. agent.learning_rate=5e-4,1e-4 "
-                        "or agent.hidden=128x128,128x128x128 (repeat for more parameters, each "
-                        "swept on its own)")
+    s.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2,...",
+        help="a dotted setting and its values, e.g. agent.learning_rate=5e-4,1e-4 "
+        "or agent.hidden=128x128,128x128x128 (repeat for more parameters, each "
+        "swept on its own)",
+    )
     s.set_defaults(func=run_study_cmd, kind="sweep")
     return p
 
@@ -169,8 +203,9 @@ def run_study_cmd(args: argparse.Namespace) -> int:
                 per[name.strip()] = float(sec)
             except ValueError:
                 raise ValueError(f"--project wants METHOD=SECONDS,..., got {item!r}") from None
-        p = study.projection_only(per, slots_per_machine=args.workers or
-                                  len(study.available_cpus()), machines=machines)
+        p = study.projection_only(
+            per, slots_per_machine=args.workers or len(study.available_cpus()), machines=machines
+        )
         print(json.dumps(p, indent=2) if args.json else "", end="")
         if not args.json:
             _print_projection(p)
@@ -181,14 +216,25 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     if args.summary_only:
         info = study.load_plan(out)[1]
         summary = study_report.write_results(
-            plan, out.resolve(), [], figures=not args.no_figures, machines=machines,
+            plan,
+            out.resolve(),
+            [],
+            figures=not args.no_figures,
+            machines=machines,
             workers=args.workers or int(info.get("workers", 1)),
-            log=lambda s: print(s, file=sys.stderr))
+            log=lambda s: print(s, file=sys.stderr),
+        )
         failed = []
     else:
-        res = study.run_study(plan, out, workers=args.workers, ray_address=args.ray,
-                              vectorize=args.vectorize, figures=not args.no_figures,
-                              machines=machines)
+        res = study.run_study(
+            plan,
+            out,
+            workers=args.workers,
+            ray_address=args.ray,
+            vectorize=args.vectorize,
+            figures=not args.no_figures,
+            machines=machines,
+        )
         summary, failed = res.summary, res.failed
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -196,7 +242,10 @@ def run_study_cmd(args: argparse.Namespace) -> int:
         print((out / study_report.SUMMARY_MD).read_text())
         print(f"study folder: {out} (summary.md, summary.json, aggregate/, figures/, runs/)")
     if failed:
-        print(f"{len(failed)} pair(s) failed; fix the cause and run the same command again "
-              "(finished pairs are kept)", file=sys.stderr)
+        print(
+            f"{len(failed)} pair(s) failed; fix the cause and run the same command again "
+            "(finished pairs are kept)",
+            file=sys.stderr,
+        )
         return 1
     return 0

@@ -13,11 +13,11 @@ moving average, loss, evaluation score, the final policy, and the explanations a
 (1,1), (1,2) and (0,2) for the trained and the under-trained drDQN) and checks the claims the
 thesis makes of drDQN against the exact values of :mod:`xrlflight.envs.cliffworld_exact`.
 
-Convergence episode: the first evaluation after which the run-averaged evaluation score stays
-within ``convergence_tol`` (0.1) of the optimum, the best mean score over the 50 evaluation
-starts, until the end of training (None if the last evaluation is outside). The stricter
-"every run optimal" episode is the first evaluation after which every run scores the optimum
-exactly. docs/cliffworld-study.md is the manual.
+Convergence episode: the training episode of the first evaluation such that it and every later
+evaluation have a run-averaged score within ``convergence_tol`` (0.1) of the optimum (the mean
+optimal return over the 50 evaluation starts); None if the last evaluation is outside. Per
+run, the same with the run's own score equal to the optimum (to 1e-6); "every run optimal
+from" is the largest of those. docs/cliffworld-study.md is the manual.
 """
 
 from __future__ import annotations
@@ -153,7 +153,7 @@ class MethodResult:
 def make_evaluator(env, n_episodes: int, seed: int):
     """A compiled greedy evaluation: ``evaluate(params) -> (returns [n, C], lengths [n])``.
 
-    The n start states come from ``jax.random.key(seed)`` (the same every call). The rollout
+    The n start states come from ``jax.random.PRNGKey(seed)`` (the same every call). The rollout
     is vmapped over the episodes and scanned over the time limit; a finished episode stays
     frozen. Also returns the start cells as an int array [n, 2] (row, col).
     """
@@ -190,6 +190,7 @@ def _evaluator(n_episodes: int, seed: int):
     return make_evaluator(cw.make_cliffworld(), n_episodes, seed)
 
 
+_TERMINAL = cw.layout_arrays()[1]  # [4, 5] bool
 _OBS_ALL = jnp.eye(cw.NUM_CELLS, dtype=jnp.float32)
 
 
@@ -301,7 +302,10 @@ def _train_vectorised(trainer, cfg, evaluate, n_chunks, under_chunk, log) -> dic
         scores.append(np.asarray(ret).sum(-1).mean(-1))
         if k == under_chunk:
             q_under = np.asarray(q_all(carry.params), np.float64).reshape(shape)
-        log(f"vectorised: {k * cfg.eval_every} of {cfg.episodes} episodes, {t_train:.1f} s")
+    log(
+        f"{METHOD_LABELS[trainer.cfg.method]}: {cfg.runs} runs vectorised, {cfg.episodes} "
+        f"episodes, {t_train:.1f} s"
+    )
     return {
         "ret": np.concatenate(rets, axis=1),
         "loss": np.concatenate(losses, axis=1),
@@ -318,8 +322,7 @@ def _train_vectorised(trainer, cfg, evaluate, n_chunks, under_chunk, log) -> dic
 
 def greedy_policy(q: np.ndarray) -> np.ndarray:
     """argmax_a sum_c Q_c per cell: int [4, 5], -1 on grey cells. q: [4, 5, 4, 6]."""
-    terminal = np.asarray(cw.make_params().terminal)
-    return np.where(terminal, -1, np.argmax(np.asarray(q).sum(-1), axis=-1))
+    return np.where(_TERMINAL, -1, np.argmax(np.asarray(q).sum(-1), axis=-1))
 
 
 def policy_names(policy: np.ndarray) -> list[list[str | None]]:
@@ -437,6 +440,7 @@ def claim_checks(q: np.ndarray, exact: np.ndarray, q_tol: float) -> dict:
     """The issue's must-hold properties of one trained agent q [4, 5, 4, 6]."""
     policy = greedy_policy(q)
     alarm = explain_comparison(q[1, 2], DOWN, RIGHT)
+    alarm_up = explain_comparison(q[1, 2], DOWN, UP)
     on = explain_comparison(q[0, 2], RIGHT, DOWN)
     off = explain_comparison(q[0, 2], RIGHT, DOWN, boundary_rule=False)
     cliff, coin = TYPES.index("cliff"), TYPES.index("coin")
@@ -444,6 +448,7 @@ def claim_checks(q: np.ndarray, exact: np.ndarray, q_tol: float) -> dict:
         "policy_figure_3_9": matches_figure_3_9(policy),
         "q_four_states_within_tol": q_error_states(q, exact) <= q_tol,
         "alarm_1_2_down_vs_right": bool(alarm.alarm),
+        "alarm_1_2_down_vs_up": bool(alarm_up.alarm),  # figure 3.14; not among the claims
         "msx_plus_0_2_paper": [TYPES[i] for i in off.plus],
         "msx_plus_0_2_boundary_rule": [TYPES[i] for i in on.plus],
         "boundary_rule_cliff_to_cliff_coin": off.plus == (cliff,) and on.plus == (cliff, coin),
@@ -570,6 +575,7 @@ def summarise(cfg: StudyConfig, results: dict[str, MethodResult], starts: np.nda
             "drdqn_boundary_rule_cliff_to_cliff_coin_runs": sum(
                 c["boundary_rule_cliff_to_cliff_coin"] for c in checks
             ),
+            "drdqn_alarm_1_2_down_vs_up_runs": sum(c["alarm_1_2_down_vs_up"] for c in checks),
             "runs": cfg.runs,
         }
     protocol = dataclasses.asdict(cfg)
@@ -586,9 +592,10 @@ def summarise(cfg: StudyConfig, results: dict[str, MethodResult], starts: np.nda
             "start_cells": starts.tolist(),
             "optimum": _round(optimum),
             "convergence_definition": (
-                "first evaluation episode after which the run-averaged evaluation score "
-                f"stays within {cfg.convergence_tol:g} of the optimum until the end of "
-                "training; per run: after which the run scores the optimum exactly"
+                "the training episode of the first evaluation such that it and every later "
+                "evaluation have a run-averaged score within "
+                f"{cfg.convergence_tol:g} of the optimum; per run: with the run's own score "
+                "equal to the optimum (to 1e-6)"
             ),
         },
         "methods": methods,
@@ -697,6 +704,10 @@ def format_summary(summary: dict) -> str:
             f"{c['drdqn_msx_plus_0_2_with_rule_cliff_coin_every_run']}; the rule turned "
             f"{{cliff}} into {{cliff, coin}} in {c['drdqn_boundary_rule_cliff_to_cliff_coin_runs']}"
             f"/{n} runs (in the others the paper's MSX+ is already {{cliff, coin}})"
+        )
+        lines.append(
+            "  (not claimed) alarm at (1,2) Down vs Up (figure 3.14) in "
+            f"{c['drdqn_alarm_1_2_down_vs_up_runs']}/{n} runs"
         )
     lines.append(
         f"training {summary['training_time_s']:.1f} s; whole study "

@@ -45,9 +45,15 @@ class DemoOutput:
     wall_s: float
 
 
-def run_demo(agent, out_dir: str | Path = DEFAULT_OUT, *, verify: bool = True,
-             figures: bool = True, options: ExplainOptions | None = None,
-             log: Callable[[str], None] | None = None) -> DemoOutput:
+def run_demo(
+    agent,
+    out_dir: str | Path = DEFAULT_OUT,
+    *,
+    verify: bool = True,
+    figures: bool = True,
+    options: ExplainOptions | None = None,
+    log: Callable[[str], None] | None = None,
+) -> DemoOutput:
     """Fly, explain and write everything for both scenarios into out_dir/<scenario>/."""
     from xrlflight.viewer import marked_instants, preset_segments, write_report
 
@@ -59,9 +65,16 @@ def run_demo(agent, out_dir: str | Path = DEFAULT_OUT, *, verify: bool = True,
             log(f"{ref}: flying, explaining {'and verifying ' if verify else ''}600 decisions ...")
         folder = out_dir / ref
         flight = fly(agent, ref)
-        res = write_report(agent, ref, folder / "report.html", flight=flight,
-                           instants_s=marked_instants(ref), segments=preset_segments(ref),
-                           options=options, verify=verify)
+        res = write_report(
+            agent,
+            ref,
+            folder / "report.html",
+            flight=flight,
+            instants_s=marked_instants(ref),
+            segments=preset_segments(ref),
+            options=options,
+            verify=verify,
+        )
         report = res.explain
         figs: list[Path] = []
         if figures:
@@ -71,15 +84,24 @@ def run_demo(agent, out_dir: str | Path = DEFAULT_OUT, *, verify: bool = True,
         report["figures"] = [str(p) for p in figs]
         explain_path = folder / "explain.json"
         explain_path.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-        outputs.append(ScenarioOutput(
-            reference=ref, report_path=res.path, report_bytes=res.n_bytes,
-            explain_path=explain_path, explain=report, steps=res.data["steps"],
-            verified=res.verified, n_contradicted=res.n_contradicted,
-            n_comparisons=res.data["n_comparisons"], figures=figs,
-        ))
+        outputs.append(
+            ScenarioOutput(
+                reference=ref,
+                report_path=res.path,
+                report_bytes=res.n_bytes,
+                explain_path=explain_path,
+                explain=report,
+                steps=res.data["steps"],
+                verified=res.verified,
+                n_contradicted=res.n_contradicted,
+                n_comparisons=res.data["n_comparisons"],
+                figures=figs,
+            )
+        )
     path = None if agent.path is None else str(agent.path)
-    return DemoOutput(out_dir=out_dir, agent_path=path, scenarios=outputs,
-                      wall_s=time.perf_counter() - t0)
+    return DemoOutput(
+        out_dir=out_dir, agent_path=path, scenarios=outputs, wall_s=time.perf_counter() - t0
+    )
 
 
 # ---- text output ---------------------------------------------------------------------------
@@ -107,21 +129,31 @@ def key_decisions(sc: ScenarioOutput) -> list[str]:
     """The rows of the key-decision table of one scenario, each followed by its sentence."""
     rep = sc.explain
     q_names = rep["q_names"]
-    header = ["t [s]", "action taken", "vs", *[f"RDX {n}" for n in q_names], "MSX+", "MSX-",
-              "alarm", "realised"]
+    header = [
+        "t [s]",
+        "action taken",
+        "vs",
+        *[f"RDX {n}" for n in q_names],
+        "MSX+",
+        "MSX-",
+        "alarm",
+        "realised",
+    ]
     rows, sentences = [], []
     for inst in rep["instants"]:
         for k, cmp in enumerate(inst["comparisons"]):
-            rows.append([
-                f"{inst['t_s']:.2f}" if k == 0 else "",
-                inst["greedy_action_name"] if k == 0 else "",
-                cmp["vs_action_name"],
-                *[format_signed(x) for x in cmp["rdx"]],
-                ", ".join(cmp["msx_plus"]) or "none",
-                ", ".join(cmp["msx_minus"]) or "none",
-                "yes" if cmp["alarm"] else "no",
-                _verdict(sc, inst["step"], cmp["vs_action"]),
-            ])
+            rows.append(
+                [
+                    f"{inst['t_s']:.2f}" if k == 0 else "",
+                    inst["greedy_action_name"] if k == 0 else "",
+                    cmp["vs_action_name"],
+                    *[format_signed(x) for x in cmp["rdx"]],
+                    ", ".join(cmp["msx_plus"]) or "none",
+                    ", ".join(cmp["msx_minus"]) or "none",
+                    "yes" if cmp["alarm"] else "no",
+                    _verdict(sc, inst["step"], cmp["vs_action"]),
+                ]
+            )
             sentences.append(cmp["sentence"])
     lines = _table(header, rows)
     out = [lines[0]]
@@ -136,11 +168,15 @@ def drx_lines(sc: ScenarioOutput) -> list[str]:
     header = ["segment", "decisions", *q_names, "comparisons", "alarms"]
     rows = []
     for s in rep["segments"]:
-        rows.append([
-            f"{s['label']} {s['t_start_s']:g}-{s['t_end_s']:g} s", str(s["steps"]),
-            *[f"{s['counts'][n]} ({100 * s['shares'][n]:.1f} %)" for n in q_names],
-            str(s["n_comparisons"]), str(s["n_alarms"]),
-        ])
+        rows.append(
+            [
+                f"{s['label']} {s['t_start_s']:g}-{s['t_end_s']:g} s",
+                str(s["steps"]),
+                *[f"{s['counts'][n]} ({100 * s['shares'][n]:.1f} %)" for n in q_names],
+                str(s["n_comparisons"]),
+                str(s["n_alarms"]),
+            ]
+        )
     return _table(header, rows)
 
 
@@ -151,10 +187,12 @@ def format_demo(out: DemoOutput) -> str:
     opt = first["options"]
     lines = [
         f"agent: {ag['path']} ({ag['method']}, seed {ag['seed']}, {ag['episodes']} episodes)",
-        "explanations: equal-reward alarm " + ("on" if opt["equal_reward_alarm"] else "off")
-        + ", MSX boundary rule " + ("on" if opt["boundary_rule"] else "off")
-        + "; realised values " + ("checked by simulation" if out.scenarios[0].verified
-                                  else "not checked (--no-verify)"),
+        "explanations: equal-reward alarm "
+        + ("on" if opt["equal_reward_alarm"] else "off")
+        + ", MSX boundary rule "
+        + ("on" if opt["boundary_rule"] else "off")
+        + "; realised values "
+        + ("checked by simulation" if out.scenarios[0].verified else "not checked (--no-verify)"),
         "",
         "Key decisions: the instants the thesis explains, the action taken against each other "
         "action",
@@ -163,18 +201,23 @@ def format_demo(out: DemoOutput) -> str:
     ]
     for sc in out.scenarios:
         lines += ["", f"{sc.reference}:", *key_decisions(sc)]
-    lines += ["", "DRX of the preset segments (comparisons with the type in MSX+, share of "
-                  "all comparisons):"]
+    lines += [
+        "",
+        "DRX of the preset segments (comparisons with the type in MSX+, share of all comparisons):",
+    ]
     for sc in out.scenarios:
         lines += ["", f"{sc.reference}:", *drx_lines(sc)]
     lines += ["", f"written to {out.out_dir}/:"]
     for sc in out.scenarios:
-        check = (f"realised values contradict {sc.n_contradicted} of {sc.n_comparisons} "
-                 "explanations" if sc.verified else "not verified")
-        lines.append(f"  {sc.report_path}  ({sc.report_bytes / 1e6:.1f} MB; open it in a browser; "
-                     f"{check})")
-        lines.append(f"  {sc.explain_path}  (the explain report, schema "
-                     f"{sc.explain['schema']})")
+        check = (
+            f"realised values contradict {sc.n_contradicted} of {sc.n_comparisons} explanations"
+            if sc.verified
+            else "not verified"
+        )
+        lines.append(
+            f"  {sc.report_path}  ({sc.report_bytes / 1e6:.1f} MB; open it in a browser; {check})"
+        )
+        lines.append(f"  {sc.explain_path}  (the explain report, schema {sc.explain['schema']})")
         if sc.figures:
             lines.append(f"  {sc.figures[0].parent}/  ({len(sc.figures)} figures)")
     lines.append(f"done in {out.wall_s:.1f} s")

@@ -46,6 +46,7 @@ STUDY_FILE = "study.json"
 RUNS_DIR = "runs"
 SINGLE_THREAD_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 LOCK_FILE = ".study.lock"
+CACHE_DIR = ".jax_cache"  # JAX's persistent compilation cache, shared by a study's workers
 
 # Outcome statuses.
 TRAINED, SKIPPED, FAILED = "trained", "skipped", "failed"
@@ -81,8 +82,7 @@ class Plan:
 
     def pairs(self) -> list[RunSpec]:
         return [
-            RunSpec(g.label, s, f"{RUNS_DIR}/{g.folder}/seed_{s}", _with_seed(g.config, s),
-                    g.error)
+            RunSpec(g.label, s, f"{RUNS_DIR}/{g.folder}/seed_{s}", _with_seed(g.config, s), g.error)
             for g in self.groups
             for s in self.seeds
         ]
@@ -191,8 +191,9 @@ def sweep_plan(base, params: Sequence[tuple[str, Sequence[str]]], seeds: Sequenc
                 groups.append(Group(label, config_io.to_dict(cfg), None, method, name, text))
             except ConfigError as err:
                 groups.append(Group(label, None, str(err), base.agent.method, name, text))
-    return Plan("sweep", base_d, tuple(groups), tuple(seeds),
-                tuple((n, tuple(v)) for n, v in params))
+    return Plan(
+        "sweep", base_d, tuple(groups), tuple(seeds), tuple((n, tuple(v)) for n, v in params)
+    )
 
 
 def parse_param(text: str) -> tuple[str, tuple[str, ...]]:
@@ -322,8 +323,11 @@ def _flat(d: dict, prefix: str = "") -> dict:
 
 def _diff(a: dict, b: dict) -> list[str]:
     fa, fb = _flat(a), _flat(b)
-    return [f"{k}: {fa.get(k)!r} -> {fb.get(k)!r}" for k in sorted(set(fa) | set(fb))
-            if fa.get(k) != fb.get(k)]
+    return [
+        f"{k}: {fa.get(k)!r} -> {fb.get(k)!r}"
+        for k in sorted(set(fa) | set(fb))
+        if fa.get(k) != fb.get(k)
+    ]
 
 
 # --------------------------------------------------------------------------------------------
@@ -405,8 +409,7 @@ def run_lock(run_dir: Path):
 
 
 def outcome(spec: RunSpec, status: str, **kw) -> dict:
-    return {"group": spec.group, "seed": spec.seed, "run_dir": spec.run_dir, "status": status,
-            **kw}
+    return {"group": spec.group, "seed": spec.seed, "run_dir": spec.run_dir, "status": status, **kw}
 
 
 def _failure(spec: RunSpec, err: BaseException | str, tb: str | None = None) -> dict:
@@ -418,9 +421,12 @@ def _failure(spec: RunSpec, err: BaseException | str, tb: str | None = None) -> 
 # Work done in a worker (any process: local pool, Ray, or this one)
 
 
-def execute_task(specs: Sequence[RunSpec], study_dir: str | Path,
-                 report: Callable[[dict], None] = lambda o: None,
-                 stop_after_episodes: int | None = None) -> list[dict]:
+def execute_task(
+    specs: Sequence[RunSpec],
+    study_dir: str | Path,
+    report: Callable[[dict], None] = lambda o: None,
+    stop_after_episodes: int | None = None,
+) -> list[dict]:
     """Train the pairs of one task: one pair alone, or several seeds of one group vmapped.
     Returns one outcome per pair (never raises for a pair's failure); `report` is called
     with each outcome as soon as it is known."""
@@ -455,12 +461,26 @@ def _execute_one(spec: RunSpec, study_dir: Path, stop_after_episodes: int | None
         cfg = _train_config(spec.config)
         with run_lock(run_dir):
             start = checkpoint_position(run_dir)[0] if state == "resume" else 0
-            train_run(cfg if state == "new" else None, run_dir, resume=state == "resume",
-                      overwrite=state == "new", progress=False, log=messages.append,
-                      stop_after_episodes=stop_after_episodes)
-        return outcome(spec, TRAINED, resumed_from=start, group_size=1,
-                       seconds=round(time.perf_counter() - t0, 2), log=messages,
-                       **_run_info(run_dir))
+            train_run(
+                cfg if state == "new" else None,
+                run_dir,
+                resume=state == "resume",
+                overwrite=state == "new",
+                progress=False,
+                log=messages.append,
+                stop_after_episodes=stop_after_episodes,
+            )
+        return outcome(
+            spec,
+            TRAINED,
+            **_run_info(run_dir)
+            | {
+                "resumed_from": start,
+                "group_size": 1,
+                "seconds": round(time.perf_counter() - t0, 2),
+                "log": messages,
+            },
+        )
     except KeyboardInterrupt as err:
         return _failure(spec, f"interrupted ({err})" if str(err) else "interrupted")
     except Exception as err:
@@ -469,14 +489,23 @@ def _execute_one(spec: RunSpec, study_dir: Path, stop_after_episodes: int | None
 
 def _run_info(run_dir: Path) -> dict:
     info = _read_json(run_dir / "run.json") or {}
-    keep = ("episodes", "env_steps", "training_time_s", "final_moving_average", "steps_per_s",
-            "group_size")
+    keep = (
+        "episodes",
+        "env_steps",
+        "training_time_s",
+        "final_moving_average",
+        "steps_per_s",
+        "group_size",
+    )
     return {k: info[k] for k in keep if k in info}
 
 
-def _prepare_worker(cpu: int | None) -> None:
-    """In a fresh worker process, before JAX initialises: one core, one XLA thread, and die
-    with the parent."""
+def _prepare_worker(cpu: int | None, study_dir: str | Path | None = None) -> None:
+    """In a fresh worker process, before JAX initialises: one core, one XLA thread, the
+    study's compilation cache (seeds of a group compile the same program), and die with the
+    parent."""
+    if study_dir is not None:
+        os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(Path(study_dir) / CACHE_DIR))
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_cpu_multi_thread_eigen" not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} {SINGLE_THREAD_FLAGS}".strip()
@@ -491,15 +520,21 @@ def _prepare_worker(cpu: int | None) -> None:
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PDEATHSIG
 
 
-def _local_worker(task_id: int, specs: list, study_dir: str, cpu: int | None, results,
-                  parent: int, stop_after_episodes: int | None) -> None:
-    _prepare_worker(cpu)
+def _local_worker(
+    task_id: int,
+    specs: list,
+    study_dir: str,
+    cpu: int | None,
+    results,
+    parent: int,
+    stop_after_episodes: int | None,
+) -> None:
+    _prepare_worker(cpu, study_dir)
     if os.getppid() != parent:  # the parent died before the death signal was armed
         return
     specs = [RunSpec(**s) for s in specs]
     try:
-        execute_task(specs, study_dir, lambda o: results.put((task_id, o)),
-                     stop_after_episodes)
+        execute_task(specs, study_dir, lambda o: results.put((task_id, o)), stop_after_episodes)
     except BaseException as err:  # reported; the others go on
         for s in specs:
             results.put((task_id, _failure(s, err, traceback.format_exc())))
@@ -516,9 +551,14 @@ def available_cpus() -> list[int]:
     return list(range(os.cpu_count() or 1))
 
 
-def run_local(tasks: list[list[RunSpec]], study_dir: Path, workers: int,
-              on_outcome: Callable[[dict], None], stop_after_episodes: int | None = None,
-              pin: bool = True) -> None:
+def run_local(
+    tasks: list[list[RunSpec]],
+    study_dir: Path,
+    workers: int,
+    on_outcome: Callable[[dict], None],
+    stop_after_episodes: int | None = None,
+    pin: bool = True,
+) -> None:
     """A pool of `workers` processes (spawned fresh, one task each), worker slot i pinned to
     the i-th allowed core. A process that dies reports its pairs as failed."""
     ctx = mp.get_context("spawn")
@@ -535,8 +575,15 @@ def run_local(tasks: list[list[RunSpec]], study_dir: Path, workers: int,
                 cpu = cpus[slot % len(cpus)] if pin else None
                 p = ctx.Process(
                     target=_local_worker,
-                    args=(tid, [dataclasses.asdict(s) for s in specs], str(study_dir), cpu,
-                          results, os.getpid(), stop_after_episodes),
+                    args=(
+                        tid,
+                        [dataclasses.asdict(s) for s in specs],
+                        str(study_dir),
+                        cpu,
+                        results,
+                        os.getpid(),
+                        stop_after_episodes,
+                    ),
                     daemon=True,
                 )
                 p.start()
@@ -550,8 +597,7 @@ def run_local(tasks: list[list[RunSpec]], study_dir: Path, workers: int,
                         finished |= _drain(results, running, on_outcome, timeout=1.0)
                     p.join(timeout=5)
                     for spec in left.values():  # died without reporting these
-                        on_outcome(_failure(
-                            spec, f"worker process died (exit code {p.exitcode})"))
+                        on_outcome(_failure(spec, f"worker process died (exit code {p.exitcode})"))
                     left.clear()
                     del running[tid]
                     slots.append(slot)
@@ -579,14 +625,21 @@ def _drain(results, running, on_outcome, timeout: float) -> set:
 
 
 def _ray_task(specs: list, study_dir: str, stop_after_episodes: int | None) -> list[dict]:
-    _prepare_worker(None)
-    return execute_task([RunSpec(**s) for s in specs], study_dir,
-                        stop_after_episodes=stop_after_episodes)
+    _prepare_worker(None, study_dir)
+    return execute_task(
+        [RunSpec(**s) for s in specs], study_dir, stop_after_episodes=stop_after_episodes
+    )
 
 
-def run_ray(tasks: list[list[RunSpec]], study_dir: Path, address: str, workers: int | None,
-            on_outcome: Callable[[dict], None], log: Callable[[str], None],
-            stop_after_episodes: int | None = None) -> None:
+def run_ray(
+    tasks: list[list[RunSpec]],
+    study_dir: Path,
+    address: str,
+    workers: int | None,
+    on_outcome: Callable[[dict], None],
+    log: Callable[[str], None],
+    stop_after_episodes: int | None = None,
+) -> None:
     """Run the tasks as Ray tasks (one CPU each). address: 'local' starts a Ray instance for
     this call (workers CPUs) and stops it after; 'auto' or HOST:PORT or ray://... joins a
     running cluster. The study folder must be on a file system every node sees."""
@@ -596,15 +649,25 @@ def run_ray(tasks: list[list[RunSpec]], study_dir: Path, address: str, workers: 
         raise ConfigError(
             "--ray needs Ray, an optional dependency: pip install 'xrlflight[ray]'"
         ) from None
-    env_vars = {"XLA_FLAGS": SINGLE_THREAD_FLAGS, "OMP_NUM_THREADS": "1"}
+    env_vars = {
+        "XLA_FLAGS": SINGLE_THREAD_FLAGS,
+        "OMP_NUM_THREADS": "1",
+        "JAX_COMPILATION_CACHE_DIR": os.environ.get(
+            "JAX_COMPILATION_CACHE_DIR", str(Path(study_dir) / CACHE_DIR)
+        ),
+    }
     if "JAX_PLATFORMS" in os.environ:
         env_vars["JAX_PLATFORMS"] = os.environ["JAX_PLATFORMS"]
     own = address == "local"
     if ray.is_initialized():
         own = False
     elif own:
-        ray.init(num_cpus=workers or len(available_cpus()), include_dashboard=False,
-                 log_to_driver=False, runtime_env={"env_vars": env_vars})
+        ray.init(
+            num_cpus=workers or len(available_cpus()),
+            include_dashboard=False,
+            log_to_driver=False,
+            runtime_env={"env_vars": env_vars},
+        )
     else:
         ray.init(address=address, log_to_driver=False, runtime_env={"env_vars": env_vars})
     try:
@@ -617,8 +680,9 @@ def run_ray(tasks: list[list[RunSpec]], study_dir: Path, address: str, workers: 
         while pending or refs:
             while pending and len(refs) < max(1, limit):
                 specs = pending.popleft()
-                ref = remote.remote([dataclasses.asdict(s) for s in specs], str(study_dir),
-                                    stop_after_episodes)
+                ref = remote.remote(
+                    [dataclasses.asdict(s) for s in specs], str(study_dir), stop_after_episodes
+                )
                 refs[ref] = specs
             ready, _ = ray.wait(list(refs), num_returns=1, timeout=1.0)
             for ref in ready:
@@ -694,8 +758,15 @@ def run_study(
     n_workers = workers or len(available_cpus())
     if n_workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {n_workers}")
-    save_plan(plan, study_dir, {"workers": n_workers, "vectorize": vectorize,
-                                "runner": f"ray:{ray_address}" if ray_address else "local"})
+    save_plan(
+        plan,
+        study_dir,
+        {
+            "workers": n_workers,
+            "vectorize": vectorize,
+            "runner": f"ray:{ray_address}" if ray_address else "local",
+        },
+    )
 
     result = StudyResult(study_dir)
     specs = plan.pairs()
@@ -715,9 +786,11 @@ def run_study(
             pending.append(s)
     for o in result.outcomes:
         log(_describe(o))
-    log(f"{len(specs)} pairs: {len(specs) - len(pending)} need no training, {len(pending)} to "
+    log(
+        f"{len(specs)} pairs: {len(specs) - len(pending)} need no training, {len(pending)} to "
         f"train ({'ray ' + ray_address if ray_address else f'{n_workers} local workers'}"
-        f"{f', up to {vectorize} seeds per process' if vectorize > 1 else ''})")
+        f"{f', up to {vectorize} seeds per process' if vectorize > 1 else ''})"
+    )
 
     total, done_count = len(pending), 0
     t0 = time.perf_counter()
@@ -731,14 +804,18 @@ def run_study(
     if pending:
         tasks = make_tasks(pending, study_dir, vectorize)
         if ray_address:
-            run_ray(tasks, study_dir, ray_address, workers, on_outcome, log,
-                    stop_after_episodes)
+            run_ray(tasks, study_dir, ray_address, workers, on_outcome, log, stop_after_episodes)
         else:
-            run_local(tasks, study_dir, min(n_workers, len(tasks)), on_outcome,
-                      stop_after_episodes)
-    result.summary = study_report.write_results(plan, study_dir, result.outcomes,
-                                                figures=figures, machines=machines,
-                                                workers=n_workers, log=log)
+            run_local(tasks, study_dir, min(n_workers, len(tasks)), on_outcome, stop_after_episodes)
+    result.summary = study_report.write_results(
+        plan,
+        study_dir,
+        result.outcomes,
+        figures=figures,
+        machines=machines,
+        workers=n_workers,
+        log=log,
+    )
     return result
 
 
@@ -762,6 +839,10 @@ def projection_only(per_episode_s: dict[str, float], **kw) -> dict:
     """The projection of the thesis-scale study from hand-given seconds per episode."""
     from xrlflight.experiments import study_report
 
-    return study_report.projection({m: {"process_s_per_episode": s, "seeds_per_process": 1,
-                                        "overhead_s": 0.0} for m, s in per_episode_s.items()},
-                                   **kw)
+    return study_report.projection(
+        {
+            m: {"process_s_per_episode": s, "seeds_per_process": 1, "overhead_s": 0.0}
+            for m, s in per_episode_s.items()
+        },
+        **kw,
+    )

@@ -145,9 +145,13 @@ def _stats(x: Sequence[float]) -> dict:
     a = np.asarray(list(x), float)
     if a.size == 0:
         return {"n": 0}
-    return {"n": int(a.size), "mean": round(float(a.mean()), 4),
-            "std": round(float(a.std(ddof=1)) if a.size > 1 else 0.0, 4),
-            "min": round(float(a.min()), 4), "max": round(float(a.max()), 4)}
+    return {
+        "n": int(a.size),
+        "mean": round(float(a.mean()), 4),
+        "std": round(float(a.std(ddof=1)) if a.size > 1 else 0.0, 4),
+        "min": round(float(a.min()), 4),
+        "max": round(float(a.max()), 4),
+    }
 
 
 def group_timing(run_dirs: Sequence[Path]) -> dict:
@@ -183,9 +187,14 @@ def lpt_makespan(jobs: Sequence[float], slots: int) -> float:
     return max(loads)
 
 
-def projection(per_method: dict[str, dict], *, slots_per_machine: int,
-               machines: Sequence[int] = (1, 2, 5, 10, 25), seeds: int = THESIS_SEEDS,
-               episodes: int = THESIS_EPISODES) -> dict:
+def projection(
+    per_method: dict[str, dict],
+    *,
+    slots_per_machine: int,
+    machines: Sequence[int] = (1, 2, 5, 10, 25),
+    seeds: int = THESIS_SEEDS,
+    episodes: int = THESIS_EPISODES,
+) -> dict:
     """Projected wall time of the thesis's study (every method, `seeds` seeds, `episodes`
     episodes) on 1..N machines like this one, each with `slots_per_machine` worker slots.
 
@@ -197,14 +206,22 @@ def projection(per_method: dict[str, dict], *, slots_per_machine: int,
         run_s = float(t.get("overhead_s", 0.0)) + episodes * float(t["process_s_per_episode"])
         n_jobs = math.ceil(seeds / k)
         jobs += [run_s] * n_jobs
-        methods[m] = {"process_s_per_episode": round(float(t["process_s_per_episode"]), 5),
-                      "seeds_per_process": k, "process_hours": round(run_s / 3600, 3),
-                      "processes": n_jobs}
+        methods[m] = {
+            "process_s_per_episode": round(float(t["process_s_per_episode"]), 5),
+            "seeds_per_process": k,
+            "process_hours": round(run_s / 3600, 3),
+            "processes": n_jobs,
+        }
     rows = []
     for n in machines:
         wall = lpt_makespan(jobs, n * slots_per_machine)
-        rows.append({"machines": int(n), "worker_slots": int(n * slots_per_machine),
-                     "wall_hours": round(wall / 3600, 3)})
+        rows.append(
+            {
+                "machines": int(n),
+                "worker_slots": int(n * slots_per_machine),
+                "wall_hours": round(wall / 3600, 3),
+            }
+        )
     return {
         "study": f"{len(per_method)} method(s) x {seeds} seeds x {episodes} episodes",
         "seeds": seeds,
@@ -230,8 +247,9 @@ def _pretty(col: str) -> str:
     return name.replace("_", " ")
 
 
-def _band_panels(plt, series: list[tuple[str, dict]], col: str, ylabel: str, title: str,
-                 zoom_fraction: float):
+def _band_panels(
+    plt, series: list[tuple[str, dict]], col: str, ylabel: str, title: str, zoom_fraction: float
+):
     """Two panels: the whole run and the last part, y zoomed to the bands there."""
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
     for idx, ax in enumerate(axes):
@@ -246,10 +264,22 @@ def _band_panels(plt, series: list[tuple[str, dict]], col: str, ylabel: str, tit
                 start = ep[0] + (1 - zoom_fraction) * (ep[-1] - ep[0])
                 sel = ep >= start
             n = int(agg["runs"][0])
-            ax.plot(ep[sel], agg[f"{col}_mean"][sel], color=colour, lw=1.4,
-                    label=f"{label}: $\\mu$ ({n} run{'s' if n != 1 else ''})")
-            ax.fill_between(ep[sel], agg[f"{col}_lo"][sel], agg[f"{col}_hi"][sel],
-                            color=colour, alpha=0.2, lw=0, label=f"{label}: $\\sigma$ band")
+            ax.plot(
+                ep[sel],
+                agg[f"{col}_mean"][sel],
+                color=colour,
+                lw=1.4,
+                label=f"{label}: $\\mu$ ({n} run{'s' if n != 1 else ''})",
+            )
+            ax.fill_between(
+                ep[sel],
+                agg[f"{col}_lo"][sel],
+                agg[f"{col}_hi"][sel],
+                color=colour,
+                alpha=0.2,
+                lw=0,
+                label=f"{label}: $\\sigma$ band",
+            )
             lo_y = min(lo_y, float(np.min(agg[f"{col}_lo"][sel])))
             hi_y = max(hi_y, float(np.max(agg[f"{col}_hi"][sel])))
         if idx == 1 and np.isfinite(lo_y) and hi_y > lo_y:
@@ -258,31 +288,44 @@ def _band_panels(plt, series: list[tuple[str, dict]], col: str, ylabel: str, tit
         ax.set_xlabel("episode")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-        ax.set_title("total plot" if idx == 0 else
-                     f"zoomed in: last {zoom_fraction:.0%} of the episodes")
+        ax.set_title(
+            "total plot" if idx == 0 else f"zoomed in: last {zoom_fraction:.0%} of the episodes"
+        )
     axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(title)
     return fig
 
 
-def figure_comparison(series: list[tuple[str, dict]], col: str, path: Path, *, ylabel: str,
-                      title: str, zoom_fraction: float = 1 / 3) -> Path:
+def figure_comparison(
+    series: list[tuple[str, dict]],
+    col: str,
+    path: Path,
+    *,
+    ylabel: str,
+    title: str,
+    zoom_fraction: float = 1 / 3,
+) -> Path:
     from xrlflight.experiments.figures import _plt
 
     plt = _plt()
     return save_figure(_band_panels(plt, series, col, ylabel, title, zoom_fraction), path)
 
 
-def figure_types(series: list[tuple[str, dict]], prefix: str, path: Path, *, ylabel: str,
-                 title: str) -> Path | None:
+def figure_types(
+    series: list[tuple[str, dict]], prefix: str, path: Path, *, ylabel: str, title: str
+) -> Path | None:
     """One panel per reward type (or loss type): the groups' mean curves with sigma bands."""
     from xrlflight.experiments.figures import _plt
 
     cols = []
     for _, agg in series:
         for k in agg:
-            if (k.startswith(prefix) and k.endswith("_ma_mean") and "total" not in k
-                    and "sum" not in k):
+            if (
+                k.startswith(prefix)
+                and k.endswith("_ma_mean")
+                and "total" not in k
+                and "sum" not in k
+            ):
                 c = k.removesuffix("_mean")
                 if c not in cols:
                     cols.append(c)
@@ -296,8 +339,9 @@ def figure_types(series: list[tuple[str, dict]], prefix: str, path: Path, *, yla
                 continue
             colour = GROUP_COLOURS[i % len(GROUP_COLOURS)]
             ax.plot(agg["episode"], agg[f"{c}_mean"], color=colour, lw=1.2, label=label)
-            ax.fill_between(agg["episode"], agg[f"{c}_lo"], agg[f"{c}_hi"], color=colour,
-                            alpha=0.2, lw=0)
+            ax.fill_between(
+                agg["episode"], agg[f"{c}_lo"], agg[f"{c}_hi"], color=colour, alpha=0.2, lw=0
+            )
         ax.set_title(_pretty(c))
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
@@ -311,8 +355,11 @@ def figure_loss_types(label: str, agg: dict, path: Path, zoom_fraction: float = 
     """A decomposed group's loss per network (one colour per reward type)."""
     from xrlflight.experiments.figures import _plt
 
-    cols = [k.removesuffix("_mean") for k in agg
-            if k.startswith("loss_") and k.endswith("_ma_mean") and "sum" not in k]
+    cols = [
+        k.removesuffix("_mean")
+        for k in agg
+        if k.startswith("loss_") and k.endswith("_ma_mean") and "sum" not in k
+    ]
     if len(cols) < 2:
         return None
     plt = _plt()
@@ -323,8 +370,9 @@ def figure_loss_types(label: str, agg: dict, path: Path, zoom_fraction: float = 
         for i, c in enumerate(cols):
             colour = REWARD_COLOURS[i % len(REWARD_COLOURS)]
             ax.plot(ep[sel], agg[f"{c}_mean"][sel], color=colour, lw=1.2, label=_pretty(c))
-            ax.fill_between(ep[sel], agg[f"{c}_lo"][sel], agg[f"{c}_hi"][sel], color=colour,
-                            alpha=0.2, lw=0)
+            ax.fill_between(
+                ep[sel], agg[f"{c}_lo"][sel], agg[f"{c}_hi"][sel], color=colour, alpha=0.2, lw=0
+            )
         ax.set_xlabel("episode")
         ax.set_ylabel("loss (moving average) [-]")
         ax.grid(alpha=0.3)
@@ -341,17 +389,31 @@ def draw_figures(plan: Plan, study_dir: Path, aggs: dict[str, dict]) -> list[Pat
         return out
     if plan.kind == "study":
         names = " and ".join(label for label, _ in present)
-        out.append(figure_comparison(
-            present, "return_total_ma", fig_dir / "learning_curves.png",
-            ylabel="total reward per episode, moving average [-]",
-            title=f"{names} learning curves averaged over runs (thesis Fig. 18)"))
-        out.append(figure_comparison(
-            present, "loss_sum_ma", fig_dir / "loss_curves.png",
-            ylabel="loss (sum over networks), moving average [-]",
-            title=f"{names} loss curves averaged over runs"))
-        p = figure_types(present, "return_", fig_dir / "reward_types.png",
-                         ylabel="reward per episode, moving average [-]",
-                         title="reward per type, averaged over runs")
+        out.append(
+            figure_comparison(
+                present,
+                "return_total_ma",
+                fig_dir / "learning_curves.png",
+                ylabel="total reward per episode, moving average [-]",
+                title=f"{names} learning curves averaged over runs (thesis Fig. 18)",
+            )
+        )
+        out.append(
+            figure_comparison(
+                present,
+                "loss_sum_ma",
+                fig_dir / "loss_curves.png",
+                ylabel="loss (sum over networks), moving average [-]",
+                title=f"{names} loss curves averaged over runs",
+            )
+        )
+        p = figure_types(
+            present,
+            "return_",
+            fig_dir / "reward_types.png",
+            ylabel="reward per episode, moving average [-]",
+            title="reward per type, averaged over runs",
+        )
         if p:
             out.append(p)
         for label, agg in present:
@@ -360,19 +422,32 @@ def draw_figures(plan: Plan, study_dir: Path, aggs: dict[str, dict]) -> list[Pat
                 out.append(p)
     else:
         for name, _values in plan.params:
-            series = [(g.value, aggs[g.label]) for g in plan.groups
-                      if g.param == name and aggs.get(g.label)]
+            series = [
+                (g.value, aggs[g.label])
+                for g in plan.groups
+                if g.param == name and aggs.get(g.label)
+            ]
             if not series:
                 continue
             leaf = _file(name)
-            out.append(figure_comparison(
-                series, "return_total_ma", fig_dir / f"sweep_{leaf}_learning.png",
-                ylabel="total reward per episode, moving average [-]",
-                title=f"learning curves averaged over runs, {name} (thesis Figs. 5.1-5.12)"))
-            out.append(figure_comparison(
-                series, "loss_sum_ma", fig_dir / f"sweep_{leaf}_loss.png",
-                ylabel="loss (sum over networks), moving average [-]",
-                title=f"loss curves averaged over runs, {name}"))
+            out.append(
+                figure_comparison(
+                    series,
+                    "return_total_ma",
+                    fig_dir / f"sweep_{leaf}_learning.png",
+                    ylabel="total reward per episode, moving average [-]",
+                    title=f"learning curves averaged over runs, {name} (thesis Figs. 5.1-5.12)",
+                )
+            )
+            out.append(
+                figure_comparison(
+                    series,
+                    "loss_sum_ma",
+                    fig_dir / f"sweep_{leaf}_loss.png",
+                    ylabel="loss (sum over networks), moving average [-]",
+                    title=f"loss curves averaged over runs, {name}",
+                )
+            )
     return out
 
 
@@ -386,9 +461,16 @@ def _file(label: str) -> str:
 # Summary
 
 
-def write_results(plan: Plan, study_dir: Path, outcomes: Sequence[dict], *, figures: bool = True,
-                  machines: Sequence[int] = (1, 2, 5, 10, 25), workers: int = 1,
-                  log: Callable[[str], None] = lambda s: None) -> dict:
+def write_results(
+    plan: Plan,
+    study_dir: Path,
+    outcomes: Sequence[dict],
+    *,
+    figures: bool = True,
+    machines: Sequence[int] = (1, 2, 5, 10, 25),
+    workers: int = 1,
+    log: Callable[[str], None] = lambda s: None,
+) -> dict:
     """Aggregate CSVs, summary.json, summary.md and the figures of a study folder."""
     runs = finished_runs(plan, study_dir)
     failed_now = {(o["group"], o["seed"]): o for o in outcomes if o["status"] == FAILED}
@@ -400,8 +482,9 @@ def write_results(plan: Plan, study_dir: Path, outcomes: Sequence[dict], *, figu
         aggs[g.label] = agg
         if agg:
             write_aggregate(agg, study_dir / AGGREGATE_DIR / f"{g.folder}.csv")
-        finals = [float(json.loads((d / "run.json").read_text())["final_moving_average"])
-                  for d in dirs]
+        finals = [
+            float(json.loads((d / "run.json").read_text())["final_moving_average"]) for d in dirs
+        ]
         done_seeds = sorted(int(d.name.removeprefix("seed_")) for d in dirs)
         entry = {
             "method": g.method,
@@ -427,8 +510,15 @@ def write_results(plan: Plan, study_dir: Path, outcomes: Sequence[dict], *, figu
         "seeds": list(plan.seeds),
         "workers": workers,
         "groups": groups,
-        "failed": [{"group": o["group"], "seed": o["seed"], "run_dir": o["run_dir"],
-                    "error": o.get("error")} for o in failed_now.values()],
+        "failed": [
+            {
+                "group": o["group"],
+                "seed": o["seed"],
+                "run_dir": o["run_dir"],
+                "error": o.get("error"),
+            }
+            for o in failed_now.values()
+        ],
     }
     timed = {label: e for label, e in groups.items() if e.get("cost_per_run_s", {}).get("n")}
     if plan.kind == "study":
@@ -436,19 +526,27 @@ def write_results(plan: Plan, study_dir: Path, outcomes: Sequence[dict], *, figu
         if "drdqn" in by_method and "dqn" in by_method:
             d, q = by_method["drdqn"], by_method["dqn"]
             summary["time_ratio_drdqn_dqn"] = {
-                "training_time_per_run": round(d["cost_per_run_s"]["mean"]
-                                               / q["cost_per_run_s"]["mean"], 3),
-                "seconds_per_episode": round(d["process_s_per_episode"]["mean"]
-                                             / q["process_s_per_episode"]["mean"], 3),
+                "training_time_per_run": round(
+                    d["cost_per_run_s"]["mean"] / q["cost_per_run_s"]["mean"], 3
+                ),
+                "seconds_per_episode": round(
+                    d["process_s_per_episode"]["mean"] / q["process_s_per_episode"]["mean"], 3
+                ),
                 "thesis": "almost three times longer",
             }
         if timed:
             summary["projection"] = projection(
-                {e["method"]: {"process_s_per_episode": e["process_s_per_episode"]["mean"],
-                               "seeds_per_process": e["seeds_per_process"],
-                               "overhead_s": e["overhead_s"]["mean"]}
-                 for e in timed.values()},
-                slots_per_machine=workers, machines=machines)
+                {
+                    e["method"]: {
+                        "process_s_per_episode": e["process_s_per_episode"]["mean"],
+                        "seeds_per_process": e["seeds_per_process"],
+                        "overhead_s": e["overhead_s"]["mean"],
+                    }
+                    for e in timed.values()
+                },
+                slots_per_machine=workers,
+                machines=machines,
+            )
     fig_paths = []
     if figures:
         try:
@@ -469,15 +567,21 @@ def _pm(s: dict, digits: int = 1) -> str:
 
 def projection_markdown(p: dict) -> str:
     lines = [f"## Projection: the thesis's study ({p['study']})", ""]
-    lines.append("| method | s per episode (one process) | seeds per process | "
-                 "hours per process |")
+    lines.append("| method | s per episode (one process) | seeds per process | hours per process |")
     lines.append("| --- | ---: | ---: | ---: |")
     for m, t in p["per_method"].items():
-        lines.append(f"| {m} | {t['process_s_per_episode']:.4f} | {t['seeds_per_process']} | "
-                     f"{t['process_hours']:.2f} |")
-    lines += ["", f"{p['core_hours']:.1f} core-hours in all; "
-              f"{p['slots_per_machine']} worker slot(s) per machine.", "",
-              "| machines | worker slots | wall time [h] |", "| ---: | ---: | ---: |"]
+        lines.append(
+            f"| {m} | {t['process_s_per_episode']:.4f} | {t['seeds_per_process']} | "
+            f"{t['process_hours']:.2f} |"
+        )
+    lines += [
+        "",
+        f"{p['core_hours']:.1f} core-hours in all; "
+        f"{p['slots_per_machine']} worker slot(s) per machine.",
+        "",
+        "| machines | worker slots | wall time [h] |",
+        "| ---: | ---: | ---: |",
+    ]
     for r in p["wall_time"]:
         lines.append(f"| {r['machines']} | {r['worker_slots']} | {r['wall_hours']:.2f} |")
     lines += ["", f"Assumptions: {p['assumptions']}.", ""]
@@ -485,12 +589,16 @@ def projection_markdown(p: dict) -> str:
 
 
 def summary_markdown(summary: dict, study_dir: Path) -> str:
-    lines = [f"# {summary['kind'].capitalize()} summary: {study_dir.name}", "",
-             f"Updated {summary['updated']}; seeds {summary['seeds']}; "
-             f"{summary['workers']} worker slot(s).", "",
-             "| group | runs | episodes | training time per run [s] | cost per run [s] | "
-             "s per episode | final moving-average reward |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = [
+        f"# {summary['kind'].capitalize()} summary: {study_dir.name}",
+        "",
+        f"Updated {summary['updated']}; seeds {summary['seeds']}; "
+        f"{summary['workers']} worker slot(s).",
+        "",
+        "| group | runs | episodes | training time per run [s] | cost per run [s] | "
+        "s per episode | final moving-average reward |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for label, g in summary["groups"].items():
         lines.append(
             f"| {label} | {g['runs_finished']}/{g['runs_planned']} | {g['episodes'] or '-'} | "
@@ -498,13 +606,20 @@ def summary_markdown(summary: dict, study_dir: Path) -> str:
             f"{_pm(g.get('process_s_per_episode', {}), 4)} | "
             f"{_pm(g.get('final_moving_average', {}))} |"
         )
-    lines += ["", "Mean ± sample standard deviation over the finished runs. Cost per run: "
-              "training time divided by the seeds that shared its process (--vectorize).", ""]
+    lines += [
+        "",
+        "Mean ± sample standard deviation over the finished runs. Cost per run: "
+        "training time divided by the seeds that shared its process (--vectorize).",
+        "",
+    ]
     r = summary.get("time_ratio_drdqn_dqn")
     if r:
-        lines += [f"**drDQN / DQN training time: {r['training_time_per_run']:.2f}x per run** "
-                  f"({r['seconds_per_episode']:.2f}x per steady episode; the thesis: "
-                  f"{r['thesis']}).", ""]
+        lines += [
+            f"**drDQN / DQN training time: {r['training_time_per_run']:.2f}x per run** "
+            f"({r['seconds_per_episode']:.2f}x per steady episode; the thesis: "
+            f"{r['thesis']}).",
+            "",
+        ]
     if summary.get("projection"):
         lines.append(projection_markdown(summary["projection"]))
     if summary["failed"]:

@@ -53,8 +53,12 @@ class _Seed:
     start: int = 0
 
 
-def execute_group(specs: list[RunSpec], study_dir: Path, emit: Callable[[dict], None],
-                  stop_after_episodes: int | None = None) -> None:
+def execute_group(
+    specs: list[RunSpec],
+    study_dir: Path,
+    emit: Callable[[dict], None],
+    stop_after_episodes: int | None = None,
+) -> None:
     """Train the seeds of `specs` (one group: configurations equal but for the seed)."""
     seeds: list[_Seed] = []
     for spec in specs:
@@ -127,8 +131,14 @@ def _prepare(s: _Seed, columns, template) -> None:
     """Start a new run folder, or load a resumed one's checkpoint and metrics."""
     if s.start == 0:  # new: the same preparation as train_run(..., overwrite=True)
         s.out.mkdir(parents=True, exist_ok=True)
-        for name in (training.CONFIG_FILE, training.METRICS_FILE, training.CHECKPOINT_FILE,
-                     training.AGENT_FILE, training.RUN_FILE, "learning_curve.png"):
+        for name in (
+            training.CONFIG_FILE,
+            training.METRICS_FILE,
+            training.CHECKPOINT_FILE,
+            training.AGENT_FILE,
+            training.RUN_FILE,
+            "learning_curve.png",
+        ):
             (s.out / name).unlink(missing_ok=True)
         config_io.save(s.cfg, s.out / training.CONFIG_FILE)
         training._write_metrics(s.out / training.METRICS_FILE, columns, [])
@@ -137,21 +147,30 @@ def _prepare(s: _Seed, columns, template) -> None:
     if path.is_file():
         s.carry, meta = training.load_checkpoint(path, template)
         s.wall_before = float(meta["wall_time_s"])
-        s.rows = training._read_metrics(s.out / training.METRICS_FILE, columns,
-                                        int(s.carry.episode))
+        s.rows = training._read_metrics(
+            s.out / training.METRICS_FILE, columns, int(s.carry.episode)
+        )
     training._write_metrics(s.out / training.METRICS_FILE, columns, s.rows)
     s.start = 0 if s.carry is None else int(s.carry.episode)
 
 
-def _train_part(part: list[_Seed], env, base: TrainConfig, chunk: int, columns, emit,
-                stop_after_episodes: int | None) -> None:
+def _train_part(
+    part: list[_Seed],
+    env,
+    base: TrainConfig,
+    chunk: int,
+    columns,
+    emit,
+    stop_after_episodes: int | None,
+) -> None:
     k = len(part)
     mt = multiseed.make_multiseed_trainer(env, base.agent, k, chunk_episodes=chunk)
     carry = mt.init(multiseed.seed_keys([s.cfg.seed for s in part]))
     if any(s.carry is not None for s in part):
         fresh = multiseed.unstack(carry, k)
-        carry = multiseed.stack([s.carry if s.carry is not None else f
-                                 for s, f in zip(part, fresh, strict=True)])
+        carry = multiseed.stack(
+            [s.carry if s.carry is not None else f for s, f in zip(part, fresh, strict=True)]
+        )
         del fresh
     for s in part:
         s.carry = None  # the group's carry holds it now
@@ -173,24 +192,30 @@ def _train_part(part: list[_Seed], env, base: TrainConfig, chunk: int, columns, 
             for i in range(chunk):
                 ret = np.asarray(m["return"][j, i], float)
                 totals[j].append(float(ret.sum()))
-                new_rows.append([
-                    done + i + 1,
-                    int(steps_after[i]),
-                    *ret.tolist(),
-                    float(ret.sum()),
-                    float(np.mean(totals[j][-window:])),
-                    *np.asarray(m["loss"][j, i], float).tolist(),
-                    float(m["epsilon"][j, i]),
-                    int(m["updates"][j, i]),
-                    round(wall, 3),
-                ])
+                new_rows.append(
+                    [
+                        done + i + 1,
+                        int(steps_after[i]),
+                        *ret.tolist(),
+                        float(ret.sum()),
+                        float(np.mean(totals[j][-window:])),
+                        *np.asarray(m["loss"][j, i], float).tolist(),
+                        float(m["epsilon"][j, i]),
+                        int(m["updates"][j, i]),
+                        round(wall, 3),
+                    ]
+                )
             s.rows.extend(new_rows)
             training._append_metrics(s.out / training.METRICS_FILE, new_rows)
         done += chunk
         if done % base.checkpoint_every == 0 or done >= base.episodes:
             for j, s in enumerate(part):
-                training.save_checkpoint(s.out / training.CHECKPOINT_FILE,
-                                         multiseed.select(carry, j), s.cfg, s.wall_before + elapsed)
+                training.save_checkpoint(
+                    s.out / training.CHECKPOINT_FILE,
+                    multiseed.select(carry, j),
+                    s.cfg,
+                    s.wall_before + elapsed,
+                )
         if stop_after_episodes is not None and stop_after_episodes <= done < base.episodes:
             raise KeyboardInterrupt(f"stopped after {done} episodes")
 
@@ -220,10 +245,18 @@ def _train_part(part: list[_Seed], env, base: TrainConfig, chunk: int, columns, 
         try:
             from xrlflight.experiments.figures import learning_curve
 
-            learning_curve(s.out / training.METRICS_FILE, s.out / "learning_curve.png",
-                           title=f"{s.cfg.agent.method}, seed {s.cfg.seed}")
+            learning_curve(
+                s.out / training.METRICS_FILE,
+                s.out / "learning_curve.png",
+                title=f"{s.cfg.agent.method}, seed {s.cfg.seed}",
+            )
         except Exception:  # a figure must never lose a finished run
             pass
-        emit(outcome(s.spec, TRAINED, resumed_from=s.start, group_size=k,
-                     seconds=round(elapsed, 2), **_run_info(s.out)))
-
+        emit(
+            outcome(
+                s.spec,
+                TRAINED,
+                **_run_info(s.out)
+                | {"resumed_from": s.start, "group_size": k, "seconds": round(elapsed, 2)},
+            )
+        )

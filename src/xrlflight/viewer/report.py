@@ -25,8 +25,6 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
 from xrlflight.experiments.explain_figures import INSTANT_COLOUR, LIMIT_COLOUR, REFERENCE_COLOUR
 from xrlflight.experiments.explain_report import (
     THESIS_INSTANTS_S,
@@ -35,7 +33,6 @@ from xrlflight.experiments.explain_report import (
 )
 from xrlflight.experiments.figures import REWARD_COLOURS, TOTAL_COLOUR
 from xrlflight.experiments.flight import Flight, fly
-from xrlflight.explain import explain_comparison, format_signed, rdx
 
 SCHEMA = "xrlflight-report/1"
 
@@ -65,34 +62,48 @@ SERIES = (
 
 # What each explanation means, in plain words (shown on the page; docs/viewer.md repeats them).
 LEGEND = (
-    ("Q-value bars",
-     "For each elevator input, the reward the autopilot expects to collect from now on, split "
-     "by concern: pitch tracking, passenger comfort (load factor) and altitude safety. All "
-     "rewards are penalties, so closer to zero is better. The black tick is the total; the "
-     "autopilot takes the input with the highest total."),
-    ("RDX (reward difference)",
-     "How much better the chosen input is than one alternative, concern by concern. A bar "
-     "above zero is a reason for the choice, a bar below zero a reason for the alternative."),
-    ("MSX+ (reasons for)",
-     "The fewest reasons for the choice that together outweigh all the reasons against it: "
-     "the short answer to \"why this input?\"."),
-    ("MSX− (reasons against)",
-     "The fewest reasons against the choice that still mattered: without them, fewer reasons "
-     "for it would have been enough."),
-    ("Equal-reward alarm",
-     "The two inputs are worth about the same (their totals differ by less than 1 % of the "
-     "size of their values), so the choice is a near-tie rather than a reasoned preference and "
-     "no concern is said to decide it."),
-    ("DRX (dominant reward)",
-     "Over a stretch of flight: in how many comparisons of the chosen input with each "
-     "alternative a concern was among the deciding reasons (MSX+). Near-ties flagged by the "
-     "alarm add nothing; shares are out of all comparisons and can add up to more than 100 %."),
-    ("Realised values",
-     "What the flight really earns: the simulator flies on from the same state once per "
-     "input, the agent steering greedily afterwards, and adds up each concern's rewards. A "
-     "warning means these realised values contradict the explanation: a reason for the choice "
-     "turns out to favour the alternative, the realised reasons (MSX+) are others, or a "
-     "near-tie is not one."),
+    (
+        "Q-value bars",
+        "For each elevator input, the reward the autopilot expects to collect from now on, split "
+        "by concern: pitch tracking, passenger comfort (load factor) and altitude safety. All "
+        "rewards are penalties, so closer to zero is better. The black tick is the total; the "
+        "autopilot takes the input with the highest total.",
+    ),
+    (
+        "RDX (reward difference)",
+        "How much better the chosen input is than one alternative, concern by concern. A bar "
+        "above zero is a reason for the choice, a bar below zero a reason for the alternative.",
+    ),
+    (
+        "MSX+ (reasons for)",
+        "The fewest reasons for the choice that together outweigh all the reasons against it: "
+        'the short answer to "why this input?".',
+    ),
+    (
+        "MSX− (reasons against)",
+        "The fewest reasons against the choice that matter most: on their own they would "
+        "outweigh the reasons for it (MSX+) if the weakest of those were missing.",
+    ),
+    (
+        "Equal-reward alarm",
+        "The two inputs are worth about the same (their totals differ by less than 1 % of the "
+        "size of their values), so the choice is a near-tie rather than a reasoned preference and "
+        "no concern is said to decide it.",
+    ),
+    (
+        "DRX (dominant reward)",
+        "Over a stretch of flight: in how many comparisons of the chosen input with each "
+        "alternative a concern was among the deciding reasons (MSX+). Near-ties flagged by the "
+        "alarm add nothing; shares are out of all comparisons and can add up to more than 100 %.",
+    ),
+    (
+        "Realised values",
+        "What the flight really earns: the simulator flies on from the same state once per "
+        "input, the agent steering greedily afterwards, and adds up each concern's rewards. A "
+        "warning means these realised values contradict the explanation: in reality the "
+        "alternative is worth at least as much (unless the alarm already called it a near-tie), "
+        "or a reason named in MSX+ turns out to favour the alternative.",
+    ),
 )
 
 
@@ -132,10 +143,9 @@ def plotly_bundle() -> tuple[str, str]:
     try:
         import plotly
         from plotly.offline import get_plotlyjs
-    except ImportError as err:  # pragma: no cover - plotly is a dependency
-        raise RuntimeError(
-            "the flight report needs the plotly package (pip install plotly)"
-        ) from err
+    except ImportError:  # pragma: no cover - plotly is a dependency
+        # A ValueError, so that the command line prints it as an error message.
+        raise ValueError("the flight report needs the plotly package: pip install plotly") from None
     js = get_plotlyjs()
     packed = gzip.compress(js.encode("utf-8"), compresslevel=9, mtime=0)
     version = _plotlyjs_version(js) or f"bundled with plotly.py {plotly.__version__}"
@@ -167,8 +177,11 @@ def _sig(x: float, digits: int = 6) -> float:
 def _colours(agent) -> dict:
     names = tuple(agent.reward_names)
     reward = {name: REWARD_COLOURS[i % len(REWARD_COLOURS)] for i, name in enumerate(names)}
-    q_types = ([reward[n] for n in agent.q_names] if agent.decomposed
-               else [TOTAL_COLOUR] * len(agent.q_names))
+    q_types = (
+        [reward[n] for n in agent.q_names]
+        if agent.decomposed
+        else [TOTAL_COLOUR] * len(agent.q_names)
+    )
     # The time history links each reward type to what it watches: theta_ref for theta
     # tracking, the load-factor limits for load factor, the altitude floor for altitude.
     return {
@@ -185,55 +198,6 @@ def _colours(agent) -> dict:
     }
 
 
-def _verify_comparison(realised_q: np.ndarray, greedy: int, cmp: dict, q_names, options,
-                       action_names) -> dict:
-    """Realised RDX and MSX of one comparison and what in the explanation they contradict."""
-    vs = int(cmp["vs_action"])
-    real_delta = [float(x) for x in rdx(realised_q, greedy, vs)]
-    real = explain_comparison(
-        realised_q, greedy, vs,
-        equal_reward_alarm=options.equal_reward_alarm,
-        boundary_rule=options.boundary_rule,
-        rel_tol=options.alarm_rel_tol,
-        boundary_tol=options.boundary_tol,
-    )
-    reasons = []
-    if cmp["alarm"]:
-        # The explanation is "worth about the same": contradicted when the realised values
-        # are no near-tie.
-        if not real.alarm and options.equal_reward_alarm:
-            better = action_names[greedy] if sum(real_delta) > 0 else action_names[vs]
-            reasons.append(
-                f"not a near-tie in the realised values: {better} is worth "
-                f"{format_signed(abs(sum(real_delta)))} more"
-            )
-    else:
-        for i in cmp["msx_plus_idx"]:
-            if real_delta[i] <= 0:
-                reasons.append(
-                    f"{q_names[i]} favours {action_names[vs]} in the realised values "
-                    f"({format_signed(cmp['rdx'][i])} predicted, "
-                    f"{format_signed(real_delta[i])} realised)"
-                )
-        if set(real.plus) != set(cmp["msx_plus_idx"]):
-            if real.plus:
-                names = ", ".join(q_names[i] for i in real.plus)
-                reasons.append(f"MSX+ from the realised values is {{{names}}}")
-            else:
-                reasons.append(
-                    f"the realised values favour {action_names[vs]} (realised RDX sum "
-                    f"{format_signed(sum(real_delta))}), so they give no MSX+"
-                )
-    return {
-        "r": real_delta,
-        "rp": [int(i) for i in real.plus],
-        "rm": [int(i) for i in real.minus],
-        "ral": int(bool(real.alarm)),
-        "rtot": [float(x) for x in real.totals],
-        "x": reasons,
-    }
-
-
 def build_report_data(
     agent,
     flight: Flight,
@@ -242,34 +206,46 @@ def build_report_data(
     instants_s: Sequence[float] = (),
     segments: Sequence[tuple[float, float]] = (),
     options: ExplainOptions | None = None,
-    realised: np.ndarray | None = None,
-) -> tuple[dict, dict]:
-    """(page data, explain report of the marked instants) for a recorded flight.
+    verification=None,
+) -> tuple[dict, dict | None]:
+    """(page data, explain report of the marked instants or None) for a recorded flight.
 
-    realised: [n, A, C] realised Q-values (FlightVerification.realised) or None.
+    verification: the flight's FlightVerification (verify_flight) or None; as in
+    `xrlflight explain`, it adds the realised RDX, the realised MSX+ and the contradiction
+    (xrlflight.experiments.verify_report.contradiction) to every comparison.
     """
     options = options or ExplainOptions()
     n = flight.n_steps
     q_names = list(agent.q_names)
     action_names = list(agent.action_names)
+    index = {name: i for i, name in enumerate(q_names)}
     all_times = [float(flight.t_s[k]) for k in range(n)]
-    full = explain_flight(agent, flight, all_times, segments=segments, options=options,
-                          reference=reference)
-    instants = (explain_flight(agent, flight, list(instants_s), segments=segments,
-                               options=options, reference=reference)
-                if instants_s else None)
-    if realised is not None:
-        realised = np.asarray(realised, dtype=np.float64)
-        if realised.shape != (n, len(action_names), len(q_names)):
-            raise ValueError(
-                f"realised Q-values of shape {realised.shape}, expected "
-                f"{(n, len(action_names), len(q_names))}"
-            )
+    full = explain_flight(
+        agent,
+        flight,
+        all_times,
+        segments=segments,
+        options=options,
+        reference=reference,
+        verification=verification,
+    )
+    instants = (
+        explain_flight(
+            agent,
+            flight,
+            list(instants_s),
+            segments=segments,
+            options=options,
+            reference=reference,
+            verification=verification,
+        )
+        if instants_s
+        else None
+    )
 
     steps = []
     n_contradicted = 0
     for k, inst in enumerate(full["instants"]):
-        greedy = int(inst["greedy_action"])
         comps = []
         for cmp in inst["comparisons"]:
             c = {
@@ -284,31 +260,53 @@ def build_report_data(
                 "ba": cmp["boundary_added_idx"],
                 "s": cmp["sentence"],
             }
-            if realised is not None:
-                c |= _verify_comparison(realised[k], greedy, cmp, q_names, options,
-                                        action_names)
-                n_contradicted += bool(c["x"])
+            if verification is not None:
+                c["r"] = cmp["rdx_realised"]
+                c["rp"] = [index[name] for name in cmp["msx_plus_realised"]]
+                c["x"] = cmp["contradiction"] if cmp["contradicted"] else ""
+                n_contradicted += bool(cmp["contradicted"])
             comps.append(c)
-        steps.append({
-            "t": inst["t_s"],
-            "g": greedy,
-            "f": int(flight.action[k]),
-            "q": inst["q"],
-            "qt": inst["q_total"],
-            "c": comps,
-        })
+        steps.append(
+            {
+                "t": inst["t_s"],
+                "g": int(inst["greedy_action"]),
+                "f": int(flight.action[k]),
+                "q": inst["q"],
+                "qt": inst["q_total"],
+                "c": comps,
+            }
+        )
 
     series = {"t_s": [_sig(t, 8) for t in flight.t_s]}
     for key, _, _ in SERIES:
         series[key] = [_sig(v) for v in flight.physical[key]]
-    marked = [] if instants is None else [
-        {"t_requested_s": i["t_requested_s"], "t_s": i["t_s"], "step": i["step"]}
-        for i in instants["instants"]
-    ]
+    marked = (
+        []
+        if instants is None
+        else [
+            {"t_requested_s": i["t_requested_s"], "t_s": i["t_s"], "step": i["step"]}
+            for i in instants["instants"]
+        ]
+    )
     initial = marked[-1]["step"] if marked else 0
-    segs = [{k: s[k] for k in ("label", "t_start_s", "t_end_s", "first_step", "end_step",
-                               "steps", "counts", "n_comparisons", "n_alarms", "n_empty")}
-            for s in full["segments"]]
+    segs = [
+        {
+            k: s[k]
+            for k in (
+                "label",
+                "t_start_s",
+                "t_end_s",
+                "first_step",
+                "end_step",
+                "steps",
+                "counts",
+                "n_comparisons",
+                "n_alarms",
+                "n_empty",
+            )
+        }
+        for s in full["segments"]
+    ]
     from xrlflight import __version__
 
     data = {
@@ -329,7 +327,7 @@ def build_report_data(
         "instants": marked,
         "segments": segs,
         "initial_step": int(initial),
-        "verified": realised is not None,
+        "verified": verification is not None,
         "n_contradicted": int(n_contradicted),
         "n_comparisons": int(sum(len(s["c"]) for s in steps)),
         "notes": full["notes"],
@@ -353,15 +351,19 @@ def _json_for_script(data) -> str:
 
 
 def _escape(text: str) -> str:
-    return (str(text).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
-            .replace('"', "&quot;"))
+    return (
+        str(text)
+        .replace("&", "&amp;")
+        .replace("<", "&lt;")
+        .replace(">", "&gt;")
+        .replace('"', "&quot;")
+    )
 
 
 def render_html(data: dict) -> str:
     """The complete page for `data` (from :func:`build_report_data`)."""
     version, packed = plotly_bundle()
-    title = (f"xrlflight report: {data['agent']['method']} agent on "
-             f"{data['reference']['name']}")
+    title = f"xrlflight report: {data['agent']['method']} agent on {data['reference']['name']}"
     parts = {
         "__TITLE__": _escape(title),
         "__PLOTLY_VERSION__": _escape(version),
@@ -413,22 +415,33 @@ def write_report(
     segments: the preset DRX segments (default: ours for a built-in scenario, see
     :data:`PRESET_SEGMENTS_S`). verify: add realised values by simulation.
     """
+    plotly_bundle()  # fail early (before the simulation) without plotly
     if flight is None:
         flight = fly(agent, reference)
     name = flight.reference
     instants_s = marked_instants(name) if instants_s is None else tuple(instants_s)
     segments = preset_segments(name) if segments is None else tuple(segments)
-    realised = None
+    verification = None
     if verify:
         from xrlflight.experiments.verify import verify_flight
 
-        realised = verify_flight(agent, flight, reference).realised
+        verification = verify_flight(agent, flight, reference)
     data, instants = build_report_data(
-        agent, flight, reference=reference, instants_s=instants_s, segments=segments,
-        options=options, realised=realised,
+        agent,
+        flight,
+        reference=reference,
+        instants_s=instants_s,
+        segments=segments,
+        options=options,
+        verification=verification,
     )
     n_bytes = _write_atomic(Path(out), render_html(data))
     return ReportResult(
-        path=Path(out), n_bytes=n_bytes, flight=flight, explain=instants, data=data,
-        verified=verify, n_contradicted=data["n_contradicted"],
+        path=Path(out),
+        n_bytes=n_bytes,
+        flight=flight,
+        explain=instants,
+        data=data,
+        verified=verify,
+        n_contradicted=data["n_contradicted"],
     )

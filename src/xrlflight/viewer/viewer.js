@@ -388,19 +388,19 @@
       card.check.hidden = true;
     } else {
       card.check.hidden = false;
-      if (c.x.length) {
+      const realPlus = c.rp.length ? names(c.rp).join(", ") : "none";
+      const samePlus = c.rp.length === c.p.length && c.rp.every((i) => c.p.includes(i));
+      if (c.x) {
         card.check.className = "badge warn"; card.check.textContent = "contradicted by realised values";
         v.classList.add("warn");
-        v.append("The realised values contradict this explanation:");
-        const ul = el("ul");
-        for (const r of c.x) ul.append(el("li", null, r));
-        v.append(ul);
+        v.append(el("p", { "data-testid": "contradiction-" + c.vs }, "The realised values contradict this explanation: " + c.x + "."));
       } else {
         card.check.className = "badge ok"; card.check.textContent = "realised values agree";
-        v.append("Realised MSX+: " + (c.rp.length ? names(c.rp).join(", ") : "none") + (c.ral ? " (realised values: a near-tie)" : "") + ".");
+        v.append(el("p", null, "The realised values support this explanation."));
       }
+      v.append(el("p", null, "Realised MSX+: " + realPlus + (samePlus ? " (the same as predicted)." : " (differs from the predicted MSX+).")));
     }
-    card.card.dataset.contradicted = D.verified && c.x.length ? "1" : "0";
+    card.card.dataset.contradicted = D.verified && c.x ? "1" : "0";
   }
 
   function qBarsFigure(st) {
@@ -410,10 +410,10 @@
     if (C > 1) traces.push({ type: "scatter", mode: "markers", name: "total", x: labels, y: st.qt,
       marker: { symbol: "line-ew-open", size: 46, line: { width: 3, color: COL.total }, color: COL.total },
       hovertemplate: "total: %{y:.5g}<extra></extra>" });
-    const layout = { font: FONT, margin: { l: 62, r: 8, t: 8, b: 40 }, barmode: "group", showlegend: true,
-      legend: { orientation: "h", y: -0.18, font: { size: 11 } },
+    const layout = { font: FONT, margin: { l: 62, r: 8, t: 34, b: 46 }, barmode: "group", showlegend: true,
+      legend: { orientation: "h", x: 0, y: 1.02, yanchor: "bottom", font: { size: 11 } },
       yaxis: { title: { text: "expected return Q [-]" }, zeroline: true, zerolinecolor: "#444", gridcolor: "#eee" },
-      xaxis: { title: { text: "" }, fixedrange: true }, hovermode: "closest" };
+      xaxis: { title: { text: "action: elevator increment Δδe" }, fixedrange: true }, hovermode: "closest" };
     layout.yaxis.fixedrange = true;
     return { traces, layout };
   }
@@ -428,11 +428,11 @@
     if (D.verified) traces.push({ type: "bar", name: "realised RDX", x, y: c.r,
       marker: { color: "#fff", line: { color: COL.types, width: 1.5 }, pattern: { shape: "/", fgcolor: COL.types, solidity: 0.45 } },
       hovertemplate: "%{x}: %{y:.4g} (realised)<extra></extra>" });
-    const layout = { font: FONT, margin: { l: 62, r: 8, t: 14, b: 40 }, barmode: "group", showlegend: D.verified,
-      legend: { orientation: "h", y: -0.2, font: { size: 11 } },
-      yaxis: { title: { text: "RDX ΔQ [-] (" + D.action_names[st.g] + " − " + D.action_names[c.vs] + ")" }, zeroline: true,
+    const layout = { font: FONT, margin: { l: 62, r: 8, t: 34, b: 46 }, barmode: "group", showlegend: D.verified,
+      legend: { orientation: "h", x: 0, y: 1.02, yanchor: "bottom", font: { size: 11 } },
+      yaxis: { title: { text: "RDX ΔQ [-]" }, zeroline: true,
         zerolinecolor: "#444", gridcolor: "#eee", fixedrange: true, automargin: true },
-      xaxis: { fixedrange: true }, hovermode: "closest" };
+      xaxis: { title: { text: "reward type" }, fixedrange: true }, hovermode: "closest" };
     return { traces, layout };
   }
 
@@ -440,12 +440,13 @@
     const groups = D.segments.map((s) => ({ label: s.label + " " + fmtG(s.t_start_s) + "–" + fmtG(s.t_end_s) + " s", r: drx(s.first_step, s.end_step) }));
     if (segment) groups.push({ label: "selected " + fmtG(segment.a) + "–" + fmtG(segment.b) + " s", r: segment.r });
     const traces = D.q_names.map((n, c) => ({ type: "bar", name: n, x: groups.map((g) => g.label), y: groups.map((g) => g.r.counts[c]),
-      text: groups.map((g) => fmtPct(g.r.shares[c])), textposition: "outside", cliponaxis: false,
-      marker: { color: COL.types[c] }, hovertemplate: n + ": %{y} comparisons (%{text})<extra></extra>" }));
-    const layout = { font: FONT, margin: { l: 62, r: 8, t: 16, b: 40 }, barmode: "group", showlegend: true,
-      legend: { orientation: "h", y: -0.2, font: { size: 11 } },
-      yaxis: { title: { text: "comparisons with the type in MSX+ [count]" }, gridcolor: "#eee", fixedrange: true, rangemode: "tozero" },
-      xaxis: { fixedrange: true }, hovermode: "closest" };
+      text: groups.map((g) => (g.r.counts[c] ? fmtPct(g.r.shares[c]) : "")), textposition: "outside", cliponaxis: false,
+      textfont: { size: 10 }, customdata: groups.map((g) => fmtPct(g.r.shares[c])),
+      marker: { color: COL.types[c] }, hovertemplate: n + ": %{y} comparisons (%{customdata})<extra></extra>" }));
+    const layout = { font: FONT, margin: { l: 62, r: 8, t: 34, b: 46 }, barmode: "group", showlegend: true,
+      legend: { orientation: "h", x: 0, y: 1.02, yanchor: "bottom", font: { size: 11 } },
+      yaxis: { title: { text: "in MSX+ [comparisons]" }, gridcolor: "#eee", fixedrange: true, rangemode: "tozero" },
+      xaxis: { title: { text: "segment" }, fixedrange: true }, hovermode: "closest" };
     return { traces, layout };
   }
 

@@ -1,0 +1,49 @@
+"""The shipped autopilot: produced by the thesis preset, and flying as the issue requires."""
+
+import json
+
+import pytest
+
+from xrlflight.cli import main
+from xrlflight.experiments.agent_file import SHIPPED_AGENT, load_agent
+from xrlflight.experiments.config import preset
+from xrlflight.experiments.evaluate import flight_metrics
+from xrlflight.experiments.flight import fly
+
+
+@pytest.fixture(scope="module")
+def agent():
+    return load_agent()
+
+
+def test_shipped_agent_is_the_thesis_run(agent):
+    assert agent.path == SHIPPED_AGENT
+    assert agent.config == preset("thesis").replace(seed=0)
+    assert agent.meta["episodes"] == 7000 and agent.meta["env_steps"] == 4_200_000
+    for name in ("config.toml", "metrics.csv", "learning_curve.png", "run.json", "evaluation.json"):
+        assert (SHIPPED_AGENT.parent / name).is_file()
+
+
+def test_scenario_1_requirements(agent):
+    m = flight_metrics(fly(agent, "scenario-1"))
+    assert m["load_factor_outside_share"] <= 0.02
+    assert m["t_below_1915_s"] is None and m["altitude_min_m"] >= 1915
+    assert m["theta_error_below_1deg_share"] >= 0.60
+
+
+def test_scenario_2_requirements(agent):
+    m = flight_metrics(fly(agent, "scenario-2"))
+    assert m["altitude_min_m"] >= 1898
+    assert m["load_factor_outside_share"] <= 0.02
+
+
+def test_evaluate_json_keys_and_shipped_numbers(capsys):
+    assert main(["evaluate", "--reference", "scenario-2", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert list(got) == [
+        "theta_error_mean_deg", "theta_error_max_deg", "theta_error_below_1deg_share",
+        "load_factor_min_g", "load_factor_max_g", "load_factor_outside_share",
+        "altitude_min_m", "t_below_1915_s", "t_below_1900_s",
+    ]
+    shipped = json.loads((SHIPPED_AGENT.parent / "evaluation.json").read_text())["scenario-2"]
+    assert got == pytest.approx(shipped)

@@ -366,8 +366,6 @@ def test_projection_flag(capsys):
         main(
             [
                 "study",
-                "--out",
-                "unused",
                 "--project",
                 "drdqn=0.45,dqn=0.15",
                 "--workers",
@@ -380,7 +378,7 @@ def test_projection_flag(capsys):
     )
     text = capsys.readouterr().out
     assert "| 1 | 2 |" in text and "| 10 | 20 |" in text and "drdqn" in text
-    assert not Path("unused").exists()
+    assert main(["study", "--seeds", "2"]) == 2  # no --out
 
 
 # ------------------------------------------------------------------------------------------

@@ -15,6 +15,8 @@ from xrlflight.experiments import config_io  # noqa: E402
 from xrlflight.experiments.config import TrainConfig  # noqa: E402
 
 
+# Ray launches its daemons with fork + exec; JAX warns about any fork in its process.
+@pytest.mark.filterwarnings("ignore:os.fork\\(\\) was called:RuntimeWarning")
 def test_study_on_a_local_ray_instance(tmp_path, capsys):
     from xrlflight.cli import main
 

@@ -6,7 +6,8 @@ step, and a selected segment the DRX counts of `xrlflight explain --segments`.
 This test fails when the browser or Playwright is missing (CI installs both); set
 XRLFLIGHT_SKIP_BROWSER=1 to skip it on a machine without them. Screenshots go to pytest's
 tmp dir; with XRLFLIGHT_SCREENSHOTS=DIR they are also copied into DIR (docs/images for the
-manual, see docs/viewer.md).
+manual, see docs/viewer.md), and XRLFLIGHT_BROWSER_AGENT=PATH runs it on that agent instead of
+the tiny test agent.
 """
 
 import json
@@ -33,6 +34,14 @@ CHROMIUM_ARGS = [
 LOAD_TIMEOUT_MS = 120_000
 
 
+@pytest.fixture(scope="module")
+def agent_path(request):
+    """The tiny test agent, or the agent file named by XRLFLIGHT_BROWSER_AGENT (for the
+    manual's screenshots)."""
+    given = os.environ.get("XRLFLIGHT_BROWSER_AGENT")
+    return Path(given) if given else request.getfixturevalue("tiny_agent_path")
+
+
 def run_cli(argv, capsys):
     from xrlflight.cli import main
 
@@ -44,7 +53,7 @@ def run_cli(argv, capsys):
 
 
 @pytest.fixture(scope="module")
-def report(tiny_agent_path, tmp_path_factory):
+def report(agent_path, tmp_path_factory):
     from xrlflight.cli import main
 
     out = tmp_path_factory.mktemp("browser-report") / "report-scenario-2.html"
@@ -53,7 +62,7 @@ def report(tiny_agent_path, tmp_path_factory):
             [
                 "report",
                 "--agent",
-                str(tiny_agent_path),
+                str(agent_path),
                 "--reference",
                 "scenario-2",
                 "--out",
@@ -124,7 +133,7 @@ def page(browser_context, report):
 
 
 @pytest.fixture(scope="module")
-def explained(tiny_agent_path):
+def explained(agent_path):
     """`xrlflight explain --json` at 20.6 s and the DRX of 15-20.5 s."""
     import contextlib
     import io
@@ -138,7 +147,7 @@ def explained(tiny_agent_path):
                 [
                     "explain",
                     "--agent",
-                    str(tiny_agent_path),
+                    str(agent_path),
                     "--reference",
                     "scenario-2",
                     "--at",
@@ -284,7 +293,7 @@ def test_typed_segment_shows_the_drx_of_explain(page, explained):
     assert drx_shown(page, explained["q_names"]) == seg["counts"]
 
 
-def test_segment_selected_on_the_chart(page, tiny_agent_path, capsys):
+def test_segment_selected_on_the_chart(page, agent_path, capsys):
     x0, y = chart_point(page, 10.02, "yaxis")
     x1, _ = chart_point(page, 14.49, "yaxis")
     page.mouse.move(x0, y)
@@ -304,7 +313,7 @@ def test_segment_selected_on_the_chart(page, tiny_agent_path, capsys):
             [
                 "explain",
                 "--agent",
-                str(tiny_agent_path),
+                str(agent_path),
                 "--reference",
                 "scenario-2",
                 "--at",
@@ -321,13 +330,13 @@ def test_segment_selected_on_the_chart(page, tiny_agent_path, capsys):
     assert int(by_id(page, "drx-comparisons").text_content()) == seg["n_comparisons"]
 
 
-def test_preset_segment_buttons(page, tiny_agent_path, capsys):
+def test_preset_segment_buttons(page, agent_path, capsys):
     rep = json.loads(
         run_cli(
             [
                 "explain",
                 "--agent",
-                str(tiny_agent_path),
+                str(agent_path),
                 "--reference",
                 "scenario-2",
                 "--at",

@@ -30,7 +30,7 @@ def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
     )
     p.add_argument("--first-seed", type=int, default=0, help="first seed for --seeds N")
     p.add_argument("--episodes", type=int, help="episodes per run (overrides the configuration)")
-    p.add_argument("--out", required=True, metavar="DIR", help="the study folder")
+    p.add_argument("--out", metavar="DIR", help="the study folder (required)")
     p.add_argument(
         "--workers",
         type=int,
@@ -211,6 +211,8 @@ def run_study_cmd(args: argparse.Namespace) -> int:
             _print_projection(p)
         return 0
 
+    if not args.out:
+        raise ValueError("give --out DIR, the study folder")
     plan = _plan(args)
     out = Path(args.out)
     if args.summary_only:

@@ -27,7 +27,12 @@ def run(args: argparse.Namespace) -> int:
     from xrlflight.experiments.agent_file import load_agent
     from xrlflight.experiments.flight import fly
     from xrlflight.experiments.verify import verify_flight
-    from xrlflight.experiments.verify_report import format_summary, summarise, write_figures
+    from xrlflight.experiments.verify_report import (
+        altitude_bands,
+        format_summary,
+        summarise,
+        write_figures,
+    )
 
     agent = load_agent(args.agent)
     flight = fly(agent, args.reference)
@@ -35,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
     v = verify_flight(agent, flight, args.reference)
     elapsed = time.perf_counter() - t0
     summary = summarise(v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule)
+    summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
     summary["reference"] = flight.reference
     summary["agent"] = str(agent.path)
     summary["wall_time_s"] = round(elapsed, 3)

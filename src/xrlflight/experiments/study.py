@@ -788,7 +788,7 @@ def run_study(
         log(_describe(o))
     log(
         f"{len(specs)} pairs: {len(specs) - len(pending)} need no training, {len(pending)} to "
-        f"train ({'ray ' + ray_address if ray_address else f'{n_workers} local workers'}"
+        f"train ({'ray ' + ray_address if ray_address else f'{n_workers} local worker(s)'}"
         f"{f', up to {vectorize} seeds per process' if vectorize > 1 else ''})"
     )
 

@@ -36,6 +36,8 @@ SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
 THESIS_SEEDS = 25
 THESIS_EPISODES = 7000
+METHOD_LABELS = {"drdqn": "drDQN", "dqn": "DQN", "drdsarsa": "drDSARSA", "dsarsa": "DSARSA"}
+FULL_BASIS = "episodes with an update on every step"
 GROUP_COLOURS = ("#D55E00", "#0072B2", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000")
 
 
@@ -135,7 +137,7 @@ def process_seconds_per_episode(run_dir: Path) -> tuple[float, str]:
         if np.all(upd[a + 1 : b + 1] >= per_ep_steps[a + 1 : b + 1]):
             full_t, full_e = full_t + dt, full_e + de
     if full_e > 0:
-        return full_t / full_e, "episodes with an update on every step"
+        return full_t / full_e, FULL_BASIS
     if any_e > 0:
         return any_t / any_e, "all chunks after the first (some episodes without updates)"
     return float(wall[-1]) / max(float(ep[-1]), 1.0), "whole run, compilation included"
@@ -384,7 +386,11 @@ def figure_loss_types(label: str, agg: dict, path: Path, zoom_fraction: float = 
 def draw_figures(plan: Plan, study_dir: Path, aggs: dict[str, dict]) -> list[Path]:
     fig_dir = study_dir / FIGURES_DIR
     out: list[Path] = []
-    present = [(g.label, aggs[g.label]) for g in plan.groups if aggs.get(g.label)]
+    present = [
+        (METHOD_LABELS.get(g.label, g.label), aggs[g.label])
+        for g in plan.groups
+        if aggs.get(g.label)
+    ]
     if not present:
         return out
     if plan.kind == "study":
@@ -416,10 +422,13 @@ def draw_figures(plan: Plan, study_dir: Path, aggs: dict[str, dict]) -> list[Pat
         )
         if p:
             out.append(p)
-        for label, agg in present:
-            p = figure_loss_types(label, agg, fig_dir / f"loss_types_{_file(label)}.png")
-            if p:
-                out.append(p)
+        for g in plan.groups:
+            if aggs.get(g.label):
+                label = METHOD_LABELS.get(g.label, g.label)
+                path = fig_dir / f"loss_types_{_file(g.label)}.png"
+                p = figure_loss_types(label, aggs[g.label], path)
+                if p:
+                    out.append(p)
     else:
         for name, _values in plan.params:
             series = [
@@ -612,6 +621,18 @@ def summary_markdown(summary: dict, study_dir: Path) -> str:
         "training time divided by the seeds that shared its process (--vectorize).",
         "",
     ]
+    partial = [
+        label
+        for label, g in summary["groups"].items()
+        if g.get("basis") and g["basis"] != [FULL_BASIS]
+    ]
+    if partial:
+        lines += [
+            f"Note: the seconds per episode of {', '.join(partial)} come from episodes "
+            "without an update on every step (runs that end before learning has gone on "
+            "for two chunks), so they and the projection below are too low.",
+            "",
+        ]
     r = summary.get("time_ratio_drdqn_dqn")
     if r:
         lines += [

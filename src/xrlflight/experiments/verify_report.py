@@ -41,6 +41,41 @@ def comparisons(q: np.ndarray, greedy: np.ndarray):
     return steps, alts, delta, scale
 
 
+ALTITUDE_BANDS_M = ((-np.inf, 1915.0), (1915.0, 1950.0), (1950.0, np.inf))
+
+
+def altitude_bands(v: FlightVerification, h_m: np.ndarray, bands=ALTITUDE_BANDS_M) -> list[dict]:
+    """Predicted vs realised Q and RDX per type, by the altitude of the decision (h_m [n])."""
+    steps, _, d_pred, _ = comparisons(v.predicted, v.greedy)
+    _, _, d_real, _ = comparisons(v.realised, v.greedy)
+    out = []
+    for lo, hi in bands:
+        at = (h_m >= lo) & (h_m < hi)
+        cmp_at = at[steps]
+        item = {
+            "h_min_m": None if np.isinf(lo) else lo,
+            "h_max_m": None if np.isinf(hi) else hi,
+            "decisions": int(at.sum()),
+            "per_type": {},
+        }
+        if at.any():
+            for c, name in enumerate(v.q_names):
+                p, r = v.predicted[at][..., c], v.realised[at][..., c]
+                dp, dr = d_pred[cmp_at, c], d_real[cmp_at, c]
+                item["per_type"][name] = {
+                    "q_predicted_mean": float(p.mean()),
+                    "q_realised_mean": float(r.mean()),
+                    "q_predicted_positive_share": float((p > 0).mean()),
+                    "rdx_predicted_abs_mean": float(np.abs(dp).mean()),
+                    "rdx_realised_abs_mean": float(np.abs(dr).mean()),
+                    "rdx_sign_agreement_share": float(
+                        (np.sign(np.round(dp, 9)) == np.sign(np.round(dr, 9))).mean()
+                    ),
+                }
+        out.append(item)
+    return out
+
+
 def summarise(
     v: FlightVerification, *, alarm: bool = True, boundary_rule: bool = True, max_listed: int = 50
 ) -> dict:
@@ -84,6 +119,7 @@ def summarise(
             "q_abs_error_max": float(q_err[..., c].max()),
             "q_predicted_mean": float(pred[..., c].mean()),
             "q_realised_mean": float(real[..., c].mean()),
+            "q_predicted_positive_share": float((pred[..., c] > 0).mean()),
             "rdx_abs_error_mean": float(rdx_err[:, c].mean()),
             "rdx_abs_error_max": float(rdx_err[:, c].max()),
             "rdx_sign_agreement_share": float(sign_agree[:, c].mean()),
@@ -135,6 +171,24 @@ def format_summary(s: dict, title: str = "") -> str:
         lines.append(f"    t = {item['t_s']:6.2f} s, vs action {item['vs_action']}: {item['why']}")
     if s["n_contradicted"] > 10:
         lines.append(f"    ... {s['n_contradicted'] - 10} more (see --json)")
+    for band in s.get("by_altitude", []):
+        lo, hi = band["h_min_m"], band["h_max_m"]
+        where = (
+            f"h < {hi:g} m"
+            if lo is None
+            else f"h >= {lo:g} m"
+            if hi is None
+            else f"{lo:g} <= h < {hi:g} m"
+        )
+        lines.append(f"  decisions at {where}: {band['decisions']}")
+        for name, t in band["per_type"].items():
+            lines.append(
+                f"    {name:<16} Q predicted {t['q_predicted_mean']:+.3g} vs realised "
+                f"{t['q_realised_mean']:+.3g} (predicted > 0 in "
+                f"{100 * t['q_predicted_positive_share']:.0f}%); |RDX| predicted "
+                f"{t['rdx_predicted_abs_mean']:.3g} vs realised {t['rdx_realised_abs_mean']:.3g}, "
+                f"same sign {100 * t['rdx_sign_agreement_share']:.0f}%"
+            )
     return "\n".join(lines)
 
 

@@ -342,7 +342,10 @@
     const body = el("tbody");
     for (let a = 0; a < A; a++) {
       const tr = el("tr", { class: a === st.g ? "taken" : null });
-      tr.append(el("td", null, D.action_names[a] + (a === st.g ? " (taken)" : "")));
+      const name = el("td");
+      name.append(el("span", { class: "nowrap" }, D.action_names[a]));
+      if (a === st.g) name.append(" ", el("span", { class: "nowrap" }, "(taken)"));
+      tr.append(name);
       for (let c = 0; c < C; c++) tr.append(el("td", { "data-testid": "q-" + a + "-" + c, "data-value": String(st.q[a][c]), title: String(st.q[a][c]) }, fmtQ(st.q[a][c])));
       if (C > 1) tr.append(el("td", { "data-testid": "qtotal-" + a, "data-value": String(st.qt[a]) }, fmtQ(st.qt[a])));
       body.append(tr);

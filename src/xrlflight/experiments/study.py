@@ -619,9 +619,8 @@ def _drain(results, running, on_outcome, timeout: float) -> set:
             return finished
         if o is None:
             finished.add(tid)
-        elif tid in running:
-            running[tid][2].pop(o["run_dir"], None)
-            on_outcome(o)
+        elif tid in running and running[tid][2].pop(o["run_dir"], None) is not None:
+            on_outcome(o)  # the first word on a pair counts
 
 
 def _ray_task(specs: list, study_dir: str, stop_after_episodes: int | None) -> list[dict]:

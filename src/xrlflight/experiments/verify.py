@@ -23,21 +23,22 @@ import numpy as np
 from xrlflight.agents import networks
 from xrlflight.envs.core import FunctionalEnv
 
-N_GROUPS = 8  # rollouts grouped by length: less masked work, few compiled shapes
+N_GROUPS = 8  # rollouts sorted by length into equal-size groups: one compiled shape
 
 
-@partial(jax.jit, static_argnames=("step_fn", "horizon", "sum_rewards"))
+@partial(jax.jit, static_argnames=("step_fn", "sum_rewards"))
 def _realised(
-    params, env_params, start_states, first_actions, gamma, *, step_fn, horizon, sum_rewards
+    params, env_params, start_states, first_actions, gamma, horizon, *, step_fn, sum_rewards
 ):
     # The environment step is vmapped; the networks see the whole batch of rollouts at once
-    # (one [N, obs] matrix product per layer, not N small ones).
+    # (one [N, obs] matrix product per layer, not N small ones). The loop runs until every
+    # rollout has ended (or `horizon` steps), so a batch of short rollouts stops early.
     batched_step = jax.vmap(step_fn, in_axes=(None, 0, 0, None))
     n = first_actions.shape[0]
     n_types = networks.q_values(params, jnp.zeros((1, params[0][0].shape[1]))).shape[-1]
 
-    def body(carry, _):
-        states, actions, alive, discount, total = carry
+    def body(carry):
+        k, states, actions, alive, discount, total = carry
         new, obs, reward, term, trunc = batched_step(None, states, actions, env_params)
         if sum_rewards:
             reward = jnp.sum(reward, axis=-1, keepdims=True)
@@ -53,10 +54,20 @@ def _realised(
             new,
             states,
         )
-        return (states, greedy, alive * (1.0 - ended), discount * gamma, total), None
+        return k + 1, states, greedy, alive * (1.0 - ended), discount * gamma, total
 
-    init = (start_states, first_actions, jnp.ones(n), jnp.ones(()), jnp.zeros((n, n_types)))
-    (_, _, alive, _, total), _ = jax.lax.scan(body, init, None, length=horizon)
+    def running(carry):
+        return (carry[0] < horizon) & jnp.any(carry[3] > 0)
+
+    init = (
+        jnp.zeros((), jnp.int32),
+        start_states,
+        first_actions,
+        jnp.ones(n),
+        jnp.ones(()),
+        jnp.zeros((n, n_types)),
+    )
+    _, _, _, alive, _, total = jax.lax.while_loop(running, body, init)
     return total, alive
 
 
@@ -74,46 +85,42 @@ def realised_q(
     """Realised Q [N, C] of the greedy policy after taking first_actions[i] in start_states[i].
 
     horizon: the most steps any rollout can need (e.g. the episode length). group_by: optional
-    [N] remaining-steps bound per rollout; rollouts are then run in a few groups, each scanned
-    only as long as it needs (same results, less work for late starts).
+    [N] remaining-steps bound per rollout; rollouts are then sorted by it and run in
+    N_GROUPS equal-size groups, each stopping when its longest rollout ends (same results,
+    less work for late starts, one compiled shape).
     """
     first_actions = jnp.asarray(first_actions, jnp.int32)
     n = first_actions.shape[0]
-    if group_by is None:
+
+    def run(states, actions):
         total, alive = _realised(
             params,
             env.params,
-            start_states,
-            first_actions,
+            states,
+            actions,
             gamma,
+            horizon,
             step_fn=env.step,
-            horizon=horizon,
             sum_rewards=not decomposed,
         )
         _check_finished(alive)
         return np.asarray(total)
-    remaining = np.asarray(group_by)
-    out = np.zeros((n, networks.q_values(params, jnp.zeros(env.obs_dim)).shape[-1]), np.float32)
-    edges = np.unique(np.quantile(remaining, np.linspace(0, 1, N_GROUPS + 1)).astype(int))
-    lo = -1
-    for hi in edges:
-        idx = np.flatnonzero((remaining > lo) & (remaining <= hi))
-        lo = hi
+
+    if group_by is None or n <= N_GROUPS:
+        return run(start_states, first_actions)
+    order = np.argsort(np.asarray(group_by), kind="stable")
+    size = -(-n // N_GROUPS)
+    out = None
+    for g in range(N_GROUPS):
+        idx = order[g * size : (g + 1) * size]
         if idx.size == 0:
-            continue
-        sub_states = jax.tree_util.tree_map(lambda a, idx=idx: a[idx], start_states)
-        total, alive = _realised(
-            params,
-            env.params,
-            sub_states,
-            first_actions[idx],
-            gamma,
-            step_fn=env.step,
-            horizon=int(max(hi, 1)),
-            sum_rewards=not decomposed,
-        )
-        _check_finished(alive)
-        out[idx] = np.asarray(total)
+            break
+        padded = np.concatenate([idx, np.full(size - idx.size, idx[0])])  # one shape for all
+        sub_states = jax.tree_util.tree_map(lambda a, p=padded: a[p], start_states)
+        total = run(sub_states, first_actions[padded])[: idx.size]
+        if out is None:
+            out = np.zeros((n, total.shape[-1]), np.float32)
+        out[idx] = total
     return out
 
 

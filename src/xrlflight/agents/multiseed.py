@@ -12,8 +12,8 @@ Two ways to build it:
 - ``"vmap"``: `jax.vmap` of the trainer's own `init` and `train_chunk`. Always correct, but
   under vmap the trainer's `lax.cond`s get batched predicates (whether the episode is still
   running, whether to update), and JAX turns a cond with a batched predicate into a select
-  of both branches, which copies the whole replay buffer on every step: with the thesis's
-  1e6-transition buffer that is slower than training the seeds one after another.
+  of both branches, so every step pays for both (10-15 % slower than lockstep in
+  benchmarks/multiseed_throughput.py).
 - ``"lockstep"`` (the default where it applies): the same step, built from the same pieces
   (`env.step`, `drdqn.epsilon_greedy`, `replay.add`, `drdqn.update`), with the per-seed work
   vmapped and the control flow shared. It holds when all seeds of a group are at the same

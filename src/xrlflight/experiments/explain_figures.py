@@ -73,8 +73,9 @@ def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
     ax_theta, ax_q, ax_n, ax_h, ax_de = axes
 
     ax_theta.plot(t, p["theta_deg"], color=SIGNAL_COLOUR, lw=1.3, label=r"$\theta$")
-    ax_theta.plot(t, p["theta_ref_deg"], color=REFERENCE_COLOUR, lw=1.3, ls="--",
-                  label=r"$\theta_{ref}$")
+    ax_theta.plot(
+        t, p["theta_ref_deg"], color=REFERENCE_COLOUR, lw=1.3, ls="--", label=r"$\theta_{ref}$"
+    )
     ax_theta.set_ylabel(r"$\theta$ [deg]")
     ax_theta.legend(loc="best", fontsize=8)
 
@@ -84,16 +85,29 @@ def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
     ax_n.plot(t, p["n_g"], color=SIGNAL_COLOUR, lw=1.3, label="n")
     for level in (lim["n_min_g"], lim["n_max_g"]):
         ax_n.axhline(level, color=LIMIT_COLOUR, ls="--", lw=1.1)
-    ax_n.plot([], [], color=LIMIT_COLOUR, ls="--", lw=1.1,
-              label=f"limits {lim['n_min_g']:g} / {lim['n_max_g']:g} g")
+    ax_n.plot(
+        [],
+        [],
+        color=LIMIT_COLOUR,
+        ls="--",
+        lw=1.1,
+        label=f"limits {lim['n_min_g']:g} / {lim['n_max_g']:g} g",
+    )
     ax_n.set_ylabel("n [g]")
     ax_n.legend(loc="best", fontsize=8)
 
     ax_h.plot(t, p["h_m"], color=SIGNAL_COLOUR, lw=1.3, label="h")
-    ax_h.axhline(lim["h_limit_m"], color=LIMIT_COLOUR, ls="--", lw=1.1,
-                 label=f"limit {lim['h_limit_m']:g} m")
-    ax_h.axhline(lim["h_break_m"], color=LIMIT_COLOUR, ls="--", lw=0.9, alpha=0.45,
-                 label=f"reward x10 above {lim['h_break_m']:g} m")
+    ax_h.axhline(
+        lim["h_limit_m"], color=LIMIT_COLOUR, ls="--", lw=1.1, label=f"limit {lim['h_limit_m']:g} m"
+    )
+    ax_h.axhline(
+        lim["h_break_m"],
+        color=LIMIT_COLOUR,
+        ls="--",
+        lw=0.9,
+        alpha=0.45,
+        label=f"reward x10 above {lim['h_break_m']:g} m",
+    )
     ax_h.set_ylabel("h [m]")
     ax_h.legend(loc="best", fontsize=8)
 
@@ -104,11 +118,23 @@ def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
 
     for k, seg in enumerate(report["segments"]):
         for ax in axes:
-            ax.axvspan(seg["t_start_s"], seg["t_end_s"], color=SEGMENT_SHADE,
-                       alpha=0.12 if k % 2 == 0 else 0.05, lw=0)
-        ax_theta.text((seg["t_start_s"] + seg["t_end_s"]) / 2, 1.01, seg["label"],
-                      transform=ax_theta.get_xaxis_transform(), ha="center", va="bottom",
-                      fontsize=8, color="#555555")
+            ax.axvspan(
+                seg["t_start_s"],
+                seg["t_end_s"],
+                color=SEGMENT_SHADE,
+                alpha=0.12 if k % 2 == 0 else 0.05,
+                lw=0,
+            )
+        ax_theta.text(
+            (seg["t_start_s"] + seg["t_end_s"]) / 2,
+            1.01,
+            seg["label"],
+            transform=ax_theta.get_xaxis_transform(),
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            color="#555555",
+        )
     seen = set()
     for inst in report["instants"]:
         if inst["step"] in seen:
@@ -116,13 +142,24 @@ def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
         seen.add(inst["step"])
         for ax in axes:
             ax.axvline(inst["t_s"], color=INSTANT_COLOUR, ls=":", lw=1.4)
-        ax_de.text(inst["t_s"], 0.02, f" t = {_t(inst['t_s'])} s",
-                   transform=ax_de.get_xaxis_transform(), rotation=90, ha="right",
-                   va="bottom", fontsize=8, color=INSTANT_COLOUR)
+        ax_de.text(
+            inst["t_s"],
+            0.02,
+            f" t = {_t(inst['t_s'])} s",
+            transform=ax_de.get_xaxis_transform(),
+            rotation=90,
+            ha="right",
+            va="bottom",
+            fontsize=8,
+            color=INSTANT_COLOUR,
+        )
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Flight through {report['reference']['name']} "
-                 f"({report['agent']['method']} agent); dotted: explained instants", y=0.995)
+    fig.suptitle(
+        f"Flight through {report['reference']['name']} "
+        f"({report['agent']['method']} agent); dotted: explained instants",
+        y=0.995,
+    )
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -141,15 +178,23 @@ def plot_q_bars(report: dict, inst: dict, path: str | Path) -> Path:
     x = np.arange(n_a)
     fig, ax = plt.subplots(figsize=(max(6.0, 1.9 * n_a + 1.5), 4.2))
     for c in range(n_c):
-        ax.bar(x - 0.4 + width * (c + 0.5), q[:, c], width, color=colours[c], label=names[c],
-               edgecolor="white", lw=0.5)
+        ax.bar(
+            x - 0.4 + width * (c + 0.5),
+            q[:, c],
+            width,
+            color=colours[c],
+            label=names[c],
+            edgecolor="white",
+            lw=0.5,
+        )
     if n_c > 1:
         tot = np.asarray(inst["q_total"])
         ax.hlines(tot, x - 0.42, x + 0.42, color=TOTAL_COLOUR, lw=2.0, label="total")
     ax.axhline(0, color="#333333", lw=0.8)
     ax.set_xticks(x)
-    ax.set_xticklabels([f"{a}\n(greedy)" if i == inst["greedy_action"] else a
-                        for i, a in enumerate(actions)])
+    ax.set_xticklabels(
+        [f"{a}\n(greedy)" if i == inst["greedy_action"] else a for i, a in enumerate(actions)]
+    )
     ax.set_xlabel(r"action $\Delta\delta_e$")
     ax.set_ylabel("Q-value (expected return) [-]")
     ax.set_title(f"Q-value bars at t = {_t(inst['t_s'])} s")
@@ -167,8 +212,11 @@ def _alarm_text(report: dict, cmp: dict) -> tuple[str, str]:
         return "equal-reward alarm off", "#555555"
     if cmp["alarm"]:
         a, b = cmp["totals"]
-        return (f"EQUAL-REWARD ALARM: the two actions are worth about the same "
-                f"(totals {a:.4g} and {b:.4g})", LIMIT_COLOUR)
+        return (
+            f"EQUAL-REWARD ALARM: the two actions are worth about the same "
+            f"(totals {a:.4g} and {b:.4g})",
+            LIMIT_COLOUR,
+        )
     return "no equal-reward alarm", "#555555"
 
 
@@ -185,21 +233,38 @@ def plot_rdx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
         if i in cmp["msx_plus_idx"]:
             b.set_hatch("//")
     for xi, v in zip(x, delta, strict=True):
-        ax.annotate(format_signed(v), (xi, v), xytext=(0, 3 if v >= 0 else -3),
-                    textcoords="offset points", ha="center", va="bottom" if v >= 0 else "top",
-                    fontsize=8)
+        ax.annotate(
+            format_signed(v),
+            (xi, v),
+            xytext=(0, 3 if v >= 0 else -3),
+            textcoords="offset points",
+            ha="center",
+            va="bottom" if v >= 0 else "top",
+            fontsize=8,
+        )
     ax.axhline(0, color="#333333", lw=0.8)
     ax.set_xticks(x)
     ax.set_xticklabels(names)
     ax.set_xlabel("reward type")
     ax.set_ylabel(r"RDX $\Delta_c = Q_c(s, a_1) - Q_c(s, a_2)$ [-]")
-    ax.set_title(f"RDX between {inst['greedy_action_name']} and {cmp['vs_action_name']} at "
-                 f"t = {_t(inst['t_s'])} s", fontsize=10)
+    ax.set_title(
+        f"RDX between {inst['greedy_action_name']} and {cmp['vs_action_name']} at "
+        f"t = {_t(inst['t_s'])} s",
+        fontsize=10,
+    )
     text, colour = _alarm_text(report, cmp)
     plus = ", ".join(cmp["msx_plus"]) or "none"
-    ax.text(0.01, 0.99, f"{text}\nhatched: MSX+ ({plus}); sum {format_signed(cmp['rdx_sum'])}",
-            transform=ax.transAxes, ha="left", va="top", fontsize=8, color=colour,
-            bbox=dict(boxstyle="round", fc="white", ec=colour, alpha=0.85))
+    ax.text(
+        0.01,
+        0.99,
+        f"{text}\nhatched: MSX+ ({plus}); sum {format_signed(cmp['rdx_sum'])}",
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        fontsize=8,
+        color=colour,
+        bbox=dict(boxstyle="round", fc="white", ec=colour, alpha=0.85),
+    )
     lo, hi = min(0.0, float(delta.min())), max(0.0, float(delta.max()))
     span = hi - lo if hi > lo else 1.0
     ax.set_ylim(lo - (0.15 * span if lo < 0 else 0.0), hi + 0.4 * span)
@@ -219,30 +284,53 @@ def plot_msx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
     colours = type_colours(report)
     fig, (ax_p, ax_m) = plt.subplots(1, 2, figsize=(9, 4.2), sharey=True)
     panels = (
-        (ax_p, cmp["msx_plus_idx"], cmp["disadvantage"], "disadvantage d",
-         f"MSX+: reasons for {inst['greedy_action_name']}"),
-        (ax_m, cmp["msx_minus_idx"], cmp["just_insufficient"], "just-insufficient advantage v",
-         f"MSX-: reasons for {cmp['vs_action_name']}"),
+        (
+            ax_p,
+            cmp["msx_plus_idx"],
+            cmp["disadvantage"],
+            "disadvantage d",
+            f"MSX+: reasons for {inst['greedy_action_name']}",
+        ),
+        (
+            ax_m,
+            cmp["msx_minus_idx"],
+            cmp["just_insufficient"],
+            "just-insufficient advantage v",
+            f"MSX-: reasons for {cmp['vs_action_name']}",
+        ),
     )
     ymax = 0.0
     for ax, idx, line, line_label, title in panels:
         if idx:
             vals = np.abs(delta[idx])
-            bars = ax.bar(np.arange(len(idx)), vals, 0.6, color=[colours[i] for i in idx],
-                          edgecolor="black", lw=0.6)
+            bars = ax.bar(
+                np.arange(len(idx)),
+                vals,
+                0.6,
+                color=[colours[i] for i in idx],
+                edgecolor="black",
+                lw=0.6,
+            )
             if cmp["boundary_added_idx"] is not None and ax is ax_p:
                 bars[idx.index(cmp["boundary_added_idx"])].set_hatch("..")
             ax.set_xticks(np.arange(len(idx)))
             ax.set_xticklabels([names[i] for i in idx])
             # Stacked running sum: the set is sufficient once it passes the dashed line.
-            ax.plot(np.arange(len(idx)), np.cumsum(vals), color="#333333", marker="o", ms=4,
-                    lw=1.0, label="running sum")
+            ax.plot(
+                np.arange(len(idx)),
+                np.cumsum(vals),
+                color="#333333",
+                marker="o",
+                ms=4,
+                lw=1.0,
+                label="running sum",
+            )
         else:
             ax.set_xticks([])
-            ax.text(0.5, 0.5, "empty", transform=ax.transAxes, ha="center", va="center",
-                    color="#555555")
-        ax.axhline(line, color=LIMIT_COLOUR, ls="--", lw=1.1,
-                   label=f"{line_label} = {line:.4g}")
+            ax.text(
+                0.5, 0.5, "empty", transform=ax.transAxes, ha="center", va="center", color="#555555"
+            )
+        ax.axhline(line, color=LIMIT_COLOUR, ls="--", lw=1.1, label=f"{line_label} = {line:.4g}")
         top = max([line, *(np.cumsum(np.abs(delta[idx])) if idx else [])], default=0.0)
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("reward type")
@@ -252,10 +340,14 @@ def plot_msx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
     ax_p.set_ylim(0, 1.45 * ymax if ymax > 0 else 1.0)
     ax_p.set_ylabel(r"$|\Delta_c|$ [-]")
     text, _ = _alarm_text(report, cmp)
-    extra = (f"; boundary rule added {cmp['boundary_added']} (dotted)"
-             if cmp["boundary_added"] else "")
-    fig.suptitle(f"MSX of {inst['greedy_action_name']} over {cmp['vs_action_name']} at "
-                 f"t = {_t(inst['t_s'])} s\n{text}{extra}", fontsize=10)
+    extra = (
+        f"; boundary rule added {cmp['boundary_added']} (dotted)" if cmp["boundary_added"] else ""
+    )
+    fig.suptitle(
+        f"MSX of {inst['greedy_action_name']} over {cmp['vs_action_name']} at "
+        f"t = {_t(inst['t_s'])} s\n{text}{extra}",
+        fontsize=10,
+    )
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -277,15 +369,30 @@ def plot_drx(report: dict, path: str | Path) -> Path:
         pos = x - 0.4 + width * (c + 0.5)
         ax.bar(pos, counts, width, color=colours[c], label=name, edgecolor="white", lw=0.5)
         for xi, s, v in zip(pos, segs, counts, strict=True):
-            ax.annotate(f"{100 * s['shares'][name]:.0f}%", (xi, v), xytext=(0, 2),
-                        textcoords="offset points", ha="center", va="bottom", fontsize=7)
+            ax.annotate(
+                f"{100 * s['shares'][name]:.0f}%",
+                (xi, v),
+                xytext=(0, 2),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
     ax.set_xticks(x)
-    ax.set_xticklabels([f"{s['label']}\n{s['t_start_s']:g}-{s['t_end_s']:g} s\n"
-                        f"({s['n_comparisons']} comparisons)" for s in segs], fontsize=8)
+    ax.set_xticklabels(
+        [
+            f"{s['label']}\n{s['t_start_s']:g}-{s['t_end_s']:g} s\n"
+            f"({s['n_comparisons']} comparisons)"
+            for s in segs
+        ],
+        fontsize=8,
+    )
     ax.set_xlabel("task segment")
     ax.set_ylabel("MSX+ count [decisions]")
-    ax.set_title(f"DRX in {report['reference']['name']} (labels: share of the segment's "
-                 "comparisons)", fontsize=10)
+    ax.set_title(
+        f"DRX in {report['reference']['name']} (labels: share of the segment's comparisons)",
+        fontsize=10,
+    )
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()

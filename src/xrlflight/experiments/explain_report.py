@@ -39,8 +39,17 @@ SCHEMA = "xrlflight-explain/1"
 THESIS_INSTANTS_S = {"scenario-1": (2.5, 4.2, 12.0), "scenario-2": (18.6, 20.6)}
 
 # The state quantities reported per instant, in this order (keys of Flight.physical).
-STATE_KEYS = ("theta_deg", "theta_ref_deg", "q_deg_s", "n_g", "h_m", "delta_e_deg",
-              "gamma_deg", "alpha_deg", "V_m_s")
+STATE_KEYS = (
+    "theta_deg",
+    "theta_ref_deg",
+    "q_deg_s",
+    "n_g",
+    "h_m",
+    "delta_e_deg",
+    "gamma_deg",
+    "alpha_deg",
+    "V_m_s",
+)
 
 NON_DECOMPOSED_NOTE = (
     "this agent is not decomposed ({method}): it has one Q component, 'total', so its "
@@ -134,9 +143,7 @@ def segment_steps(flight: Flight, t_start_s: float, t_end_s: float) -> tuple[int
     first = max(0, math.ceil(t_start_s / flight.dt_s - 1e-6))
     end = min(flight.n_steps, math.ceil(t_end_s / flight.dt_s - 1e-6))
     if end <= first:
-        raise ValueError(
-            f"segment {label} holds no decision (decisions every {flight.dt_s:g} s)"
-        )
+        raise ValueError(f"segment {label} holds no decision (decisions every {flight.dt_s:g} s)")
     return first, end
 
 
@@ -144,8 +151,9 @@ def _normalise_name(name: str) -> str:
     return " ".join(str(name).lower().replace("°", " deg").split())
 
 
-def parse_action(text: str, action_names: Sequence[str],
-                 action_values: Sequence[float] | None = None) -> int:
+def parse_action(
+    text: str, action_names: Sequence[str], action_values: Sequence[float] | None = None
+) -> int:
     """An action given as its index or its name -> its index.
 
     A plain unsigned integer ('0', '1', '2') is an index. Anything else is a name: the action's
@@ -205,10 +213,18 @@ def _names(idx: Sequence[int], names: Sequence[str]) -> list[str]:
     return [names[int(i)] for i in idx]
 
 
-def explain_instant(q_state, t_requested_s: float, t_s: float, step: int, state: dict,
-                    q_names: Sequence[str], action_names: Sequence[str],
-                    vs: int | None = None, options: ExplainOptions | None = None,
-                    q_realised=None) -> dict:
+def explain_instant(
+    q_state,
+    t_requested_s: float,
+    t_s: float,
+    step: int,
+    state: dict,
+    q_names: Sequence[str],
+    action_names: Sequence[str],
+    vs: int | None = None,
+    options: ExplainOptions | None = None,
+    q_realised=None,
+) -> dict:
     """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``)."""
     options = options or ExplainOptions()
     q_state = np.asarray(q_state, dtype=np.float64)
@@ -224,34 +240,37 @@ def explain_instant(q_state, t_requested_s: float, t_s: float, step: int, state:
     comparisons = []
     for other in others:
         c = explain_comparison(
-            q_state, greedy, other,
+            q_state,
+            greedy,
+            other,
             equal_reward_alarm=options.equal_reward_alarm,
             boundary_rule=options.boundary_rule,
             rel_tol=options.alarm_rel_tol,
             boundary_tol=options.boundary_tol,
         )
-        comparisons.append({
-            "vs_action": other,
-            "vs_action_name": action_names[other],
-            "rdx": list(c.delta),
-            "rdx_sum": _lsum(c.delta),
-            "msx_plus": _names(c.plus, q_names),
-            "msx_minus": _names(c.minus, q_names),
-            "msx_plus_idx": [int(i) for i in c.plus],
-            "msx_minus_idx": [int(i) for i in c.minus],
-            "alarm": bool(c.alarm),
-            "totals": list(c.totals),
-            "preferred": bool(c.preferred),
-            "disadvantage": float(c.disadvantage),
-            "just_insufficient": float(c.just_insufficient),
-            "boundary_added": None if c.boundary_added is None else q_names[c.boundary_added],
-            "boundary_added_idx": None if c.boundary_added is None else int(c.boundary_added),
-            "scale": float(c.scale),
-            "sentence": comparison_sentence(c, t_s, action_names, q_names),
-        })
+        comparisons.append(
+            {
+                "vs_action": other,
+                "vs_action_name": action_names[other],
+                "rdx": list(c.delta),
+                "rdx_sum": _lsum(c.delta),
+                "msx_plus": _names(c.plus, q_names),
+                "msx_minus": _names(c.minus, q_names),
+                "msx_plus_idx": [int(i) for i in c.plus],
+                "msx_minus_idx": [int(i) for i in c.minus],
+                "alarm": bool(c.alarm),
+                "totals": list(c.totals),
+                "preferred": bool(c.preferred),
+                "disadvantage": float(c.disadvantage),
+                "just_insufficient": float(c.just_insufficient),
+                "boundary_added": None if c.boundary_added is None else q_names[c.boundary_added],
+                "boundary_added_idx": None if c.boundary_added is None else int(c.boundary_added),
+                "scale": float(c.scale),
+                "sentence": comparison_sentence(c, t_s, action_names, q_names),
+            }
+        )
         if q_realised is not None:
-            comparisons[-1].update(_realised_fields(q_realised, greedy, other, c, q_names,
-                                                    options))
+            comparisons[-1].update(_realised_fields(q_realised, greedy, other, c, q_names, options))
     return {
         "t_requested_s": float(t_requested_s),
         "t_s": float(t_s),
@@ -270,12 +289,15 @@ def _realised_fields(q_realised, greedy: int, other: int, predicted, q_names, op
     from xrlflight.experiments.verify_report import contradiction
 
     real = explain_comparison(
-        np.asarray(q_realised, np.float64), greedy, other,
-        equal_reward_alarm=options.equal_reward_alarm, boundary_rule=options.boundary_rule,
-        rel_tol=options.alarm_rel_tol, boundary_tol=options.boundary_tol,
+        np.asarray(q_realised, np.float64),
+        greedy,
+        other,
+        equal_reward_alarm=options.equal_reward_alarm,
+        boundary_rule=options.boundary_rule,
+        rel_tol=options.alarm_rel_tol,
+        boundary_tol=options.boundary_tol,
     )
-    why = contradiction(predicted.delta, real.delta, predicted.plus, bool(predicted.alarm),
-                        q_names)
+    why = contradiction(predicted.delta, real.delta, predicted.plus, bool(predicted.alarm), q_names)
     return {
         "rdx_realised": list(real.delta),
         "msx_plus_realised": _names(real.plus, q_names),
@@ -284,9 +306,16 @@ def _realised_fields(q_realised, greedy: int, other: int, predicted, q_names, op
     }
 
 
-def explain_segment(q_segment, t_start_s: float, t_end_s: float, first: int, end: int,
-                    q_names: Sequence[str], options: ExplainOptions | None = None,
-                    label: str = "") -> dict:
+def explain_segment(
+    q_segment,
+    t_start_s: float,
+    t_end_s: float,
+    first: int,
+    end: int,
+    q_names: Sequence[str],
+    options: ExplainOptions | None = None,
+    label: str = "",
+) -> dict:
     """DRX of decisions [first, end) (q_segment [end - first, A, C])."""
     options = options or ExplainOptions()
     r = drx_detail(
@@ -314,9 +343,21 @@ def explain_segment(q_segment, t_start_s: float, t_end_s: float, first: int, end
 def roman(k: int) -> str:
     """1 -> 'I', 4 -> 'IV' (segment labels as in the thesis's DRX figures)."""
     out = ""
-    for value, sym in ((1000, "M"), (900, "CM"), (500, "D"), (400, "CD"), (100, "C"),
-                       (90, "XC"), (50, "L"), (40, "XL"), (10, "X"), (9, "IX"), (5, "V"),
-                       (4, "IV"), (1, "I")):
+    for value, sym in (
+        (1000, "M"),
+        (900, "CM"),
+        (500, "D"),
+        (400, "CD"),
+        (100, "C"),
+        (90, "XC"),
+        (50, "L"),
+        (40, "XL"),
+        (10, "X"),
+        (9, "IX"),
+        (5, "V"),
+        (4, "IV"),
+        (1, "I"),
+    ):
         while k >= value:
             out += sym
             k -= value
@@ -325,8 +366,12 @@ def roman(k: int) -> str:
 
 def _limits(agent: TrainedAgent) -> dict:
     r = agent.config.citation.reward
-    return {"n_min_g": float(r.n_min_g), "n_max_g": float(r.n_max_g),
-            "h_limit_m": float(r.h_limit_m), "h_break_m": float(r.h_break_m)}
+    return {
+        "n_min_g": float(r.n_min_g),
+        "n_max_g": float(r.n_max_g),
+        "h_limit_m": float(r.h_limit_m),
+        "h_break_m": float(r.h_break_m),
+    }
 
 
 def explain_flight(
@@ -370,17 +415,27 @@ def explain_flight(
         except ValueError as err:
             raise ValueError(f"--at {float(t):g}: {err}") from None
         state = {key: flight.physical[key][k] for key in STATE_KEYS if key in flight.physical}
-        instants.append(explain_instant(
-            flight.q[k], float(t), float(flight.t_s[k]), k, state, q_names, action_names,
-            vs=vs, options=options,
-            q_realised=None if verification is None else verification.realised[k],
-        ))
+        instants.append(
+            explain_instant(
+                flight.q[k],
+                float(t),
+                float(flight.t_s[k]),
+                k,
+                state,
+                q_names,
+                action_names,
+                vs=vs,
+                options=options,
+                q_realised=None if verification is None else verification.realised[k],
+            )
+        )
 
     segs = []
     for i, (a, b) in enumerate(segments, start=1):
         first, end = segment_steps(flight, float(a), float(b))
-        segs.append(explain_segment(flight.q[first:end], a, b, first, end, q_names, options,
-                                    label=roman(i)))
+        segs.append(
+            explain_segment(flight.q[first:end], a, b, first, end, q_names, options, label=roman(i))
+        )
 
     summary = agent_summary(agent)
     notes = []
@@ -417,7 +472,8 @@ def explain_flight(
         "q_names": list(q_names),
         "action_names": list(action_names),
         "limits": _limits(agent),
-        "options": options.to_dict() | {
+        "options": options.to_dict()
+        | {
             "vs_action": None if vs is None else int(vs),
             "vs_action_name": None if vs is None else action_names[int(vs)],
         },
@@ -429,8 +485,9 @@ def explain_flight(
     }
 
 
-def explain(agent: TrainedAgent, reference: str, times_s: Sequence[float] | None = None,
-            **kwargs) -> tuple[Flight, dict]:
+def explain(
+    agent: TrainedAgent, reference: str, times_s: Sequence[float] | None = None, **kwargs
+) -> tuple[Flight, dict]:
     """Fly ``agent`` through ``reference`` and explain it (times default to the thesis's)."""
     flight = fly(agent, reference)
     if times_s is None:
@@ -460,8 +517,9 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str = "
     widths = [max(len(r[i]) for r in cols) for i in range(len(header))]
     lines = []
     for r in cols:
-        cells = [r[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(r[1:], widths[1:],
-                                                                        strict=True)]
+        cells = [r[0].ljust(widths[0])] + [
+            c.rjust(w) for c, w in zip(r[1:], widths[1:], strict=True)
+        ]
         lines.append(indent + "  ".join(cells).rstrip())
     return lines
 
@@ -471,9 +529,13 @@ def _state_line(s: dict) -> str:
     if "theta_deg" in s:
         ref = f" (ref {s['theta_ref_deg']:.2f} deg)" if "theta_ref_deg" in s else ""
         parts.append(f"theta {s['theta_deg']:.2f} deg{ref}")
-    for key, label, unit, fmt in (("q_deg_s", "q", "deg/s", ".2f"), ("n_g", "n", "g", ".3f"),
-                                  ("h_m", "h", "m", ".1f"), ("gamma_deg", "gamma", "deg", ".2f"),
-                                  ("delta_e_deg", "delta_e", "deg", ".2f")):
+    for key, label, unit, fmt in (
+        ("q_deg_s", "q", "deg/s", ".2f"),
+        ("n_g", "n", "g", ".3f"),
+        ("h_m", "h", "m", ".1f"),
+        ("gamma_deg", "gamma", "deg", ".2f"),
+        ("delta_e_deg", "delta_e", "deg", ".2f"),
+    ):
         if key in s:
             parts.append(f"{label} {s[key]:{fmt}} {unit}")
     return ", ".join(parts)
@@ -488,8 +550,11 @@ def format_report(report: dict) -> str:
         f"reference: {ref['name']} ({ref['duration_s']:g} s, {ref['n_decisions']} decisions of "
         f"{ref['dt_s']:g} s)",
         "modifications: equal-reward alarm "
-        + (f"on ({100 * opt['alarm_rel_tol']:g} % of the comparison's size)"
-           if opt["equal_reward_alarm"] else "off")
+        + (
+            f"on ({100 * opt['alarm_rel_tol']:g} % of the comparison's size)"
+            if opt["equal_reward_alarm"]
+            else "off"
+        )
         + ", MSX boundary rule "
         + (f"on ({100 * opt['boundary_tol']:g} %)" if opt["boundary_rule"] else "off"),
     ]
@@ -497,13 +562,15 @@ def format_report(report: dict) -> str:
     for inst in report["instants"]:
         lines.append("")
         lines.append(
-            f"t = {inst['t_s']:.2f} s (asked {inst['t_requested_s']:g} s, decision "
-            f"{inst['step']})"
+            f"t = {inst['t_s']:.2f} s (asked {inst['t_requested_s']:g} s, decision {inst['step']})"
         )
         lines.append(f"  state: {_state_line(inst['state'])}")
         lines.append(f"  greedy action: {inst['greedy_action_name']}")
-        lines.append("  Q-values (expected return per reward type):" if len(q_names) > 1
-                     else "  Q-values (expected total return; not decomposed):")
+        lines.append(
+            "  Q-values (expected return per reward type):"
+            if len(q_names) > 1
+            else "  Q-values (expected total return; not decomposed):"
+        )
         rows = []
         for a, name in enumerate(report["action_names"]):
             mark = " *" if a == inst["greedy_action"] else ""
@@ -515,28 +582,41 @@ def format_report(report: dict) -> str:
         lines += _table(header, rows)
         for c in inst["comparisons"]:
             lines.append(f"  {inst['greedy_action_name']} vs {c['vs_action_name']}:")
-            rdx = ", ".join(f"{n} {format_signed(v)}" for n, v in zip(q_names, c["rdx"],
-                                                                         strict=True))
+            rdx = ", ".join(
+                f"{n} {format_signed(v)}" for n, v in zip(q_names, c["rdx"], strict=True)
+            )
             lines.append(f"    RDX: {rdx} (sum {format_signed(c['rdx_sum'])})")
             plus = ", ".join(c["msx_plus"]) or "none"
             minus = ", ".join(c["msx_minus"]) or "none"
             extra = f" (boundary rule added {c['boundary_added']})" if c["boundary_added"] else ""
             lines.append(f"    MSX+: {plus}{extra}; MSX-: {minus}")
-            alarm = ("yes: the two actions are worth about the same" if c["alarm"]
-                     else ("no" if opt["equal_reward_alarm"] else "off"))
+            alarm = (
+                "yes: the two actions are worth about the same"
+                if c["alarm"]
+                else ("no" if opt["equal_reward_alarm"] else "off")
+            )
             lines.append(f"    equal-reward alarm: {alarm}")
             lines.append(f"    {c['sentence']}")
             if "rdx_realised" in c:
-                real = ", ".join(f"{n} {format_signed(v)}"
-                                 for n, v in zip(q_names, c["rdx_realised"], strict=True))
+                real = ", ".join(
+                    f"{n} {format_signed(v)}"
+                    for n, v in zip(q_names, c["rdx_realised"], strict=True)
+                )
                 lines.append(f"    realised RDX (simulated from this state): {real}")
-                lines.append("    check: " + (f"CONTRADICTED: {c['contradiction']}"
-                                               if c["contradicted"] else
-                                               "the realised values support this explanation"))
+                lines.append(
+                    "    check: "
+                    + (
+                        f"CONTRADICTED: {c['contradiction']}"
+                        if c["contradicted"]
+                        else "the realised values support this explanation"
+                    )
+                )
     if report["segments"]:
         lines.append("")
-        lines.append("DRX per segment (times each type was in MSX+ of the greedy action against "
-                     "each other action; share of the segment's comparisons):")
+        lines.append(
+            "DRX per segment (times each type was in MSX+ of the greedy action against "
+            "each other action; share of the segment's comparisons):"
+        )
         rows = []
         for s in report["segments"]:
             row = [f"{s['label']} {s['t_start_s']:g}-{s['t_end_s']:g} s", str(s["steps"])]

@@ -714,15 +714,15 @@ class StudyResult:
 
 def make_tasks(specs: list[RunSpec], study_dir: Path, vectorize: int) -> list[list[RunSpec]]:
     """Tasks for the pending pairs: single pairs, or up to `vectorize` seeds of one group that
-    stand at the same point (episode and step) in one task."""
+    stand at the same episode in one task."""
     if vectorize <= 1:
         return [[s] for s in specs]
     by_key: dict[tuple, list[RunSpec]] = {}
     for s in specs:
         try:
-            pos = checkpoint_position(study_dir / s.run_dir)
+            pos = checkpoint_position(study_dir / s.run_dir)[0]
         except Exception:  # the worker reports it
-            pos = (-1, -1)
+            pos = -1
         by_key.setdefault((s.group, pos), []).append(s)
     tasks = []
     for group_specs in by_key.values():

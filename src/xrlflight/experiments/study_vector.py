@@ -99,10 +99,12 @@ def execute_group(
                 ready.append(s)
             except Exception as err:
                 emit(_failure(s.spec, err, traceback.format_exc()))
-        # Subgroups that stand at one point (episode, step).
+        # Subgroups that stand at one episode (and, in lockstep, one step count too).
+        lockstep = multiseed.default_mode(env) == "lockstep"
         parts: dict[tuple[int, int], list[_Seed]] = {}
         for s in ready:
             pos = (0, 0) if s.carry is None else (int(s.carry.episode), int(s.carry.global_step))
+            pos = pos if lockstep else (pos[0], 0)
             parts.setdefault(pos, []).append(s)
         for part in parts.values():
             try:

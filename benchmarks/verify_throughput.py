@@ -64,7 +64,7 @@ def main() -> None:
     step, qf = jax.jit(env.step), jax.jit(networks.q_values)
     picks = range(0, n, args.loop_stride)
     t = time.perf_counter()
-    worst = 0.0
+    diffs = []
     for k in picks:
         state = citation.CitationState(
             x=jnp.asarray(flight.x[k]),
@@ -74,14 +74,19 @@ def main() -> None:
         )
         for a in range(3):
             val = loop_rollout(env, agent.params, state, a, agent.config.agent.gamma, step, qf)
-            worst = max(worst, float(np.max(np.abs(val - v.realised[k, a]) / (1 + np.abs(val)))))
+            diffs.append(float(np.max(np.abs(val - v.realised[k, a]) / (1 + np.abs(val)))))
     loop_part = time.perf_counter() - t
     loop_full = loop_part * n / len(picks)
     print(
         f"one rollout at a time (Python loop): {loop_part:8.2f} s for {len(picks)} of {n} "
         f"decisions -> {loop_full:8.1f} s for the whole flight (scaled)"
     )
-    print(f"ratio: {loop_full / best:8.1f}x; largest relative difference {worst:.1e}")
+    diffs = np.array(diffs)
+    print(f"ratio: {loop_full / best:8.1f}x")
+    # Near-tied actions (the equal-reward alarm) let float32 round-off of a batched vs a
+    # single matrix product flip a greedy choice, after which the two rollouts differ.
+    print(f"loop vs batched, relative difference: median {np.median(diffs):.1e}, "
+          f"{100 * np.mean(diffs < 1e-3):.0f}% of rollouts within 1e-3, largest {diffs.max():.1e}")
 
 
 if __name__ == "__main__":

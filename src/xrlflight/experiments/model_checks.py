@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from xrlflight.envs import citation_model as model
+from xrlflight.experiments.figures import save_figure
 
 STEP_TIME_S = 10.0  # thesis Fig. 6.2: the elevator step comes at t = 10 s
 STEP_SIZE_DEG = 0.5  # ours: the thesis does not state the size
@@ -87,19 +88,7 @@ def plot_response(resp: Response, path: Path) -> Path:
         ax.set_xlabel("t [s]")
     fig.suptitle(f"Citation 500 linear model: {resp.title}")
     fig.tight_layout()
-    return _save(fig, path)
-
-
-def _save(fig, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path)
 
 
 def model_summary() -> dict:

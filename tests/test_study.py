@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tiny_configs import tiny_agent
 
 from xrlflight.agents.drdqn import AgentConfig
 from xrlflight.experiments import config_io, study, study_report
@@ -23,14 +24,7 @@ QUIET = {"progress": False, "log": lambda s: None}
 
 
 def tiny_cfg(**kw):
-    agent = AgentConfig(
-        hidden=(16,),
-        buffer_size=3000,
-        learning_starts=300,
-        target_update_steps=400,
-        learning_rate=1e-3,
-        epsilon_decay_episodes=4,
-    )
+    agent = tiny_agent(epsilon_decay_episodes=4)
     base = dict(
         episodes=4,
         seed=0,

@@ -10,7 +10,8 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from xrlflight.agents.drdqn import AgentConfig  # noqa: E402
+from tiny_configs import tiny_agent  # noqa: E402
+
 from xrlflight.experiments import config_io  # noqa: E402
 from xrlflight.experiments.config import TrainConfig  # noqa: E402
 
@@ -25,14 +26,7 @@ def test_study_on_a_local_ray_instance(tmp_path, capsys):
         chunk_episodes=2,
         checkpoint_every_episodes=2,
         moving_average_episodes=3,
-        agent=AgentConfig(
-            hidden=(16,),
-            buffer_size=3000,
-            learning_starts=300,
-            target_update_steps=400,
-            learning_rate=1e-3,
-            epsilon_decay_episodes=4,
-        ),
+        agent=tiny_agent(epsilon_decay_episodes=4),
     )
     config_io.save(cfg, tmp_path / "tiny.toml")
     out = tmp_path / "study"

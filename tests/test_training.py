@@ -5,6 +5,7 @@ import csv
 import jax
 import numpy as np
 import pytest
+from tiny_configs import tiny_agent
 
 from xrlflight.agents.drdqn import AgentConfig
 from xrlflight.experiments import checkpoint, config_io
@@ -16,14 +17,7 @@ QUIET = {"progress": False, "log": lambda s: None}
 
 
 def tiny_cfg(**kw):
-    agent = AgentConfig(
-        hidden=(16,),
-        buffer_size=3000,
-        learning_starts=300,
-        target_update_steps=400,
-        learning_rate=1e-3,
-        epsilon_decay_episodes=6,
-    )
+    agent = tiny_agent(epsilon_decay_episodes=6)
     base = dict(episodes=6, seed=1, chunk_episodes=2, checkpoint_every_episodes=2, agent=agent)
     return TrainConfig(**(base | kw))
 

@@ -19,9 +19,9 @@ import numpy as np
 
 from xrlflight.agents import networks
 from xrlflight.envs import citation
-from xrlflight.experiments.agent_file import load_agent
-from xrlflight.experiments.flight import fly
-from xrlflight.experiments.verify import verify_flight
+from xrlflight.flights.flight import fly
+from xrlflight.flights.verify import verify_flight
+from xrlflight.runs.agent_file import load_agent
 
 
 def loop_rollout(env, params, state, action, gamma, step, qf):

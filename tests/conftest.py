@@ -14,8 +14,8 @@ import pytest
 def tiny_agent_path(tmp_path_factory):
     """A small drDQN aircraft agent trained by the project's own code (a few seconds)."""
     from xrlflight.agents.drdqn import AgentConfig
-    from xrlflight.experiments.config import TrainConfig
-    from xrlflight.experiments.training import train_run
+    from xrlflight.runs.config import TrainConfig
+    from xrlflight.runs.training import train_run
 
     cfg = TrainConfig(
         episodes=4,

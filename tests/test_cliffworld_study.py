@@ -13,9 +13,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from xrlflight.cliffworld_study import study as cs
 from xrlflight.envs import cliffworld as cw
 from xrlflight.envs.cliffworld_exact import exact_policy, exact_q
-from xrlflight.experiments import cliffworld_study as cs
 
 CLIFF, COIN = cw.REWARD_NAMES.index("cliff"), cw.REWARD_NAMES.index("coin")
 

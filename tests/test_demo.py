@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from xrlflight.experiments.explain_report import THESIS_INSTANTS_S
+from xrlflight.reports.explain_report import THESIS_INSTANTS_S
 from xrlflight.viewer import MAX_REPORT_BYTES, PRESET_SEGMENTS_S
 
 SCENARIOS = ("scenario-1", "scenario-2")
@@ -134,7 +134,7 @@ def test_demo_without_verification_or_figures(tiny_agent_path, tmp_path, capsys)
 
 
 def test_demo_without_the_shipped_agent_says_what_to_do(tmp_path, capsys, monkeypatch):
-    from xrlflight.experiments import agent_file
+    from xrlflight.runs import agent_file
 
     monkeypatch.setattr(agent_file, "SHIPPED_AGENT", tmp_path / "missing" / "agent.npz")
     rc, _, err = run_cli(["demo", "--out", str(tmp_path / "out")], capsys)

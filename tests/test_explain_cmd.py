@@ -7,11 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from xrlflight.commands import explain_cmd
-from xrlflight.experiments import explain_report as er
-from xrlflight.experiments.agent_file import SHIPPED_AGENT, load_agent, save_agent
-from xrlflight.experiments.explain_figures import action_slug, time_slug
-from xrlflight.experiments.flight import fly
+from xrlflight.cli import explain as explain_cmd
 from xrlflight.explain import (
     comparison_sentence,
     drx,
@@ -20,6 +16,10 @@ from xrlflight.explain import (
     greedy_actions,
     q_bars,
 )
+from xrlflight.flights.flight import fly
+from xrlflight.reports import explain_report as er
+from xrlflight.reports.explain_figures import action_slug, time_slug
+from xrlflight.runs.agent_file import SHIPPED_AGENT, load_agent, save_agent
 
 ACTIONS = ("-0.1 deg", "0 deg", "+0.1 deg")
 STATE_KEYS = {"theta_deg", "theta_ref_deg", "q_deg_s", "n_g", "h_m", "delta_e_deg",
@@ -27,7 +27,7 @@ STATE_KEYS = {"theta_deg", "theta_ref_deg", "q_deg_s", "n_g", "h_m", "delta_e_de
 
 
 def _wired() -> bool:
-    from xrlflight import cli
+    import xrlflight.cli as cli
 
     try:
         cli.build_parser().parse_args(["explain", "--at", "1"])
@@ -293,7 +293,7 @@ def test_reference_file_and_default_times(tiny_agent_path, tmp_path, capsys):
 def test_non_decomposed_agent_explains_totals(tmp_path, capsys):
     from xrlflight.agents import drdqn
     from xrlflight.agents.drdqn import AgentConfig
-    from xrlflight.experiments.config import TrainConfig
+    from xrlflight.runs.config import TrainConfig
 
     cfg = TrainConfig(episodes=1, agent=AgentConfig(method="dqn", hidden=(8,)))
     params = drdqn.init_params(jax.random.PRNGKey(1), cfg.agent, 8, 3, 3)

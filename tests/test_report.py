@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from xrlflight.experiments import explain_report as er
-from xrlflight.experiments.agent_file import load_agent
-from xrlflight.experiments.flight import fly
 from xrlflight.explain import drx_detail
+from xrlflight.flights.flight import fly
+from xrlflight.reports import explain_report as er
+from xrlflight.runs.agent_file import load_agent
 from xrlflight.viewer import LEGEND, MAX_REPORT_BYTES, build_report_data, render_html
 from xrlflight.viewer import report as viewer
 
@@ -301,7 +301,7 @@ def test_a_missing_agent_is_an_error(tmp_path, capsys):
 
 
 def test_default_out():
-    from xrlflight.commands.report_cmd import default_out
+    from xrlflight.cli.report import default_out
 
     assert default_out("scenario-2") == Path("results/report-scenario-2.html")
     assert default_out("my profile") == Path("results/report-my_profile.html")

@@ -5,10 +5,10 @@ import json
 import pytest
 
 from xrlflight.cli import main
-from xrlflight.experiments.agent_file import SHIPPED_AGENT, load_agent
-from xrlflight.experiments.config import preset
-from xrlflight.experiments.evaluate import flight_metrics
-from xrlflight.experiments.flight import fly
+from xrlflight.flights.evaluate import flight_metrics
+from xrlflight.flights.flight import fly
+from xrlflight.runs.agent_file import SHIPPED_AGENT, load_agent
+from xrlflight.runs.config import preset
 
 
 @pytest.fixture(scope="module")

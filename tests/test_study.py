@@ -15,10 +15,12 @@ import pytest
 from tiny_configs import tiny_agent
 
 from xrlflight.agents.drdqn import AgentConfig
-from xrlflight.experiments import config_io, study, study_report
-from xrlflight.experiments.config import TrainConfig, preset
-from xrlflight.experiments.config_io import ConfigError
-from xrlflight.experiments.training import train_run
+from xrlflight.common import config_io
+from xrlflight.common.config_io import ConfigError
+from xrlflight.runs.config import TrainConfig, preset
+from xrlflight.runs.training import train_run
+from xrlflight.studies import report as study_report
+from xrlflight.studies import study
 
 QUIET = {"progress": False, "log": lambda s: None}
 
@@ -533,7 +535,7 @@ def test_vectorised_seeds_match_seeds_trained_alone(tmp_path):
     assert info["group_size"] == 2 and info["group_seeds"] == [2, 3]
     assert info["multiseed_mode"] == "lockstep"
     # Each seed's folder is an ordinary run folder: its agent loads on its own.
-    from xrlflight.experiments.agent_file import load_agent
+    from xrlflight.runs.agent_file import load_agent
 
     a = load_agent(sdir / "runs/drdqn/seed_2")
     b = load_agent(alone / "seed_2")

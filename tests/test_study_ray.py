@@ -12,8 +12,8 @@ ray = pytest.importorskip("ray")
 
 from tiny_configs import tiny_agent  # noqa: E402
 
-from xrlflight.experiments import config_io  # noqa: E402
-from xrlflight.experiments.config import TrainConfig  # noqa: E402
+from xrlflight.common import config_io  # noqa: E402
+from xrlflight.runs.config import TrainConfig  # noqa: E402
 
 
 # Ray launches its daemons with fork + exec; JAX warns about any fork in its process.

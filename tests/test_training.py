@@ -8,10 +8,11 @@ import pytest
 from tiny_configs import tiny_agent
 
 from xrlflight.agents.drdqn import AgentConfig
-from xrlflight.experiments import checkpoint, config_io
-from xrlflight.experiments.agent_file import load_agent
-from xrlflight.experiments.config import TrainConfig, preset
-from xrlflight.experiments.training import RunExistsError, load_checkpoint, train_run
+from xrlflight.common import config_io
+from xrlflight.runs import checkpoint
+from xrlflight.runs.agent_file import load_agent
+from xrlflight.runs.config import TrainConfig, preset
+from xrlflight.runs.training import RunExistsError, load_checkpoint, train_run
 
 QUIET = {"progress": False, "log": lambda s: None}
 
@@ -121,7 +122,7 @@ def test_truncated_and_foreign_checkpoints(full_run, tmp_path):
 
 def test_checkpoint_from_another_configuration(full_run):
     from xrlflight.agents.trainer import make_trainer
-    from xrlflight.experiments.config import make_env
+    from xrlflight.runs.config import make_env
 
     other = tiny_cfg(agent=AgentConfig(hidden=(8,), buffer_size=3000))
     template = make_trainer(make_env(other), other.agent, 2).init(jax.random.PRNGKey(0))
@@ -147,7 +148,7 @@ def test_exported_agent(full_run):
 def test_stored_transitions_at_the_time_limit_bootstrap(tmp_path):
     """The aircraft has no terminal state: the 600th step is stored as not terminated."""
     from xrlflight.agents.trainer import make_trainer
-    from xrlflight.experiments.config import make_env
+    from xrlflight.runs.config import make_env
 
     cfg = tiny_cfg()
     tr = make_trainer(make_env(cfg), cfg.agent, 1)

@@ -8,7 +8,7 @@ import pytest
 from xrlflight.agents import drdqn, networks
 from xrlflight.envs import citation, cliffworld
 from xrlflight.envs.cliffworld_exact import exact_q
-from xrlflight.experiments.verify import realised_q
+from xrlflight.flights.verify import realised_q
 
 GAMMA = 0.99
 

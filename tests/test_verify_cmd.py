@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from xrlflight.cli import main
-from xrlflight.experiments.agent_file import load_agent
-from xrlflight.experiments.flight import fly
-from xrlflight.experiments.verify import verify_flight
-from xrlflight.experiments.verify_report import comparisons, summarise
+from xrlflight.flights.flight import fly
+from xrlflight.flights.verify import verify_flight
+from xrlflight.flights.verify_report import comparisons, summarise
+from xrlflight.runs.agent_file import load_agent
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +25,7 @@ def test_greedy_values_from_the_flight_equal_rolled_out_values(verified):
     import jax.numpy as jnp
 
     from xrlflight.envs import citation
-    from xrlflight.experiments.verify import realised_q
+    from xrlflight.flights.verify import realised_q
 
     agent, flight, v = verified
     env = citation.make_citation_env(agent.config.citation, "scenario-1")

@@ -1,9 +1,9 @@
 """The flight report: one self-contained HTML page that explains every decision of a flight.
 
 :func:`write_report` flies an agent through a reference (or takes a recorded flight), explains
-all of its decisions with :func:`xrlflight.experiments.explain_report.explain_flight` (so every
+all of its decisions with :func:`xrlflight.reports.explain_report.explain_flight` (so every
 number and sentence is exactly what ``xrlflight explain --json`` gives for that step), adds the
-realised values of :func:`xrlflight.experiments.verify.verify_flight` unless told not to, and
+realised values of :func:`xrlflight.flights.verify.verify_flight` unless told not to, and
 writes one HTML file: the data as JSON, the page's own script and style, and the plotly.js
 bundle of the ``plotly`` Python package, all inline. The page's script only displays; the one
 thing it computes is the DRX of a segment the reader selects, from the per-step MSX+ sets, by
@@ -25,14 +25,14 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from xrlflight.experiments.explain_figures import INSTANT_COLOUR, LIMIT_COLOUR, REFERENCE_COLOUR
-from xrlflight.experiments.explain_report import (
+from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR
+from xrlflight.flights.flight import Flight, fly
+from xrlflight.reports.explain_figures import INSTANT_COLOUR, LIMIT_COLOUR, REFERENCE_COLOUR
+from xrlflight.reports.explain_report import (
     THESIS_INSTANTS_S,
     ExplainOptions,
     explain_flight,
 )
-from xrlflight.experiments.figures import REWARD_COLOURS, TOTAL_COLOUR
-from xrlflight.experiments.flight import Flight, fly
 
 SCHEMA = "xrlflight-report/1"
 
@@ -212,7 +212,7 @@ def build_report_data(
 
     verification: the flight's FlightVerification (verify_flight) or None; as in
     `xrlflight explain`, it adds the realised RDX, the realised MSX+ and the contradiction
-    (xrlflight.experiments.verify_report.contradiction) to every comparison.
+    (xrlflight.flights.verify_report.contradiction) to every comparison.
     """
     options = options or ExplainOptions()
     n = flight.n_steps
@@ -423,7 +423,7 @@ def write_report(
     segments = preset_segments(name) if segments is None else tuple(segments)
     verification = None
     if verify:
-        from xrlflight.experiments.verify import verify_flight
+        from xrlflight.flights.verify import verify_flight
 
         verification = verify_flight(agent, flight, reference)
     data, instants = build_report_data(

@@ -1,8 +1,8 @@
 """Figures of `xrlflight explain`, in the style of the thesis's article (figures 3-17).
 
-All figures are drawn from an explain report (:mod:`xrlflight.experiments.explain_report`) and,
+All figures are drawn from an explain report (:mod:`xrlflight.reports.explain_report`) and,
 for the time history, the recorded flight; never from typed-in numbers. Each reward type keeps
-its colour from :data:`~xrlflight.experiments.figures.REWARD_COLOURS` (Okabe-Ito, colour-blind
+its colour from :data:`~xrlflight.common.plotting.REWARD_COLOURS` (Okabe-Ito, colour-blind
 safe) in every figure; a non-decomposed agent's single "total" component is black. In the time
 history the conventions of the thesis's figures 3 and 12 are kept with colour-blind-safe hues:
 reference dashed green, limits dashed vermillion, explained instants dotted purple.
@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from xrlflight.experiments.figures import REWARD_COLOURS, TOTAL_COLOUR, save_figure
-from xrlflight.experiments.flight import Flight
+from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, save_figure
 from xrlflight.explain.sentences import format_signed
+from xrlflight.flights.flight import Flight
 
 SIGNAL_COLOUR = "#000000"
 REFERENCE_COLOUR = "#009E73"  # bluish green, dashed (thesis: green dashed references)

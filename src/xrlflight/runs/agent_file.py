@@ -10,8 +10,9 @@ import jax
 import numpy as np
 
 from xrlflight.agents import drdqn, networks
-from xrlflight.experiments import checkpoint, config_io
-from xrlflight.experiments.config import TrainConfig, make_env
+from xrlflight.common import config_io
+from xrlflight.runs import checkpoint
+from xrlflight.runs.config import TrainConfig, make_env
 
 SHIPPED_AGENT = (
     Path(__file__).resolve().parents[1] / "data" / "agents" / "citation-drdqn" / "agent.npz"

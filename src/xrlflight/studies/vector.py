@@ -26,10 +26,11 @@ import numpy as np
 
 from xrlflight import __version__
 from xrlflight.agents import multiseed
-from xrlflight.experiments import config_io, training
-from xrlflight.experiments.agent_file import save_agent
-from xrlflight.experiments.config import TrainConfig, make_env
-from xrlflight.experiments.study import (
+from xrlflight.common import config_io
+from xrlflight.runs import training
+from xrlflight.runs.agent_file import save_agent
+from xrlflight.runs.config import TrainConfig, make_env
+from xrlflight.studies.study import (
     SKIPPED,
     TRAINED,
     RunSpec,
@@ -245,7 +246,7 @@ def _train_part(
         }
         config_io.write_atomic(s.out / training.RUN_FILE, json.dumps(info, indent=2) + "\n")
         try:
-            from xrlflight.experiments.figures import learning_curve
+            from xrlflight.common.plotting import learning_curve
 
             learning_curve(
                 s.out / training.METRICS_FILE,

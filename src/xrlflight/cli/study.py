@@ -1,7 +1,7 @@
 """`xrlflight study` and `xrlflight sweep`: many resumable training runs, aggregated.
 
-Thin argument parsing: the runner is :mod:`xrlflight.experiments.study`, the results
-:mod:`xrlflight.experiments.study_report`. docs/studies.md is the manual.
+Thin argument parsing: the runner is :mod:`xrlflight.studies.study`, the results
+:mod:`xrlflight.studies.report`. docs/studies.md is the manual.
 """
 
 from __future__ import annotations
@@ -116,8 +116,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _base_config(args, kind: str):
-    from xrlflight.experiments import config as cfg_mod
-    from xrlflight.experiments import config_io
+    from xrlflight.common import config_io
+    from xrlflight.runs import config as cfg_mod
 
     if args.config and args.preset:
         raise ValueError("give either --config or --preset, not both")
@@ -131,7 +131,8 @@ def _base_config(args, kind: str):
 
 
 def _plan(args):
-    from xrlflight.experiments import config_io, study
+    from xrlflight.common import config_io
+    from xrlflight.studies import study
 
     out = Path(args.out)
     saved = study.load_plan(out)[0] if (out / study.STUDY_FILE).is_file() else None
@@ -186,13 +187,14 @@ def _machines(text: str) -> list[int]:
 
 
 def _print_projection(p: dict) -> None:
-    from xrlflight.experiments.study_report import projection_markdown
+    from xrlflight.studies.report import projection_markdown
 
     print(projection_markdown(p))
 
 
 def run_study_cmd(args: argparse.Namespace) -> int:
-    from xrlflight.experiments import study, study_report
+    from xrlflight.studies import report as study_report
+    from xrlflight.studies import study
 
     machines = _machines(args.machines)
     if getattr(args, "project", None):

@@ -1,6 +1,6 @@
 """`xrlflight demo`: the main job. The shipped agent through both scenarios, explained.
 
-Thin argument parsing: the work is :func:`xrlflight.experiments.demo.run_demo`.
+Thin argument parsing: the work is :func:`xrlflight.demo.run_demo`.
 docs/viewer.md describes what it writes.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from xrlflight.commands.report_cmd import add_explain_options
+from xrlflight.cli.report import add_explain_options
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -43,8 +43,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.commands.explain_cmd import _load, _options
-    from xrlflight.experiments.demo import format_demo, run_demo
+    from xrlflight.cli.explain import _load, _options
+    from xrlflight.demo import format_demo, run_demo
 
     options = _options(args)
     agent = _load(args.agent)

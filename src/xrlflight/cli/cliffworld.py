@@ -1,6 +1,6 @@
 """`xrlflight cliffworld`: the thesis's CliffWorld study (drDQN and drDSARSA, 5 runs).
 
-Thin argument parsing: the study is :mod:`xrlflight.experiments.cliffworld_study`;
+Thin argument parsing: the study is :mod:`xrlflight.cliffworld_study.study`;
 docs/cliffworld-study.md is the manual.
 """
 
@@ -76,7 +76,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.experiments.cliffworld_study import (
+    from xrlflight.cliffworld_study.study import (
         StudyConfig,
         format_summary,
         json_report,

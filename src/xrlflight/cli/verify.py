@@ -24,15 +24,15 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
-    from xrlflight.experiments.agent_file import load_agent
-    from xrlflight.experiments.flight import fly
-    from xrlflight.experiments.verify import verify_flight
-    from xrlflight.experiments.verify_report import (
+    from xrlflight.flights.flight import fly
+    from xrlflight.flights.verify import verify_flight
+    from xrlflight.flights.verify_report import (
         altitude_bands,
         format_summary,
         summarise,
         write_figures,
     )
+    from xrlflight.runs.agent_file import load_agent
 
     agent = load_agent(args.agent)
     flight = fly(agent, args.reference)

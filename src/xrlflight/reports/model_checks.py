@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from xrlflight.common.plotting import save_figure
 from xrlflight.envs import citation_model as model
-from xrlflight.experiments.figures import save_figure
 
 STEP_TIME_S = 10.0  # thesis Fig. 6.2: the elevator step comes at t = 10 s
 STEP_SIZE_DEG = 0.5  # ours: the thesis does not state the size

@@ -20,8 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from xrlflight.experiments.agent_file import TrainedAgent, agent_summary
-from xrlflight.experiments.flight import Flight, fly
 from xrlflight.explain import (
     ALARM_REL_TOL,
     BOUNDARY_TOL,
@@ -32,6 +30,8 @@ from xrlflight.explain import (
     greedy_actions,
     q_bars,
 )
+from xrlflight.flights.flight import Flight, fly
+from xrlflight.runs.agent_file import TrainedAgent, agent_summary
 
 SCHEMA = "xrlflight-explain/1"
 
@@ -286,7 +286,7 @@ def explain_instant(
 
 def _realised_fields(q_realised, greedy: int, other: int, predicted, q_names, options) -> dict:
     """The realised RDX / MSX+ beside the predicted ones, and whether they contradict it."""
-    from xrlflight.experiments.verify_report import contradiction
+    from xrlflight.flights.verify_report import contradiction
 
     real = explain_comparison(
         np.asarray(q_realised, np.float64),

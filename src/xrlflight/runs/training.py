@@ -28,9 +28,10 @@ import numpy as np
 
 from xrlflight import __version__
 from xrlflight.agents import trainer as trainer_mod
-from xrlflight.experiments import checkpoint, config_io
-from xrlflight.experiments.agent_file import save_agent
-from xrlflight.experiments.config import TrainConfig, make_env
+from xrlflight.common import config_io
+from xrlflight.runs import checkpoint
+from xrlflight.runs.agent_file import save_agent
+from xrlflight.runs.config import TrainConfig, make_env
 
 CONFIG_FILE = "config.toml"
 METRICS_FILE = "metrics.csv"
@@ -207,7 +208,7 @@ def train_run(
     }
     config_io.write_atomic(out / RUN_FILE, json.dumps(run_info, indent=2) + "\n")
     try:
-        from xrlflight.experiments.figures import learning_curve
+        from xrlflight.common.plotting import learning_curve
 
         learning_curve(
             out / METRICS_FILE,

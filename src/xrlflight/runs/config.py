@@ -6,9 +6,9 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from xrlflight.agents.drdqn import AgentConfig
+from xrlflight.common.config_io import ConfigError
 from xrlflight.envs.citation import CitationConfig
 from xrlflight.envs.core import FunctionalEnv
-from xrlflight.experiments.config_io import ConfigError
 
 ENVS = ("citation", "cliffworld")
 

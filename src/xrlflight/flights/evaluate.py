@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xrlflight.experiments.flight import Flight
+from xrlflight.flights.flight import Flight
 
 METRIC_KEYS = (
     "theta_error_mean_deg",

@@ -17,7 +17,7 @@ import numpy as np
 from xrlflight.agents import networks
 from xrlflight.envs import citation
 from xrlflight.envs.references import ReferenceProfile, resolve_profiles
-from xrlflight.experiments.agent_file import TrainedAgent
+from xrlflight.runs.agent_file import TrainedAgent
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from xrlflight.experiments.verify import FlightVerification
 from xrlflight.explain import comparison_scale, msx_masks
+from xrlflight.flights.verify import FlightVerification
 
 SCHEMA = "xrlflight-verify/1"
 
@@ -199,7 +199,7 @@ def write_figures(v: FlightVerification, flight, out_dir) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from xrlflight.experiments.figures import REWARD_COLOURS, save_figure
+    from xrlflight.common.plotting import REWARD_COLOURS, save_figure
 
     paths = []
     c_count = v.predicted.shape[-1]

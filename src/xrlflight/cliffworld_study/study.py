@@ -42,8 +42,8 @@ from xrlflight.agents import drdqn, networks
 from xrlflight.agents import trainer as trainer_mod
 from xrlflight.envs import cliffworld as cw
 from xrlflight.envs.cliffworld_exact import exact_policy, exact_q
-from xrlflight.experiments.config import preset
 from xrlflight.explain import comparison_sentence, explain_comparison
+from xrlflight.runs.config import preset
 
 SCHEMA = "xrlflight-cliffworld-study/1"
 METHODS = ("drdqn", "drdsarsa")
@@ -779,7 +779,7 @@ def _plt():
 
 def plot_training_score(res: MethodResult, window: int, path: Path) -> Path:
     """Figures 3.4 / 3.5: run-averaged total reward per episode and its moving average."""
-    from xrlflight.experiments.figures import TOTAL_COLOUR, save_figure
+    from xrlflight.common.plotting import TOTAL_COLOUR, save_figure
 
     plt = _plt()
     totals = res.train_return.sum(-1)  # [R, E]
@@ -820,7 +820,7 @@ def plot_training_score(res: MethodResult, window: int, path: Path) -> Path:
 
 def plot_loss(res: MethodResult, path: Path) -> Path:
     """Figures 3.6 / 3.7: run-averaged loss per episode, per Q-network and summed (log)."""
-    from xrlflight.experiments.figures import REWARD_COLOURS, TOTAL_COLOUR, save_figure
+    from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, save_figure
 
     plt = _plt()
     loss = res.loss.mean(0)  # [E, C]
@@ -861,7 +861,7 @@ def plot_loss(res: MethodResult, path: Path) -> Path:
 
 def plot_evaluation(results: dict[str, MethodResult], summary: dict, path: Path) -> Path:
     """Figure 3.8: run-averaged evaluation score, (a) complete and (b) zoomed near the optimum."""
-    from xrlflight.experiments.figures import save_figure
+    from xrlflight.common.plotting import save_figure
 
     plt = _plt()
     opt = summary["evaluation"]["optimum"]
@@ -932,7 +932,7 @@ def plot_policy(policy: np.ndarray, path: Path, title: str, agreement=None) -> P
 
     agreement: optional [4, 5] share of runs that chose the drawn action (shown when < 1).
     """
-    from xrlflight.experiments.figures import save_figure
+    from xrlflight.common.plotting import save_figure
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 5.6))
@@ -993,7 +993,7 @@ def _bar_labels(ax, x, values):
 def plot_state(expl: dict, state, path: Path, title: str) -> Path:
     """Q-value bars, then per comparison: RDX (with the alarm), MSX without and with the
     boundary rule (figures 3.13-3.30 for one state of one agent)."""
-    from xrlflight.experiments.figures import REWARD_COLOURS, TOTAL_COLOUR, save_figure
+    from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, save_figure
 
     plt = _plt()
     comps = expl["comparisons"]

@@ -38,8 +38,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from xrlflight.experiments import config_io
-from xrlflight.experiments.config_io import ConfigError
+from xrlflight.common import config_io
+from xrlflight.common.config_io import ConfigError
 
 STUDY_FORMAT = "xrlflight-study/1"
 STUDY_FILE = "study.json"
@@ -131,7 +131,7 @@ def _with_seed(config: dict | None, seed: int) -> dict | None:
 
 
 def _train_config(d: dict):
-    from xrlflight.experiments.config import TrainConfig
+    from xrlflight.runs.config import TrainConfig
 
     return config_io.from_dict(TrainConfig, d)
 
@@ -211,7 +211,7 @@ def field_type(name: str):
     """The declared type of a dotted TrainConfig setting (ConfigError if there is none)."""
     import typing
 
-    from xrlflight.experiments.config import TrainConfig
+    from xrlflight.runs.config import TrainConfig
 
     cls, tp = TrainConfig, None
     parts = name.split(".")
@@ -338,7 +338,7 @@ def run_state(run_dir: Path, config: dict) -> str:
     """'done', 'resume' or 'new' for a run folder that should hold `config`.
 
     Raises ConfigError when the folder holds a run of another configuration."""
-    from xrlflight.experiments import training
+    from xrlflight.runs import training
 
     cfg_file = run_dir / training.CONFIG_FILE
     if not cfg_file.is_file():
@@ -360,7 +360,7 @@ def run_state(run_dir: Path, config: dict) -> str:
 
 
 def _config_class():
-    from xrlflight.experiments.config import TrainConfig
+    from xrlflight.runs.config import TrainConfig
 
     return TrainConfig
 
@@ -374,7 +374,7 @@ def _read_json(path: Path) -> dict | None:
 
 def checkpoint_position(run_dir: Path) -> tuple[int, int]:
     """(episode, global_step) of a run folder's checkpoint, (0, 0) when it has none."""
-    from xrlflight.experiments import checkpoint, training
+    from xrlflight.runs import checkpoint, training
 
     path = run_dir / training.CHECKPOINT_FILE
     if not path.is_file():
@@ -440,14 +440,14 @@ def execute_task(
     if len(specs) == 1:
         emit(_execute_one(specs[0], study_dir, stop_after_episodes))
         return out
-    from xrlflight.experiments import study_vector
+    from xrlflight.studies import vector as study_vector
 
     study_vector.execute_group(list(specs), study_dir, emit, stop_after_episodes)
     return out
 
 
 def _execute_one(spec: RunSpec, study_dir: Path, stop_after_episodes: int | None) -> dict:
-    from xrlflight.experiments.training import train_run
+    from xrlflight.runs.training import train_run
 
     run_dir = study_dir / spec.run_dir
     messages: list[str] = []
@@ -746,7 +746,7 @@ def run_study(
 ) -> StudyResult:
     """Train every pair of the plan not yet finished, then write the aggregate, the summary
     and the figures. Never raises for a failed pair: see StudyResult.failed."""
-    from xrlflight.experiments import study_report
+    from xrlflight.studies import report as study_report
 
     study_dir = Path(study_dir).resolve()
     study_dir.mkdir(parents=True, exist_ok=True)
@@ -836,7 +836,7 @@ def _describe(o: dict) -> str:
 
 def projection_only(per_episode_s: dict[str, float], **kw) -> dict:
     """The projection of the thesis-scale study from hand-given seconds per episode."""
-    from xrlflight.experiments import study_report
+    from xrlflight.studies import report as study_report
 
     return study_report.projection(
         {

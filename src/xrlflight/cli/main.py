@@ -7,16 +7,14 @@ import json
 import sys
 from pathlib import Path
 
+from xrlflight.cli import cliffworld, demo, explain, report, study, verify
+
 DEFAULT_MODEL_OUT = Path("results/model")
 SINGLE_THREAD_COMMANDS = ("train", "study", "sweep", "cliffworld")
-# Subcommands kept in their own modules (xrlflight.commands.<name>.add_parser).
-COMMAND_MODULES: tuple[str, ...] = (
-    "explain_cmd", "verify_cmd", "study_cmd", "cliffworld_cmd", "report_cmd", "demo_cmd",
-)
 
 
 def _cmd_model(args: argparse.Namespace) -> int:
-    from xrlflight.experiments import model_checks as mc
+    from xrlflight.reports import model_checks as mc
 
     summary = mc.model_summary()
     figures = {}
@@ -46,8 +44,8 @@ def _cmd_model(args: argparse.Namespace) -> int:
 
 
 def _load_train_config(args):
-    from xrlflight.experiments import config as cfg_mod
-    from xrlflight.experiments import config_io
+    from xrlflight.common import config_io
+    from xrlflight.runs import config as cfg_mod
 
     if args.config and args.preset:
         raise ValueError("give either --config or --preset, not both")
@@ -70,7 +68,7 @@ def _load_train_config(args):
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from xrlflight.experiments.training import train_run
+    from xrlflight.runs.training import train_run
 
     cfg = _load_train_config(args)
     out = args.out or args.resume
@@ -87,9 +85,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from xrlflight.experiments.agent_file import load_agent
-    from xrlflight.experiments.evaluate import flight_metrics, format_metrics
-    from xrlflight.experiments.flight import fly
+    from xrlflight.flights.evaluate import flight_metrics, format_metrics
+    from xrlflight.flights.flight import fly
+    from xrlflight.runs.agent_file import load_agent
 
     agent = load_agent(args.agent)
     flight = fly(agent, args.reference)
@@ -142,10 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.set_defaults(func=_cmd_evaluate)
 
-    import importlib
-
-    for name in COMMAND_MODULES:
-        importlib.import_module(f"xrlflight.commands.{name}").add_parser(sub)
+    for command in (explain, verify, study, cliffworld, report, demo):
+        command.add_parser(sub)
     return parser
 
 

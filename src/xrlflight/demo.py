@@ -3,7 +3,7 @@
 For scenario 1 and scenario 2: fly the agent, write the HTML report (every decision, see
 :mod:`xrlflight.viewer`), the explain report of the thesis's instants and our preset segments
 as JSON (what `xrlflight explain --reference S --segments ... --json` prints) and its figures
-(:func:`xrlflight.experiments.explain_figures.write_figures`). Then print the key decisions as
+(:func:`xrlflight.reports.explain_figures.write_figures`). Then print the key decisions as
 a table with their sentences, and the DRX of the preset segments.
 """
 
@@ -15,9 +15,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from xrlflight.experiments.explain_report import ExplainOptions
-from xrlflight.experiments.flight import fly
 from xrlflight.explain.sentences import format_signed
+from xrlflight.flights.flight import fly
+from xrlflight.reports.explain_report import ExplainOptions
 
 DEFAULT_OUT = Path("results/demo")
 SCENARIOS = ("scenario-1", "scenario-2")
@@ -78,7 +78,7 @@ def run_demo(
         report = res.explain
         figs: list[Path] = []
         if figures:
-            from xrlflight.experiments.explain_figures import write_figures
+            from xrlflight.reports.explain_figures import write_figures
 
             figs = write_figures(flight, report, folder / "figures")
         report["figures"] = [str(p) for p in figs]

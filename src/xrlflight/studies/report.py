@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from xrlflight.experiments import config_io
-from xrlflight.experiments.figures import REWARD_COLOURS, read_metrics, save_figure
-from xrlflight.experiments.study import FAILED, Plan, run_state
+from xrlflight.common import config_io
+from xrlflight.common.plotting import REWARD_COLOURS, read_metrics, save_figure
+from xrlflight.studies.study import FAILED, Plan, run_state
 
 AGGREGATE_DIR = "aggregate"
 FIGURES_DIR = "figures"
@@ -307,7 +307,7 @@ def figure_comparison(
     title: str,
     zoom_fraction: float = 1 / 3,
 ) -> Path:
-    from xrlflight.experiments.figures import _plt
+    from xrlflight.common.plotting import _plt
 
     plt = _plt()
     return save_figure(_band_panels(plt, series, col, ylabel, title, zoom_fraction), path)
@@ -317,7 +317,7 @@ def figure_types(
     series: list[tuple[str, dict]], prefix: str, path: Path, *, ylabel: str, title: str
 ) -> Path | None:
     """One panel per reward type (or loss type): the groups' mean curves with sigma bands."""
-    from xrlflight.experiments.figures import _plt
+    from xrlflight.common.plotting import _plt
 
     cols = []
     for _, agg in series:
@@ -355,7 +355,7 @@ def figure_types(
 
 def figure_loss_types(label: str, agg: dict, path: Path, zoom_fraction: float = 1 / 3):
     """A decomposed group's loss per network (one colour per reward type)."""
-    from xrlflight.experiments.figures import _plt
+    from xrlflight.common.plotting import _plt
 
     cols = [
         k.removesuffix("_mean")
@@ -461,7 +461,7 @@ def draw_figures(plan: Plan, study_dir: Path, aggs: dict[str, dict]) -> list[Pat
 
 
 def _file(label: str) -> str:
-    from xrlflight.experiments.study import safe_name
+    from xrlflight.studies.study import safe_name
 
     return safe_name(label).replace("=", "_")
 

@@ -1,7 +1,7 @@
 """`xrlflight explain`: fly an agent through a reference and explain its decisions.
 
-Thin argument parsing: the report is built by :mod:`xrlflight.experiments.explain_report` and
-drawn by :mod:`xrlflight.experiments.explain_figures`. docs/explain-command.md is the manual.
+Thin argument parsing: the report is built by :mod:`xrlflight.reports.explain_report` and
+drawn by :mod:`xrlflight.reports.explain_figures`. docs/explain-command.md is the manual.
 """
 
 from __future__ import annotations
@@ -62,8 +62,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _load(path):
-    from xrlflight.experiments.agent_file import SHIPPED_AGENT, load_agent
-    from xrlflight.experiments.checkpoint import CheckpointError
+    from xrlflight.runs.agent_file import SHIPPED_AGENT, load_agent
+    from xrlflight.runs.checkpoint import CheckpointError
 
     try:
         return load_agent(path)
@@ -77,7 +77,7 @@ def _load(path):
 
 
 def _options(args):
-    from xrlflight.experiments.explain_report import ExplainOptions
+    from xrlflight.reports.explain_report import ExplainOptions
 
     opts = ExplainOptions(equal_reward_alarm=not args.no_alarm,
                           boundary_rule=not args.no_boundary_rule)
@@ -94,8 +94,8 @@ def _options(args):
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.experiments import explain_report as er
-    from xrlflight.experiments.flight import fly
+    from xrlflight.flights.flight import fly
+    from xrlflight.reports import explain_report as er
 
     # Parse everything that needs no agent first, so that typing errors show at once.
     times = er.parse_times(args.at) if args.at is not None else None
@@ -109,13 +109,13 @@ def run(args: argparse.Namespace) -> int:
         times = er.default_times(flight.reference)
     verification = None
     if not args.no_verify and agent.config.env == "citation":
-        from xrlflight.experiments.verify import verify_flight
+        from xrlflight.flights.verify import verify_flight
 
         verification = verify_flight(agent, flight, args.reference)
     report = er.explain_flight(agent, flight, times, segments=segments, vs=vs, options=options,
                                reference=args.reference, verification=verification)
     if args.out:
-        from xrlflight.experiments.explain_figures import write_figures
+        from xrlflight.reports.explain_figures import write_figures
 
         report["figures"] = [str(p) for p in write_figures(flight, report, args.out)]
     if args.json:

@@ -97,9 +97,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.commands.explain_cmd import _load, _options
-    from xrlflight.experiments import explain_report as er
-    from xrlflight.experiments.flight import fly
+    from xrlflight.cli.explain import _load, _options
+    from xrlflight.flights.flight import fly
+    from xrlflight.reports import explain_report as er
     from xrlflight.viewer import write_report
 
     times = er.parse_times(args.at) if args.at is not None else None

@@ -1,0 +1,1 @@
+"""The CliffWorld study of the thesis (drDQN and drDSARSA, exact values)."""

@@ -1,1 +1,0 @@
-"""Subcommands of `xrlflight` that live in their own modules: each has add_parser(sub)."""

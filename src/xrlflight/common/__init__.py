@@ -1,0 +1,1 @@
+"""Shared helpers with no domain knowledge: atomic files, plotting, typed configuration files."""

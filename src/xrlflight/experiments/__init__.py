@@ -1,1 +1,0 @@
-"""Experiments: configurations, checkpoints, evaluation, studies, figures."""

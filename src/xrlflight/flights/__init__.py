@@ -1,0 +1,1 @@
+"""Flying, evaluating and verifying a trained agent."""

@@ -1,0 +1,1 @@
+"""Explanation reports and figures of flights; the aircraft model checks."""

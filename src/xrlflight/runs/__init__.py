@@ -1,0 +1,1 @@
+"""Training runs and their files: the configuration, checkpoints, agent files, the host driver."""

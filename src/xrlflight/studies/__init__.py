@@ -1,0 +1,1 @@
+"""Multi-seed studies and parameter sweeps: plans, run state, runners, results."""

@@ -40,6 +40,8 @@ import numpy as np
 
 from xrlflight.agents import drdqn, networks
 from xrlflight.agents import trainer as trainer_mod
+from xrlflight.common.files import write_text_atomic
+from xrlflight.common.plotting import pyplot
 from xrlflight.envs import cliffworld as cw
 from xrlflight.envs.cliffworld_exact import exact_policy, exact_q
 from xrlflight.explain import comparison_sentence, explain_comparison
@@ -475,7 +477,7 @@ def run_study(
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        _write_text(out / "curves.csv", curves_csv(results, cfg.moving_average))
+        write_text_atomic(out / "curves.csv", curves_csv(results, cfg.moving_average))
         paths = [out / "curves.csv"]
         if figures:
             paths += write_figures(results, summary, out)
@@ -483,7 +485,7 @@ def run_study(
     summary["wall_time_s"] = round(time.perf_counter() - t0, 2)
     summary["cpu_time_s"] = round(time.process_time() - c0, 2)
     if out_dir is not None:
-        _write_text(Path(out_dir) / "summary.json", json.dumps(summary, indent=1) + "\n")
+        write_text_atomic(Path(out_dir) / "summary.json", json.dumps(summary, indent=1) + "\n")
     return summary
 
 
@@ -768,20 +770,12 @@ def write_figures(results: dict[str, MethodResult], summary: dict, out: Path) ->
     return paths
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
 
 def plot_training_score(res: MethodResult, window: int, path: Path) -> Path:
     """Figures 3.4 / 3.5: run-averaged total reward per episode and its moving average."""
     from xrlflight.common.plotting import TOTAL_COLOUR, save_figure
 
-    plt = _plt()
+    plt = pyplot()
     totals = res.train_return.sum(-1)  # [R, E]
     ep = np.arange(1, totals.shape[1] + 1)
     ma_runs = moving_average(totals, window)
@@ -822,7 +816,7 @@ def plot_loss(res: MethodResult, path: Path) -> Path:
     """Figures 3.6 / 3.7: run-averaged loss per episode, per Q-network and summed (log)."""
     from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, save_figure
 
-    plt = _plt()
+    plt = pyplot()
     loss = res.loss.mean(0)  # [E, C]
     ep = np.arange(1, loss.shape[0] + 1)
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -863,7 +857,7 @@ def plot_evaluation(results: dict[str, MethodResult], summary: dict, path: Path)
     """Figure 3.8: run-averaged evaluation score, (a) complete and (b) zoomed near the optimum."""
     from xrlflight.common.plotting import save_figure
 
-    plt = _plt()
+    plt = pyplot()
     opt = summary["evaluation"]["optimum"]
     n_eval = summary["protocol"]["eval_episodes"]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
@@ -934,7 +928,7 @@ def plot_policy(policy: np.ndarray, path: Path, title: str, agreement=None) -> P
     """
     from xrlflight.common.plotting import save_figure
 
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 5.6))
     for r in range(cw.NUM_ROWS):
         for c in range(cw.NUM_COLS):
@@ -995,7 +989,7 @@ def plot_state(expl: dict, state, path: Path, title: str) -> Path:
     boundary rule (figures 3.13-3.30 for one state of one agent)."""
     from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, save_figure
 
-    plt = _plt()
+    plt = pyplot()
     comps = expl["comparisons"]
     fig = plt.figure(figsize=(10.5, 2.7 * (1 + len(comps))))
     grid = fig.add_gridspec(1 + len(comps), 3)
@@ -1109,7 +1103,4 @@ def _round(x, digits: int = 6):
     return [_round(v, digits) for v in arr]
 
 
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+

@@ -14,6 +14,8 @@ import typing
 from pathlib import Path
 from typing import Any
 
+from xrlflight.common.files import write_text_atomic
+
 
 class ConfigError(ValueError):
     """A configuration that cannot be used; the message names the key."""
@@ -149,16 +151,7 @@ def load(cls, path: str | Path):
         raise ConfigError(f"{path}: {err}") from None
 
 
-def write_atomic(path: str | Path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
-
-
 def save(obj, path: str | Path) -> Path:
     d = to_dict(obj)
     text = json.dumps(d, indent=2) + "\n" if str(path).endswith(".json") else to_toml(d)
-    return write_atomic(path, text)
+    return write_text_atomic(path, text)

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from xrlflight.common.files import write_text_atomic
+
 BUILTIN_PROFILES = ("scenario-1", "scenario-2")
 TRAINING = "training"
 HEADER = ("t_s", "theta_ref_deg")
@@ -85,11 +87,7 @@ class ReferenceProfile:
         return buf.getvalue()
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(self.to_csv())
-        tmp.replace(path)
-        return path
+        return write_text_atomic(path, self.to_csv())
 
 
 def _validate(name: str, t: np.ndarray, v: np.ndarray) -> None:

@@ -194,10 +194,9 @@ def format_summary(s: dict, title: str = "") -> str:
 
 def write_figures(v: FlightVerification, flight, out_dir) -> list[str]:
     """Predicted vs realised scatter per type; error over time beside altitude and n."""
-    import matplotlib
+    from xrlflight.common.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from xrlflight.common.plotting import REWARD_COLOURS, save_figure
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, save_figure
+from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, pyplot, save_figure
 from xrlflight.explain.sentences import format_signed
 from xrlflight.flights.flight import Flight
 
@@ -25,14 +25,6 @@ LIMIT_COLOUR = "#D55E00"  # vermillion, dashed (thesis: red dashed limits)
 INSTANT_COLOUR = "#CC79A7"  # reddish purple, dotted (thesis: purple dotted instants)
 SEGMENT_SHADE = "#999999"
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 # ---- names ---------------------------------------------------------------------------------
@@ -67,7 +59,7 @@ def _t(t_s: float) -> str:
 
 def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
     """theta with theta_ref, q, n with its limits, h with its limit, delta_e; instants marked."""
-    plt = _plt()
+    plt = pyplot()
     p, t, lim = flight.physical, flight.t_s, report["limits"]
     fig, axes = plt.subplots(5, 1, figsize=(9, 10.5), sharex=True)
     ax_theta, ax_q, ax_n, ax_h, ax_de = axes
@@ -169,7 +161,7 @@ def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
 
 def plot_q_bars(report: dict, inst: dict, path: str | Path) -> Path:
     """Grouped bars: per action, one bar per reward type; the total marked in black."""
-    plt = _plt()
+    plt = pyplot()
     q = np.asarray(inst["q"])
     names, actions = report["q_names"], report["action_names"]
     n_a, n_c = q.shape
@@ -222,7 +214,7 @@ def _alarm_text(report: dict, cmp: dict) -> tuple[str, str]:
 
 def plot_rdx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
     """Bars of RDX per reward type of the greedy action against one other; alarm shown."""
-    plt = _plt()
+    plt = pyplot()
     names = report["q_names"]
     delta = np.asarray(cmp["rdx"])
     colours = type_colours(report)
@@ -278,7 +270,7 @@ def plot_rdx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
 
 def plot_msx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
     """MSX+ (reasons for the greedy action) against d, and MSX- (reasons against) against v."""
-    plt = _plt()
+    plt = pyplot()
     names = report["q_names"]
     delta = np.asarray(cmp["rdx"])
     colours = type_colours(report)
@@ -357,7 +349,7 @@ def plot_msx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
 
 def plot_drx(report: dict, path: str | Path) -> Path:
     """Grouped bars per segment: how often each reward type was in MSX+."""
-    plt = _plt()
+    plt = pyplot()
     segs, names = report["segments"], report["q_names"]
     colours = type_colours(report)
     n_s, n_c = len(segs), len(names)

@@ -64,10 +64,9 @@ _PANELS = (
 
 
 def plot_response(resp: Response, path: Path) -> Path:
-    import matplotlib
+    from xrlflight.common.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(4, 2, figsize=(10, 9), sharex=True)
     for ax, (_, label, idx, is_angle) in zip(axes.flat, _PANELS, strict=False):

@@ -15,6 +15,8 @@ from typing import Any
 import jax
 import numpy as np
 
+from xrlflight.common.files import atomic_path
+
 CHECKPOINT_FORMAT = "xrlflight-checkpoint/1"
 AGENT_FORMAT = "xrlflight-agent/1"
 _META = "__meta__"
@@ -31,13 +33,10 @@ def _flatten(tree) -> dict[str, np.ndarray]:
 
 def save_npz(path: str | Path, tree, meta: dict) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = _flatten(tree)
     arrays[_META] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
         np.savez(f, **arrays)
-    tmp.replace(path)
     return path
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from xrlflight import __version__
 from xrlflight.agents import trainer as trainer_mod
 from xrlflight.common import config_io
+from xrlflight.common.files import write_text_atomic
 from xrlflight.runs import checkpoint
 from xrlflight.runs.agent_file import save_agent
 from xrlflight.runs.config import TrainConfig, make_env
@@ -206,9 +207,9 @@ def train_run(
         "steps_per_s": round(sps, 1),
         "final_moving_average": float(np.mean(totals[-cfg.moving_average_episodes :])),
     }
-    config_io.write_atomic(out / RUN_FILE, json.dumps(run_info, indent=2) + "\n")
+    write_text_atomic(out / RUN_FILE, json.dumps(run_info, indent=2) + "\n")
     try:
-        from xrlflight.common.plotting import learning_curve
+        from xrlflight.runs.figures import learning_curve
 
         learning_curve(
             out / METRICS_FILE,
@@ -250,7 +251,7 @@ def _write_metrics(path: Path, columns, rows) -> None:
     w = csv.writer(buf)
     w.writerow(columns)
     w.writerows(rows)
-    config_io.write_atomic(path, buf.getvalue())
+    write_text_atomic(path, buf.getvalue())
 
 
 def _append_metrics(path: Path, rows) -> None:

@@ -27,7 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from xrlflight.common import config_io
-from xrlflight.common.plotting import REWARD_COLOURS, read_metrics, save_figure
+from xrlflight.common.files import write_text_atomic
+from xrlflight.common.plotting import REWARD_COLOURS, pyplot, save_figure
+from xrlflight.runs.figures import read_metrics
 from xrlflight.studies.study import FAILED, Plan, run_state
 
 AGGREGATE_DIR = "aggregate"
@@ -115,7 +117,7 @@ def write_aggregate(agg: dict[str, np.ndarray], path: Path) -> Path:
             v = float(agg[c][i])
             row.append(str(int(v)) if c in ("episode", "runs") else f"{v:.7g}")
         buf.write(",".join(row) + "\n")
-    return config_io.write_atomic(path, buf.getvalue())
+    return write_text_atomic(path, buf.getvalue())
 
 
 # --------------------------------------------------------------------------------------------
@@ -307,9 +309,7 @@ def figure_comparison(
     title: str,
     zoom_fraction: float = 1 / 3,
 ) -> Path:
-    from xrlflight.common.plotting import _plt
-
-    plt = _plt()
+    plt = pyplot()
     return save_figure(_band_panels(plt, series, col, ylabel, title, zoom_fraction), path)
 
 
@@ -317,8 +317,6 @@ def figure_types(
     series: list[tuple[str, dict]], prefix: str, path: Path, *, ylabel: str, title: str
 ) -> Path | None:
     """One panel per reward type (or loss type): the groups' mean curves with sigma bands."""
-    from xrlflight.common.plotting import _plt
-
     cols = []
     for _, agg in series:
         for k in agg:
@@ -333,7 +331,7 @@ def figure_types(
                     cols.append(c)
     if not cols:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(cols), figsize=(4.6 * len(cols), 4), squeeze=False)
     for ax, c in zip(axes[0], cols, strict=True):
         for i, (label, agg) in enumerate(series):
@@ -355,8 +353,6 @@ def figure_types(
 
 def figure_loss_types(label: str, agg: dict, path: Path, zoom_fraction: float = 1 / 3):
     """A decomposed group's loss per network (one colour per reward type)."""
-    from xrlflight.common.plotting import _plt
-
     cols = [
         k.removesuffix("_mean")
         for k in agg
@@ -364,7 +360,7 @@ def figure_loss_types(label: str, agg: dict, path: Path, zoom_fraction: float = 
     ]
     if len(cols) < 2:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
     for idx, ax in enumerate(axes):
         ep = agg["episode"]
@@ -563,8 +559,8 @@ def write_results(
         except Exception as err:  # figures must never lose the summary
             log(f"warning: could not draw the figures: {err}")
     summary["figures"] = [str(p.relative_to(study_dir)) for p in fig_paths]
-    config_io.write_atomic(study_dir / SUMMARY_JSON, json.dumps(summary, indent=2) + "\n")
-    config_io.write_atomic(study_dir / SUMMARY_MD, summary_markdown(summary, study_dir))
+    write_text_atomic(study_dir / SUMMARY_JSON, json.dumps(summary, indent=2) + "\n")
+    write_text_atomic(study_dir / SUMMARY_MD, summary_markdown(summary, study_dir))
     return summary
 
 

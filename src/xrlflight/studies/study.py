@@ -40,6 +40,7 @@ from typing import Any
 
 from xrlflight.common import config_io
 from xrlflight.common.config_io import ConfigError
+from xrlflight.common.files import write_text_atomic
 
 STUDY_FORMAT = "xrlflight-study/1"
 STUDY_FILE = "study.json"
@@ -288,7 +289,7 @@ def set_dotted(base, name: str, text: str):
 def save_plan(plan: Plan, study_dir: Path, extra: dict | None = None) -> Path:
     d = plan.to_dict() | (extra or {})
     d["updated"] = datetime.now(UTC).isoformat(timespec="seconds")
-    return config_io.write_atomic(study_dir / STUDY_FILE, json.dumps(d, indent=2) + "\n")
+    return write_text_atomic(study_dir / STUDY_FILE, json.dumps(d, indent=2) + "\n")
 
 
 def load_plan(study_dir: Path) -> tuple[Plan, dict]:

@@ -27,6 +27,7 @@ import numpy as np
 from xrlflight import __version__
 from xrlflight.agents import multiseed
 from xrlflight.common import config_io
+from xrlflight.common.files import write_text_atomic
 from xrlflight.runs import training
 from xrlflight.runs.agent_file import save_agent
 from xrlflight.runs.config import TrainConfig, make_env
@@ -244,9 +245,9 @@ def _train_part(
             "steps_per_s": round(steps / max(wall, 1e-9), 1),
             "final_moving_average": float(np.mean(totals[j][-window:])),
         }
-        config_io.write_atomic(s.out / training.RUN_FILE, json.dumps(info, indent=2) + "\n")
+        write_text_atomic(s.out / training.RUN_FILE, json.dumps(info, indent=2) + "\n")
         try:
-            from xrlflight.common.plotting import learning_curve
+            from xrlflight.runs.figures import learning_curve
 
             learning_curve(
                 s.out / training.METRICS_FILE,

@@ -19,12 +19,12 @@ import functools
 import gzip
 import json
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from xrlflight.common.files import write_bytes_atomic
 from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR
 from xrlflight.flights.flight import Flight, fly
 from xrlflight.reports.explain_figures import INSTANT_COLOUR, LIMIT_COLOUR, REFERENCE_COLOUR
@@ -389,15 +389,6 @@ def render_html(data: dict) -> str:
     return "".join(out)
 
 
-def _write_atomic(path: Path, text: str) -> int:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    raw = text.encode("utf-8")
-    tmp.write_bytes(raw)
-    tmp.replace(path)
-    return len(raw)
-
-
 def write_report(
     agent,
     reference: str,
@@ -435,7 +426,7 @@ def write_report(
         options=options,
         verification=verification,
     )
-    n_bytes = _write_atomic(Path(out), render_html(data))
+    n_bytes = write_bytes_atomic(Path(out), render_html(data).encode("utf-8"))
     return ReportResult(
         path=Path(out),
         n_bytes=n_bytes,

@@ -1,6 +1,9 @@
 """xrlflight: explainable reinforcement learning in flight control through reward decomposition."""
 
+from xrlflight.envs.registration import register_envs
+
 __version__ = "0.1.0"
 
-# Gymnasium ids (xrlflight/CitationPitch-v0, xrlflight/CliffWorld-v0) are registered on import
-# of xrlflight.envs.gym, which Gymnasium's plugin entry point also triggers.
+# The Gymnasium ids (xrlflight/CitationPitch-v0, xrlflight/CliffWorld-v0), with string entry
+# points: this imports only Gymnasium, the environments load on the first gymnasium.make.
+register_envs()

@@ -1,4 +1,4 @@
-"""Gymnasium faces of the functional cores, and the registration of their ids.
+"""Gymnasium faces of the functional cores (their ids are registered by envs.registration).
 
 `CitationPitchEnv` calls the same jitted `reset`/`step` as the compiled trainer, then converts
 to numpy. It follows MO-Gymnasium's vector-reward convention: the reward is a float32 array
@@ -16,9 +16,10 @@ from gymnasium import spaces
 
 from xrlflight.envs import citation
 from xrlflight.envs.references import ReferenceProfile
+from xrlflight.envs.registration import CITATION_ID, CLIFFWORLD_ID, register_envs  # noqa: F401
 
-CITATION_ID = "xrlflight/CitationPitch-v0"
-CLIFFWORLD_ID = "xrlflight/CliffWorld-v0"
+# CITATION_ID, CLIFFWORLD_ID and register_envs are re-exported from envs.registration (the
+# "gymnasium.envs" plugin entry point in pyproject.toml names xrlflight.envs.gym:register_envs).
 
 _jit_reset = jax.jit(citation.reset)
 _jit_reset_to = jax.jit(citation.reset_to_profile)
@@ -151,23 +152,6 @@ def check_finite(state: citation.CitationState, when: str = "") -> None:
     if bad:
         where = f" {when}" if when else ""
         raise StateError(f"non-finite aircraft state{where} in {', '.join(bad)}: x = {x.tolist()}")
-
-
-def register_envs() -> None:
-    """Register the xrlflight Gymnasium ids (idempotent)."""
-    if CITATION_ID not in gym.registry:
-        # The passive checker expects scalar rewards; ours are vectors (MO-Gymnasium).
-        gym.register(
-            id=CITATION_ID,
-            entry_point="xrlflight.envs.gym:CitationPitchEnv",
-            disable_env_checker=True,
-        )
-    if CLIFFWORLD_ID not in gym.registry:
-        gym.register(
-            id=CLIFFWORLD_ID,
-            entry_point="xrlflight.envs.cliffworld:CliffWorldEnv",
-            disable_env_checker=True,
-        )
 
 
 register_envs()

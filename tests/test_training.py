@@ -12,7 +12,8 @@ from xrlflight.common import config_io
 from xrlflight.runs import checkpoint
 from xrlflight.runs.agent_file import load_agent
 from xrlflight.runs.config import TrainConfig, preset
-from xrlflight.runs.training import RunExistsError, load_checkpoint, train_run
+from xrlflight.runs.run_folder import load_checkpoint
+from xrlflight.runs.training import RunExistsError, train_run
 
 QUIET = {"progress": False, "log": lambda s: None}
 
@@ -176,8 +177,8 @@ def test_config_file_roundtrip_and_errors(tmp_path):
     (tmp_path / "bad4.toml").write_text("[agent]\nmethod = 'ppo'\n")
     with pytest.raises(config_io.ConfigError, match="agent.method must be one of"):
         config_io.load(TrainConfig, tmp_path / "bad4.toml")
-    (tmp_path / "bad5.toml").write_text("[citation]\nelevator_limits_deg = [1.0]\n")
-    with pytest.raises(config_io.ConfigError, match="citation.elevator_limits_deg: expected 2"):
+    (tmp_path / "bad5.toml").write_text("[env_config]\nelevator_limits_deg = [1.0]\n")
+    with pytest.raises(config_io.ConfigError, match="env_config.elevator_limits_deg: expected 2"):
         config_io.load(TrainConfig, tmp_path / "bad5.toml")
 
 

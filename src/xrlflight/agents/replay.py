@@ -38,19 +38,29 @@ def init_replay(capacity: int, obs_dim: int, num_rewards: int) -> Replay:
     )
 
 
-def add(buf: Replay, obs, action, reward, next_obs, next_action, terminated) -> Replay:
-    """Write one transition at `pos`, overwriting the oldest when full."""
+def add(buf: Replay, obs, action, reward, next_obs, next_action, terminated, mask=None) -> Replay:
+    """Write one transition at `pos`, overwriting the oldest when full.
+
+    mask: optional bool scalar; where False the buffer is left as it is (the row at `pos` is
+    rewritten with its own contents: one row, never a copy of the buffer).
+    """
     i = buf.pos
     cap = buf.capacity
+    if mask is None:
+        mask = jnp.ones((), bool)
+
+    def put(column, value):
+        return column.at[i].set(jnp.where(mask, value, column[i]))
+
     return Replay(
-        obs=buf.obs.at[i].set(obs),
-        action=buf.action.at[i].set(action),
-        reward=buf.reward.at[i].set(reward),
-        next_obs=buf.next_obs.at[i].set(next_obs),
-        next_action=buf.next_action.at[i].set(next_action),
-        terminated=buf.terminated.at[i].set(terminated),
-        pos=(i + 1) % cap,
-        size=jnp.minimum(buf.size + 1, cap),
+        obs=put(buf.obs, obs),
+        action=put(buf.action, action),
+        reward=put(buf.reward, reward),
+        next_obs=put(buf.next_obs, next_obs),
+        next_action=put(buf.next_action, next_action),
+        terminated=put(buf.terminated, terminated),
+        pos=jnp.where(mask, (i + 1) % cap, i),
+        size=jnp.where(mask, jnp.minimum(buf.size + 1, cap), buf.size),
     )
 
 

@@ -1,15 +1,30 @@
-"""The compiled training loop for functional environments (PureJaxRL style).
+"""The compiled training loop for functional environments (PureJaxRL style), for K seeds.
 
-`make_trainer(env, cfg)` returns pure functions: `init(key) -> TrainCarry` and
-`train_chunk(carry, first_episode) -> (carry, metrics)`, which runs `chunk_episodes` whole
-episodes (acting, replay, sampling, updates, target syncs, epsilon per episode) inside one
-`lax.scan`. The host calls it repeatedly, carrying the state between chunks, so that
-checkpoints, logs and progress happen between chunks without leaving compiled code for a step.
+`make_trainer(env, cfg, chunk_episodes, num_seeds=K)` returns pure functions: `init(key)`
+(K = 1) or `init(keys [K, 2])`, and `train_chunk(carry) -> (carry, metrics)`, which runs
+`chunk_episodes` whole episodes of every seed (acting, replay, sampling, updates, target syncs,
+epsilon per episode) inside one `lax.scan`. The host calls it repeatedly, carrying the state
+between chunks, so that checkpoints, logs and progress happen between chunks without leaving
+compiled code for a step.
+
+One step serves every K. The per-seed work (environment step, action, replay write, update)
+is written once for one seed and `vmap`ped over seeds when K > 1. The control flow is shared:
+a step runs while any seed's episode is running and an update runs when any seed updates on
+this step, both on scalar predicates, so `vmap` never turns them into selects over both
+branches (which would copy the replay buffer every step). A seed that does not take part in a
+step (its episode ended, or it does not update yet) keeps its state through cheap masks on
+small values; the replay buffer is written one row at a time, masked. With K = 1 every mask is
+true wherever the step runs, so a lone seed computes exactly the plain single-seed loop, and
+seed i of K computes what it computes alone (up to the rounding of batched matrix products).
+
+All seeds of one trainer run their episodes side by side: episode e of every seed starts
+together (epsilon is a function of the episode index), and a seed whose episode ends early
+waits for the others.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,7 +38,10 @@ from xrlflight.envs.core import FunctionalEnv
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class TrainCarry:
-    """Everything needed to continue training exactly (checkpointed as is)."""
+    """Everything needed to continue training exactly (checkpointed as is).
+
+    With K > 1 seeds every leaf has a leading seed axis of size K.
+    """
 
     params: Any
     target_params: Any
@@ -39,17 +57,36 @@ class Trainer:
     env: FunctionalEnv
     cfg: drdqn.AgentConfig
     chunk_episodes: int
+    num_seeds: int
     init: Callable[[jax.Array], TrainCarry]
     train_chunk: Callable[[TrainCarry], tuple[TrainCarry, dict]]
     optimizer: Any
 
 
-def make_trainer(env: FunctionalEnv, cfg: drdqn.AgentConfig, chunk_episodes: int = 10) -> Trainer:
+def _where(mask, new, old):
+    """Per-seed select on pytrees: mask [K] (or a scalar) broadcast over each leaf."""
+
+    def pick(n, o):
+        m = jnp.reshape(mask, jnp.shape(mask) + (1,) * (jnp.ndim(n) - jnp.ndim(mask)))
+        return jnp.where(m, n, o)
+
+    return jax.tree_util.tree_map(pick, new, old)
+
+
+def make_trainer(
+    env: FunctionalEnv, cfg: drdqn.AgentConfig, chunk_episodes: int = 10, num_seeds: int = 1
+) -> Trainer:
+    """A trainer for `num_seeds` runs of one configuration in one compiled program."""
+    if num_seeds < 1:
+        raise ValueError(f"num_seeds must be at least 1, got {num_seeds}")
+    if chunk_episodes < 1:
+        raise ValueError(f"chunk_episodes must be at least 1, got {chunk_episodes}")
     optimizer = drdqn.make_optimizer(cfg)
     n_types = env.num_rewards
     n_nets = drdqn.num_nets(cfg, n_types)
+    lift = jax.vmap if num_seeds > 1 else (lambda f, **_: f)
 
-    def init(key: jax.Array) -> TrainCarry:
+    def init_one(key: jax.Array) -> TrainCarry:
         k_params, k_run = jax.random.split(key)
         params = drdqn.init_params(k_params, cfg, env.obs_dim, env.num_actions, n_types)
         return TrainCarry(
@@ -62,67 +99,83 @@ def make_trainer(env: FunctionalEnv, cfg: drdqn.AgentConfig, chunk_episodes: int
             episode=jnp.zeros((), jnp.int32),
         )
 
-    def learn(c: TrainCarry, k_sample):
-        """One update from a fresh minibatch, then a target sync when the step count says."""
-        batch = replay.sample(c.replay, k_sample, cfg.batch_size)
-        params, opt_state, loss = drdqn.update(
-            c.params, c.target_params, c.opt_state, batch, cfg, optimizer
+    # ---- one seed ------------------------------------------------------------------------
+
+    def begin_one(key, params, eps):
+        key, k_reset, k_act = jax.random.split(key, 3)
+        env_state, obs = env.reset(k_reset, env.params)
+        action = drdqn.epsilon_greedy(k_act, params, obs, eps, env.num_actions)
+        return key, env_state, obs, action
+
+    def act_one(key, env_state, obs, action, params, buf, eps, active):
+        """Step the environment, pick the next action, store the transition (if active)."""
+        key, k_env, k_act, k_sample = jax.random.split(key, 4)
+        env_state2, obs2, reward, term, trunc = env.step(k_env, env_state, action, env.params)
+        next_action = drdqn.epsilon_greedy(k_act, params, obs2, eps, env.num_actions)
+        buf = replay.add(
+            buf, obs, action, drdqn.agent_reward(reward, cfg), obs2, next_action, term,
+            mask=active,
         )
-        return params, opt_state, loss
+        return key, k_sample, env_state2, obs2, next_action, reward, term | trunc, buf
+
+    def learn_one(params, target_params, opt_state, buf, k_sample, do_update):
+        batch = replay.sample(buf, k_sample, cfg.batch_size)
+        new_params, new_opt, loss = drdqn.update(
+            params, target_params, opt_state, batch, cfg, optimizer
+        )
+        params, opt_state = _where(do_update, (new_params, new_opt), (params, opt_state))
+        return params, opt_state, jnp.where(do_update, loss, 0.0)
+
+    v_begin = lift(begin_one, in_axes=(0, 0, None))
+    v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, None, 0))
+    v_learn = lift(learn_one)
+
+    # ---- all seeds -----------------------------------------------------------------------
 
     def env_step(inner, _):
         c, env_state, obs, action, active, eps, ret, loss_sum, n_upd, length = inner
 
         def live(args):
-            c, env_state, obs, action, ret, loss_sum, n_upd, length = args
-            key, k_env, k_act, k_sample = jax.random.split(c.key, 4)
-            env_state2, obs2, reward, term, trunc = env.step(k_env, env_state, action, env.params)
-            next_action = drdqn.epsilon_greedy(k_act, c.params, obs2, eps, env.num_actions)
-            buf = replay.add(
-                c.replay, obs, action, drdqn.agent_reward(reward, cfg), obs2, next_action, term
+            c, env_state, obs, action, active, ret, loss_sum, n_upd, length = args
+            key, k_sample, env_state2, obs2, next_action, reward, done, buf = v_act(
+                c.key, env_state, obs, action, c.params, c.replay, eps, active
             )
-            step = c.global_step + 1
-            c = TrainCarry(c.params, c.target_params, c.opt_state, buf, key, step, c.episode)
-            do_update = (buf.size >= cfg.learning_starts) & (step % cfg.train_every_steps == 0)
+            step = c.global_step + active
+            do_update = (
+                active & (buf.size >= cfg.learning_starts) & (step % cfg.train_every_steps == 0)
+            )
             params, opt_state, loss = jax.lax.cond(
-                do_update,
-                lambda c: learn(c, k_sample),
-                lambda c: (c.params, c.opt_state, jnp.zeros(n_nets)),
-                c,
+                jnp.any(do_update),
+                lambda: v_learn(c.params, c.target_params, c.opt_state, buf, k_sample, do_update),
+                lambda: (c.params, c.opt_state, jnp.zeros((*jnp.shape(active), n_nets))),
             )
-            sync = step % cfg.target_update_steps == 0
-            target = jax.tree_util.tree_map(
-                lambda t, p: jnp.where(sync, p, t), c.target_params, params
+            sync = active & (step % cfg.target_update_steps == 0)
+            target = _where(sync, params, c.target_params)
+            key, env_state, obs, action, ret, length = _where(
+                active,
+                (key, env_state2, obs2, next_action, ret + reward, length + 1),
+                (c.key, env_state, obs, action, ret, length),
             )
             c = TrainCarry(params, target, opt_state, buf, key, step, c.episode)
-            done = term | trunc
             return (
-                c,
-                env_state2,
-                obs2,
-                next_action,
-                ~done,
-                ret + reward,
-                loss_sum + loss,
-                n_upd + do_update,
-                length + 1,
+                c, env_state, obs, action, active & ~done, ret, loss_sum + loss,
+                n_upd + do_update, length,
             )
 
-        def idle(args):
-            c, env_state, obs, action, ret, loss_sum, n_upd, length = args
-            return c, env_state, obs, action, jnp.zeros((), bool), ret, loss_sum, n_upd, length
-
         out = jax.lax.cond(
-            active, live, idle, (c, env_state, obs, action, ret, loss_sum, n_upd, length)
+            jnp.any(active),
+            live,
+            lambda args: args,
+            (c, env_state, obs, action, active, ret, loss_sum, n_upd, length),
         )
         c, env_state, obs, action, active, ret, loss_sum, n_upd, length = out
         return (c, env_state, obs, action, active, eps, ret, loss_sum, n_upd, length), None
 
+    seeds = () if num_seeds == 1 else (num_seeds,)
+
     def run_episode(c: TrainCarry, episode_index):
         eps = drdqn.epsilon_at(episode_index, cfg)
-        key, k_reset, k_act = jax.random.split(c.key, 3)
-        env_state, obs = env.reset(k_reset, env.params)
-        action = drdqn.epsilon_greedy(k_act, c.params, obs, eps, env.num_actions)
+        key, env_state, obs, action = v_begin(c.key, c.params, eps)
         c = TrainCarry(
             c.params, c.target_params, c.opt_state, c.replay, key, c.global_step, c.episode
         )
@@ -131,12 +184,12 @@ def make_trainer(env: FunctionalEnv, cfg: drdqn.AgentConfig, chunk_episodes: int
             env_state,
             obs,
             action,
-            jnp.ones((), bool),
+            jnp.ones(seeds, bool),
             eps,
-            jnp.zeros(n_types),
-            jnp.zeros(n_nets),
-            jnp.zeros((), jnp.int32),
-            jnp.zeros((), jnp.int32),
+            jnp.zeros((*seeds, n_types)),
+            jnp.zeros((*seeds, n_nets)),
+            jnp.zeros(seeds, jnp.int32),
+            jnp.zeros(seeds, jnp.int32),
         )
         inner, _ = jax.lax.scan(env_step, inner, None, length=env.max_steps)
         c, _, _, _, _, _, ret, loss_sum, n_upd, length = inner
@@ -145,22 +198,47 @@ def make_trainer(env: FunctionalEnv, cfg: drdqn.AgentConfig, chunk_episodes: int
         )
         metrics = {
             "return": ret,
-            "loss": loss_sum / jnp.maximum(n_upd, 1),
+            "loss": loss_sum / jnp.maximum(n_upd, 1)[..., None],
             "updates": n_upd,
             "length": length,
-            "epsilon": eps,
+            "epsilon": jnp.broadcast_to(eps, seeds),
         }
         return c, metrics
 
     def train_chunk(c: TrainCarry) -> tuple[TrainCarry, dict]:
-        episodes = c.episode + jnp.arange(chunk_episodes)
-        return jax.lax.scan(run_episode, c, episodes)
+        # Every seed is at the same episode (they run side by side from the start).
+        first = c.episode if num_seeds == 1 else c.episode[0]
+        c, m = jax.lax.scan(run_episode, c, first + jnp.arange(chunk_episodes))
+        if num_seeds > 1:
+            m = jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, 0, 1), m)  # [K, chunk, ...]
+        return c, m
 
     return Trainer(
         env=env,
         cfg=cfg,
         chunk_episodes=chunk_episodes,
-        init=init,
+        num_seeds=num_seeds,
+        init=jax.jit(init_one if num_seeds == 1 else jax.vmap(init_one)),
         train_chunk=jax.jit(train_chunk, donate_argnums=0),
         optimizer=optimizer,
     )
+
+
+def seed_keys(seeds: Sequence[int]) -> jax.Array:
+    """The keys [K, 2] that a lone run of each seed starts from (PRNGKey(seed))."""
+    return jnp.stack([jax.random.PRNGKey(int(s)) for s in seeds])
+
+
+def stack(trees: Sequence):
+    """Single-seed pytrees -> one pytree with a leading seed axis."""
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *trees)
+
+
+def select(tree, i: int):
+    """Seed i of a stacked pytree."""
+    return jax.tree_util.tree_map(lambda x: x[i], tree)
+
+
+def unstack(tree, num_seeds: int) -> list:
+    """One pytree with a leading seed axis -> a list of single-seed pytrees."""
+    return [select(tree, i) for i in range(num_seeds)]

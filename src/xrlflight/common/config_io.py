@@ -2,12 +2,15 @@
 
 `from_dict(cls, data)` checks every key and type against the dataclass fields (nested
 dataclasses, tuples, optional values) and raises ConfigError naming the dotted key path.
+`set_dotted(obj, "agent.learning_rate", "1e-4")` sets one setting from its command-line text:
+the text is read as a value, then checked by the same conversion as a configuration file.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import tomllib
 import types
 import typing
@@ -86,6 +89,9 @@ def from_dict(cls, data: dict, prefix: str = ""):
     """Build dataclass `cls` from a dict, filling unspecified fields with their defaults."""
     if not isinstance(data, dict):
         raise ConfigError(f"{prefix or 'config'}: expected a table of settings")
+    migrate = getattr(cls, "migrate_config_dict", None)  # reads files of earlier versions
+    if migrate is not None:
+        data = migrate(data)
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - set(fields))
@@ -100,6 +106,100 @@ def from_dict(cls, data: dict, prefix: str = ""):
         raise
     except (ValueError, TypeError) as err:
         raise ConfigError(f"{prefix.rstrip('.') or cls.__name__}: {err}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# One setting from the command line: `--param agent.hidden=128x128`
+
+
+def field_type(obj, name: str):
+    """The declared type of the dotted setting `name` of a dataclass (ConfigError if there is
+    none). Nested settings are looked up in the type of the value `obj` holds there (so a
+    field may hold any configuration dataclass); for a class, in the declared types."""
+    node, tp = obj, None
+    parts = name.split(".")
+    for i, part in enumerate(parts):
+        if node is None or not dataclasses.is_dataclass(node):
+            raise ConfigError(f"unknown setting {name!r}: {'.'.join(parts[:i])} has no fields")
+        cls = node if isinstance(node, type) else type(node)
+        names = [f.name for f in dataclasses.fields(cls) if f.init]
+        if part not in names:
+            where = ".".join(parts[:i]) or "the top level"
+            raise ConfigError(f"unknown setting {name!r}; known at {where}: {', '.join(names)}")
+        tp = typing.get_type_hints(cls)[part]
+        value = None if isinstance(node, type) else getattr(node, part)
+        if dataclasses.is_dataclass(value):  # walk on in the type of the value held there
+            node = value
+        elif value is None and dataclasses.is_dataclass(tp):
+            node = tp
+        else:
+            node = None
+    if node is not None:
+        raise ConfigError(f"{name!r} is a table of settings; name one of its fields")
+    return tp
+
+
+def _literal(text: str):
+    """A scalar as typed: true/false, an integer, a number, or the text itself."""
+    t = text.strip()
+    if t.lower() in ("true", "false"):
+        return t.lower() == "true"
+    for read in (int, float):
+        try:
+            return read(t)
+        except ValueError:
+            pass
+    return t
+
+
+def _read_text(tp, text: str):
+    """Command-line text as the plain value a configuration file would hold for type tp."""
+    t = text.strip()
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if t.lower() in ("none", "null") and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _read_text(inner[0], t) if len(inner) == 1 else _literal(t)
+    if origin is tuple:
+        if t.lower() in ("none", "()", "[]", ""):
+            return []
+        items = [a for a in args if a is not Ellipsis] or [str]
+        sep = r"[,:\s]+" if items[0] is str else r"[x,:\s]+"
+        parts = [p for p in re.split(sep, t.strip("[]()")) if p]
+        return [_read_text(items[min(i, len(items) - 1)], p) for i, p in enumerate(parts)]
+    if tp is str:
+        return t
+    return _literal(t)
+
+
+def parse_value(tp, text: str, path: str = "value"):
+    """A command-line value for a setting of type tp, checked like a configuration file's
+    (errors name `path`): numbers, true/false, none, and tuples of integers written
+    128x128x128 (or 128,128 inside a TOML-like [..]; an empty tuple: none)."""
+    return _convert(tp, _read_text(tp, text), path)
+
+
+def set_dotted(obj, name: str, text: str):
+    """obj with the dotted setting `name` set from its command-line text (validated)."""
+    value = parse_value(field_type(obj, name), text, name)
+    return _replace_dotted(obj, name.split("."), value, "")
+
+
+def _replace_dotted(obj, parts: list[str], value, prefix: str):
+    head, *rest = parts
+    if rest:
+        value = _replace_dotted(getattr(obj, head), rest, value, f"{prefix}{head}.")
+    try:
+        return dataclasses.replace(obj, **{head: value})
+    except ConfigError:
+        raise
+    except (ValueError, TypeError) as err:  # named like from_dict's
+        raise ConfigError(f"{prefix.rstrip('.') or type(obj).__name__}: {err}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# TOML
 
 
 def _toml_value(v: Any) -> str:

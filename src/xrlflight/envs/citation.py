@@ -10,6 +10,7 @@ configuration and everything a person reads are in degrees and absolute values.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass, field
 
 import jax
@@ -17,13 +18,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from xrlflight.envs import citation_model as model
-from xrlflight.envs.core import FunctionalEnv
+from xrlflight.envs.core import EnvEntry, FunctionalEnv
 from xrlflight.envs.references import ReferenceProfile, resolve_profiles
+from xrlflight.envs.spec import EnvSpec, Limit, RewardType, Series
 
 REWARD_NAMES = ("theta tracking", "load factor", "altitude")
 REWARD_KEYS = ("theta", "n", "h")
 ACTION_DELTAS_DEG = (-0.1, 0.0, 0.1)
 ACTION_NAMES = ("-0.1 deg", "0 deg", "+0.1 deg")
+# Okabe-Ito colours (colour-blind safe), one per reward type, used by every figure and the viewer.
+REWARD_COLOURS = ("#0072B2", "#E69F00", "#009E73")
 OBS_NAMES = ("theta_error", "q", "V", "alpha", "theta", "h", "n", "delta_e")
 
 
@@ -79,7 +83,12 @@ class RewardConfig:
 
 @dataclass(frozen=True)
 class CitationConfig:
-    """Everything that defines the pitch task, in the units a person reads."""
+    """Everything that defines the pitch task, in the units a person reads.
+
+    `reference` names the reference profiles flown: "training" (the two training tasks, one
+    drawn per episode), "scenario-1", "scenario-2", or a profile file; code may also pass a
+    ReferenceProfile or a list of names and profiles.
+    """
 
     dt_s: float = 0.05  # agent step (20 Hz)
     substeps: int = 5  # RK4 substeps per agent step (100 Hz)
@@ -90,6 +99,7 @@ class CitationConfig:
     elevator_limits_deg: tuple[float, float] = (-15.0, 15.0)
     obs_bounds: ObservationBounds = field(default_factory=ObservationBounds)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    reference: str = "training"
 
     @property
     def max_steps(self) -> int:
@@ -97,6 +107,35 @@ class CitationConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class RewardParams:
+    """RewardConfig in core units (rad, g, m) as arrays, for the compiled reward."""
+
+    theta_clip_rad: jax.Array
+    n_min_g: jax.Array
+    n_max_g: jax.Array
+    n_penalty: jax.Array
+    h_limit_m: jax.Array
+    h_penalty: jax.Array
+    h_break_m: jax.Array
+    magnification: jax.Array
+
+    @classmethod
+    def from_config(cls, r: RewardConfig, dtype=None) -> RewardParams:
+        f = lambda a: jnp.asarray(a, dtype=dtype or jnp.result_type(float))  # noqa: E731
+        return cls(
+            theta_clip_rad=f(np.deg2rad(r.theta_clip_deg)),
+            n_min_g=f(r.n_min_g),
+            n_max_g=f(r.n_max_g),
+            n_penalty=f(r.n_penalty),
+            h_limit_m=f(r.h_limit_m),
+            h_penalty=f(r.h_penalty),
+            h_break_m=f(r.h_break_m),
+            magnification=f(r.magnification),
+        )
 
 
 @jax.tree_util.register_dataclass
@@ -116,7 +155,7 @@ class CitationParams:
     obs_scale: jax.Array  # [8]: obs = clip(dev * obs_scale + obs_offset, -1, 1), dev from trim
     obs_offset: jax.Array  # [8]
     theta_ref_rad: jax.Array  # [num_profiles, max_steps + 1], relative to trim pitch
-    reward_consts: jax.Array  # [8]: RewardConfig fields in core units
+    reward: RewardParams
     max_steps: int = field(metadata=dict(static=True))
     dt_s: float = field(metadata=dict(static=True))
 
@@ -132,12 +171,12 @@ class CitationState:
 
 def make_params(
     config: CitationConfig | None = None,
-    reference: str | ReferenceProfile | list = "training",
+    reference: str | ReferenceProfile | list | None = None,
 ) -> CitationParams:
-    """Build the core's parameters from a configuration and a reference argument."""
+    """Build the core's parameters from a configuration (and a reference other than its own)."""
     config = config or CitationConfig()
     _check_config(config)
-    profiles = resolve_profiles(reference)
+    profiles = resolve_profiles(config.reference if reference is None else reference)
     n = config.max_steps
     refs = np.stack([np.deg2rad(p.sample(config.dt_s, n)) for p in profiles])
     phi, gam = model.discretise(config.dt_s, config.substeps)
@@ -159,19 +198,6 @@ def make_params(
     )
     obs_scale = 2.0 / (high - low)
     obs_offset = (trim_obs - low) * obs_scale - 1.0
-    r = config.reward
-    consts = np.array(
-        [
-            np.deg2rad(r.theta_clip_deg),
-            r.n_min_g,
-            r.n_max_g,
-            r.n_penalty,
-            r.h_limit_m,
-            r.h_penalty,
-            r.h_break_m,
-            r.magnification,
-        ]
-    )
     f = lambda a: jnp.asarray(a, dtype=jnp.result_type(float))  # noqa: E731 float32 unless x64
     return CitationParams(
         phi=f(phi),
@@ -186,7 +212,7 @@ def make_params(
         obs_scale=f(obs_scale),
         obs_offset=f(obs_offset),
         theta_ref_rad=f(refs),
-        reward_consts=f(consts),
+        reward=RewardParams.from_config(config.reward),
         max_steps=n,
         dt_s=float(config.dt_s),
     )
@@ -217,14 +243,13 @@ def outputs(x: jax.Array, delta_e_rad: jax.Array, params: CitationParams) -> jax
     return params.y_trim + params.c @ x + params.d * delta_e_rad
 
 
-def reward_vector(theta_error_rad, n_g, h_m, reward_consts) -> jax.Array:
+def reward_vector(theta_error_rad, n_g, h_m, p: RewardParams) -> jax.Array:
     """[r_theta, r_n, r_h] of SPEC section 2, on absolute n (g) and h (m); x10 at h >= h_break."""
-    clip_rad, n_min, n_max, n_pen, h_lim, h_pen, h_break, mag = (reward_consts[i] for i in range(8))
-    r_theta = jnp.clip(-jnp.abs(theta_error_rad / clip_rad), -1.0, 0.0)
-    r_n = jnp.where((n_g >= n_min) & (n_g <= n_max), 0.0, n_pen)
-    r_h = jnp.where(h_m >= h_lim, 0.0, h_pen)
+    r_theta = jnp.clip(-jnp.abs(theta_error_rad / p.theta_clip_rad), -1.0, 0.0)
+    r_n = jnp.where((n_g >= p.n_min_g) & (n_g <= p.n_max_g), 0.0, p.n_penalty)
+    r_h = jnp.where(h_m >= p.h_limit_m, 0.0, p.h_penalty)
     r = jnp.stack(jnp.broadcast_arrays(r_theta, r_n, r_h), axis=-1)
-    scale = jnp.where(h_m >= h_break, mag, 1.0)
+    scale = jnp.where(h_m >= p.h_break_m, p.magnification, 1.0)
     return (r * scale[..., None]).astype(jnp.result_type(float))
 
 
@@ -309,7 +334,7 @@ def step(key: jax.Array, state: CitationState, action: jax.Array, params: Citati
     new = CitationState(x=x, delta_e_rad=delta_e, step=state.step + 1, profile=state.profile)
     y = outputs(x, delta_e, params)
     theta_error = theta_ref_at(new, params) - y[model.YTHETA]
-    reward = reward_vector(theta_error, y[model.YN], y[model.YH], params.reward_consts)
+    reward = reward_vector(theta_error, y[model.YN], y[model.YH], params.reward)
     truncated = new.step >= params.max_steps
     return new, observe(new, params), reward, jnp.zeros((), bool), truncated
 
@@ -318,19 +343,81 @@ batched_step = jax.vmap(step, in_axes=(0, 0, 0, None))
 batched_reset = jax.vmap(reset, in_axes=(0, None))
 
 
-def make_citation_env(
-    config: CitationConfig | None = None, reference: str | ReferenceProfile | list = "training"
-) -> FunctionalEnv:
-    """The pitch task as a FunctionalEnv bundle for the compiled trainer."""
+def action_names(config: CitationConfig) -> tuple[str, ...]:
+    """"-0.1 deg", "0 deg", "+0.1 deg" for the thesis increments."""
+    return tuple(f"{d:+g} deg" if d else "0 deg" for d in config.action_deltas_deg)
+
+
+def make_spec(config: CitationConfig | None = None) -> EnvSpec:
+    """The pitch task's spec; the reward ranges follow from its RewardConfig."""
     config = config or CitationConfig()
-    params = make_params(config, reference)
+    r = config.reward
+    mag = max(r.magnification, 1.0)  # the worst step pays the magnified penalty
+    theta, load, alt = REWARD_NAMES
+    return EnvSpec(
+        name="citation",
+        title="pitch tracking on the Cessna Citation 500 (linear longitudinal model)",
+        action_names=action_names(config),
+        action_values=tuple(float(d) for d in config.action_deltas_deg),
+        action_unit="deg",
+        obs_names=OBS_NAMES,
+        reward_types=(
+            RewardType(theta, REWARD_COLOURS[0], -mag, 0.0,
+                       "pitch tracking: -|theta error| / 30 deg, clipped to [-1, 0]"),
+            RewardType(load, REWARD_COLOURS[1], mag * min(r.n_penalty, 0.0), 0.0,
+                       f"passenger comfort: {r.n_penalty:g} outside [{r.n_min_g:g}, "
+                       f"{r.n_max_g:g}] g"),
+            RewardType(alt, REWARD_COLOURS[2], mag * min(r.h_penalty, 0.0), 0.0,
+                       f"altitude safety: {r.h_penalty:g} below {r.h_limit_m:g} m"),
+        ),
+        max_steps=config.max_steps,
+        fixed_length=True,
+        dt_s=float(config.dt_s),
+        series=(
+            Series("theta_deg", "pitch angle θ", "deg"),
+            Series("theta_ref_deg", "pitch reference θ_ref", "deg", theta),
+            Series("q_deg_s", "pitch rate q", "deg/s"),
+            Series("n_g", "load factor n", "g"),
+            Series("h_m", "altitude h", "m"),
+            Series("delta_e_deg", "elevator δe", "deg"),
+            Series("gamma_deg", "flight-path angle γ", "deg"),
+        ),
+        limits=(
+            Limit("n_min_g", "n_g", r.n_min_g, "load-factor band", load),
+            Limit("n_max_g", "n_g", r.n_max_g, "load-factor band", load),
+            Limit("h_limit_m", "h_m", r.h_limit_m, "altitude floor", alt),
+            Limit("h_break_m", "h_m", r.h_break_m, f"rewards x{r.magnification:g} at or above",
+                  alt),
+        ),
+        state_keys=(
+            "theta_deg", "theta_ref_deg", "q_deg_s", "n_g", "h_m", "delta_e_deg", "gamma_deg",
+            "alpha_deg", "V_m_s",
+        ),
+        references=True,
+    )
+
+
+def make_citation_env(
+    config: CitationConfig | None = None, reference: str | ReferenceProfile | list | None = None
+) -> FunctionalEnv:
+    """The pitch task as a FunctionalEnv bundle (reference: default the config's own)."""
+    config = config or CitationConfig()
+    if reference is not None:
+        config = dataclasses.replace(config, reference=reference)
     return FunctionalEnv(
-        name="citation-pitch",
+        spec=make_spec(config),
         reset=reset,
         step=step,
-        params=params,
-        obs_dim=len(OBS_NAMES),
-        num_actions=len(config.action_deltas_deg),
-        reward_names=REWARD_NAMES,
-        max_steps=config.max_steps,
+        physical=physical,
+        params=make_params(config),
+        config=config,
     )
+
+
+ENTRY = EnvEntry(
+    name="citation",
+    config_cls=CitationConfig,
+    make=make_citation_env,
+    spec=make_spec,
+    reference_field="reference",
+)

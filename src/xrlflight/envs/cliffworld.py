@@ -28,7 +28,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from xrlflight.envs.core import FunctionalEnv
+from xrlflight.envs.core import EnvEntry, FunctionalEnv
+from xrlflight.envs.spec import EnvSpec, RewardType
 
 NUM_ROWS = 4
 NUM_COLS = 5
@@ -160,13 +161,72 @@ def step(
     return new_state, observe(new_state, params), reward, terminated, truncated
 
 
-def make_cliffworld(max_steps: int = MAX_STEPS) -> FunctionalEnv:
-    """CliffWorld as a FunctionalEnv bundle (obs_dim 20, 4 actions, 6 reward types)."""
-    return FunctionalEnv(
-        name="cliffworld", reset=reset, step=step, params=make_params(max_steps),
-        obs_dim=NUM_CELLS, num_actions=len(ACTION_NAMES), reward_names=REWARD_NAMES,
-        max_steps=int(max_steps),
+# One colour per reward type (Okabe-Ito, colour-blind safe).
+REWARD_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00")
+_REWARD_DESCRIPTIONS = {
+    "cliff": "-10 for falling off the cliff",
+    "coin": "+4 for the coin",
+    "gold": "+10 for the gold (on a cliff cell)",
+    "monster": "-20 for the monster",
+    "time": "-2 for every step into a white cell",
+    "treasure": "+15 for the treasure",
+}
+
+
+@dataclass(frozen=True)
+class CliffWorldConfig:
+    """The CliffWorld task: the thesis layout with an episode time limit (steps)."""
+
+    max_steps: int = MAX_STEPS
+
+    def __post_init__(self):
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be at least 1, got {self.max_steps}")
+
+
+def physical(state: CliffWorldState, params: CliffWorldParams) -> dict[str, jax.Array]:
+    """The readout: the agent's cell and the steps taken."""
+    del params
+    return {"row": state.row, "col": state.col, "t_steps": state.t}
+
+
+def make_spec(config: CliffWorldConfig | None = None) -> EnvSpec:
+    config = config or CliffWorldConfig()
+    rewards, _ = layout_arrays()
+    flat = rewards.reshape(-1, len(REWARD_NAMES))
+    low, high = np.minimum(flat.min(axis=0), 0.0), np.maximum(flat.max(axis=0), 0.0)
+    return EnvSpec(
+        name="cliffworld",
+        title="CliffWorld (thesis 3.2): a 4 x 5 grid with six reward types",
+        action_names=ACTION_NAMES,
+        obs_names=tuple(f"cell_{r}_{c}" for r in range(NUM_ROWS) for c in range(NUM_COLS)),
+        reward_types=tuple(
+            RewardType(n, REWARD_COLOURS[i], float(low[i]), float(high[i]),
+                       _REWARD_DESCRIPTIONS[n])
+            for i, n in enumerate(REWARD_NAMES)
+        ),
+        max_steps=config.max_steps,
+        fixed_length=False,
+        state_keys=("row", "col", "t_steps"),
     )
+
+
+def make_cliffworld(config: CliffWorldConfig | int | None = None) -> FunctionalEnv:
+    """CliffWorld as a FunctionalEnv bundle (obs_dim 20, 4 actions, 6 reward types)."""
+    if config is None or isinstance(config, int):
+        config = CliffWorldConfig() if config is None else CliffWorldConfig(max_steps=config)
+    return FunctionalEnv(
+        spec=make_spec(config),
+        reset=reset,
+        step=step,
+        physical=physical,
+        params=make_params(config.max_steps),
+        config=config,
+    )
+
+
+ENTRY = EnvEntry(name="cliffworld", config_cls=CliffWorldConfig, make=make_cliffworld,
+                 spec=make_spec)
 
 
 batched_reset = jax.vmap(reset, in_axes=(0, None))

@@ -1,14 +1,16 @@
-"""The functional environment interface every compiled training loop flies on.
+"""The functional environment interface every compiled loop flies on.
 
 An environment is a bundle of pure functions over frozen, pytree-registered dataclasses, in
 the manner of Gymnax:
 
     state, obs = reset(key, params)
     state, obs, reward, terminated, truncated = step(key, state, action, params)
+    readout = physical(state, params)        # what a person reads, a dict of scalars
 
 `reward` is a float32 vector with one entry per reward type (the MO-Gymnasium convention).
 `terminated` marks a true end (no bootstrap); `truncated` marks a time limit (bootstrap).
-Neither function resets automatically: the training loop decides what happens at an end.
+Neither function resets automatically: the caller decides what happens at an end. What the
+environment is (actions, reward types, limits, length) is its `spec`, read by every caller.
 """
 
 from __future__ import annotations
@@ -19,36 +21,86 @@ from typing import Any
 
 import jax
 
+from xrlflight.envs.spec import EnvSpec
+
 ResetFn = Callable[[jax.Array, Any], tuple[Any, jax.Array]]
 StepFn = Callable[
     [jax.Array, Any, jax.Array, Any], tuple[Any, jax.Array, jax.Array, jax.Array, jax.Array]
 ]
+PhysicalFn = Callable[[Any, Any], dict[str, jax.Array]]
 
 
 @dataclass(frozen=True)
 class FunctionalEnv:
-    """A functional environment: its pure reset/step, its parameters and its shape.
+    """A functional environment: its spec, its pure functions and its parameters.
 
     Attributes:
-        name: a short identifier, e.g. "citation-pitch".
+        spec: what the environment is (`xrlflight.envs.spec.EnvSpec`).
         reset: `reset(key, params) -> (state, obs)`.
         step: `step(key, state, action, params) -> (state, obs, reward[C], terminated, truncated)`.
-        params: the environment parameters passed to reset and step (a pytree).
-        obs_dim: length of the (flat, float32) observation vector.
-        num_actions: number of discrete actions.
-        reward_names: one display name per reward type, in reward-vector order.
-        max_steps: the episode time limit in agent steps.
+        physical: `physical(state, params) -> {name: scalar}`, the readout a person reads.
+        params: the environment parameters passed to the functions (a pytree).
+        config: the configuration the environment was made from.
     """
 
-    name: str
+    spec: EnvSpec
     reset: ResetFn
     step: StepFn
+    physical: PhysicalFn
     params: Any
-    obs_dim: int
-    num_actions: int
-    reward_names: tuple[str, ...]
-    max_steps: int
+    config: Any = None
+
+    @property
+    def static(self) -> tuple:
+        """The hashable part (spec and functions): a static argument of a compiled function,
+        with `params` traced, so that one compilation serves every parameter set."""
+        return (self.spec, self.reset, self.step, self.physical)
+
+    @classmethod
+    def from_static(cls, static: tuple, params) -> FunctionalEnv:
+        """Rebuild an environment inside a compiled function from `static` and `params`."""
+        return cls(*static, params=params)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def obs_dim(self) -> int:
+        return self.spec.obs_dim
+
+    @property
+    def num_actions(self) -> int:
+        return self.spec.num_actions
+
+    @property
+    def reward_names(self) -> tuple[str, ...]:
+        return self.spec.reward_names
 
     @property
     def num_rewards(self) -> int:
-        return len(self.reward_names)
+        return self.spec.num_rewards
+
+    @property
+    def max_steps(self) -> int:
+        return self.spec.max_steps
+
+
+@dataclass(frozen=True)
+class EnvEntry:
+    """How to build one environment.
+
+    Attributes:
+        name: the registry name, e.g. "citation" (what `TrainConfig.env` holds).
+        config_cls: the environment's configuration dataclass (defaults: the thesis task).
+        make: `make(config) -> FunctionalEnv`.
+        spec: `spec(config) -> EnvSpec`, cheap and free of file reads.
+        reference_field: the config field that names the reference profiles to fly, for
+            environments whose spec says `references=True`; None otherwise.
+    """
+
+    name: str
+    config_cls: type
+    make: Callable[[Any], FunctionalEnv]
+    spec: Callable[[Any], EnvSpec]
+    reference_field: str | None = None

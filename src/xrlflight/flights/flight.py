@@ -1,21 +1,25 @@
-"""Fly a trained agent greedily through a reference profile and record everything.
+"""Fly a trained agent greedily and record everything: the record every consumer reads.
 
-The whole flight is one compiled `lax.scan` over the functional core. Decision k is taken at
+The whole flight is one compiled rollout (`xrlflight.agents.rollout`). Decision k is taken at
 t_k = k * dt_s in state s_k; `q[k]` are the decomposed Q-values there and `action[k]` the
-greedy choice. Physical quantities are absolute, in the units a person reads.
+greedy choice. The record keeps the environment state at every step (`states`) and the
+environment itself, so verification and explanations continue from any decision without
+rebuilding a state by hand. Physical quantities are the environment's readout, in the units a
+person reads.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import partial
+from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from xrlflight.agents import networks
-from xrlflight.envs import citation
+from xrlflight.agents import rollout
+from xrlflight.envs import registry
+from xrlflight.envs.core import FunctionalEnv
 from xrlflight.envs.references import ReferenceProfile, resolve_profiles
 from xrlflight.runs.agent_file import TrainedAgent
 
@@ -25,19 +29,24 @@ class Flight:
     """A recorded greedy flight of n decisions (n + 1 states)."""
 
     reference: str
-    t_s: np.ndarray  # [n + 1]
-    obs: np.ndarray  # [n + 1, 8]
+    t_s: np.ndarray  # [n + 1] (steps for an environment without time)
+    obs: np.ndarray  # [n + 1, obs_dim]
     q: np.ndarray  # [n + 1, actions, C] decomposed Q at each state
     action: np.ndarray  # [n] greedy action index taken at t_k
-    reward: np.ndarray  # [n, 3] reward vector of step k (on the state reached)
-    physical: dict[str, np.ndarray]  # each [n + 1], absolute
-    x: np.ndarray  # [n + 1, 6] model state (deviation from trim), for verification
-    delta_e_rad: np.ndarray  # [n + 1] elevator deviation from trim
+    reward: np.ndarray  # [n, C] reward vector of step k (on the state reached)
+    physical: dict[str, np.ndarray]  # each [n + 1], the environment's readout
+    states: Any  # the environment state pytree, leaves [n + 1, ...]
+    env: FunctionalEnv  # the environment flown (its spec, functions and parameters)
     dt_s: float
+    terminated: bool = False  # ended in a terminal state (else at the time limit)
 
     @property
     def n_steps(self) -> int:
         return int(self.action.shape[0])
+
+    def state_at(self, k: int):
+        """The environment state before decision k."""
+        return jax.tree_util.tree_map(lambda a: a[k], self.states)
 
     def step_at(self, t_s: float) -> int:
         """The decision index nearest to time t_s; errors outside the flight."""
@@ -50,57 +59,64 @@ class Flight:
         return k
 
 
-@partial(jax.jit, static_argnames=())
-def _fly(params, env_params: citation.CitationParams):
-    state, obs = citation.reset_to_profile(0, env_params)
-
-    def body(carry, _):
-        state, obs = carry
-        q = networks.q_values(params, obs)
-        action = jnp.argmax(q.sum(-1))
-        new, obs2, reward, _, _ = citation.step(None, state, action, env_params)
-        rec = (state, obs, q, action, reward)
-        return (new, obs2), rec
-
-    (last, last_obs), (states, obs_seq, q_seq, actions, rewards) = jax.lax.scan(
-        body, (state, obs), None, length=env_params.max_steps
+@partial(jax.jit, static_argnames=("static",))
+def _fly(params, key, env_params, static):
+    env = FunctionalEnv.from_static(static, env_params)
+    state, obs = env.reset(key, env.params)
+    add_axis = lambda x: jax.numpy.asarray(x)[None]  # noqa: E731
+    traj = rollout.rollout(
+        env, params, jax.tree_util.tree_map(add_axis, state), obs[None], env.max_steps
     )
-    q_last = networks.q_values(params, last_obs)
-    all_states = jax.tree_util.tree_map(
-        lambda a, b: jnp.concatenate([a, b[None]], axis=0), states, last
-    )
-    phys = jax.vmap(citation.physical, in_axes=(0, None))(all_states, env_params)
-    return (
-        all_states,
-        jnp.concatenate([obs_seq, last_obs[None]]),
-        jnp.concatenate([q_seq, q_last[None]]),
-        actions,
-        rewards,
-        phys,
-    )
+    traj = jax.tree_util.tree_map(lambda x: x[0], traj)
+    phys = jax.vmap(env.physical, in_axes=(0, None))(traj.states, env.params)
+    return traj, phys
 
 
-def fly(agent: TrainedAgent, reference: str | ReferenceProfile) -> Flight:
-    """Fly `agent` greedily through one reference profile (a name, a file, or a profile)."""
-    if agent.config.env != "citation":
-        raise ValueError(
-            f"fly() needs an aircraft agent; this one was trained on {agent.config.env}"
-        )
-    profiles = resolve_profiles(reference)
+def flight_env(agent: TrainedAgent, reference: str | ReferenceProfile | None = None):
+    """(environment, reference name): the agent's environment flying `reference`.
+
+    reference: for environments that fly reference profiles, one profile (a name, a file, or
+    a ReferenceProfile); None flies the agent's own configuration (which must name one).
+    """
+    spec = agent.spec
+    config = agent.config.env_config
+    if not spec.references:
+        if reference is not None:
+            raise ValueError(f"the {spec.name} environment flies no reference profiles")
+        return registry.make_env(agent.config.env, config), spec.name
+    field = registry.entry(agent.config.env).reference_field
+    chosen = getattr(config, field) if reference is None else reference
+    profiles = resolve_profiles(chosen)
     if len(profiles) != 1:
-        raise ValueError(f"fly one profile at a time; {reference!r} names {len(profiles)}")
-    env_params = citation.make_params(agent.config.citation, profiles[0])
-    states, obs, q, actions, rewards, phys = jax.device_get(_fly(agent.params, env_params))
-    dt = agent.config.citation.dt_s
+        raise ValueError(f"fly one profile at a time; {chosen!r} names {len(profiles)}")
+    config = registry.with_reference(agent.config.env, config, profiles[0])
+    return registry.make_env(agent.config.env, config), profiles[0].name
+
+
+def fly(
+    agent: TrainedAgent, reference: str | ReferenceProfile | None = None, *, seed: int = 0
+) -> Flight:
+    """Fly `agent` greedily through one episode (one reference profile where the environment
+    flies them; `seed` draws the start where the environment's reset is random)."""
+    env, name = flight_env(agent, reference)
+    traj, phys = jax.device_get(
+        _fly(agent.params, jax.random.PRNGKey(seed), env.params, env.static)
+    )
+    # A flight ends at its first termination or at the time limit.
+    n = int(np.asarray(traj.alive).sum())
+    traj = jax.tree_util.tree_map(lambda x: x[: n + 1], traj)
+    phys = {k: v[: n + 1] for k, v in phys.items()}
+    dt = env.spec.dt_s
     return Flight(
-        reference=profiles[0].name,
-        t_s=np.arange(env_params.max_steps + 1) * dt,
-        obs=np.asarray(obs),
-        q=np.asarray(q),
-        action=np.asarray(actions),
-        reward=np.asarray(rewards),
+        reference=name,
+        t_s=np.arange(n + 1) * (dt if dt is not None else 1.0),
+        obs=np.asarray(traj.obs),
+        q=np.asarray(traj.q),
+        action=np.asarray(traj.action[:n]),
+        reward=np.asarray(traj.reward[:n]),
+        terminated=bool(np.asarray(traj.terminated)[n - 1]),
         physical={k: np.asarray(v, dtype=float) for k, v in phys.items()},
-        x=np.asarray(states.x),
-        delta_e_rad=np.asarray(states.delta_e_rad),
-        dt_s=dt,
+        states=traj.states,
+        env=env,
+        dt_s=float(dt if dt is not None else 1.0),
     )

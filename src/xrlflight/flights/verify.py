@@ -20,55 +20,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from xrlflight.agents import networks
+from xrlflight.agents import rollout
 from xrlflight.envs.core import FunctionalEnv
 
 N_GROUPS = 8  # rollouts sorted by length into equal-size groups: one compiled shape
 
 
-@partial(jax.jit, static_argnames=("step_fn", "sum_rewards"))
-def _realised(
-    params, env_params, start_states, first_actions, gamma, horizon, *, step_fn, sum_rewards
-):
-    # The environment step is vmapped; the networks see the whole batch of rollouts at once
-    # (one [N, obs] matrix product per layer, not N small ones). The loop runs until every
-    # rollout has ended (or `horizon` steps), so a batch of short rollouts stops early.
-    batched_step = jax.vmap(step_fn, in_axes=(None, 0, 0, None))
-    n = first_actions.shape[0]
-    n_types = networks.q_values(params, jnp.zeros((1, params[0][0].shape[1]))).shape[-1]
-
-    def body(carry):
-        k, states, actions, alive, discount, total = carry
-        new, obs, reward, term, trunc = batched_step(None, states, actions, env_params)
-        if sum_rewards:
-            reward = jnp.sum(reward, axis=-1, keepdims=True)
-        q_next = networks.q_values(params, obs)  # [N, A, C]
-        greedy = jnp.argmax(q_next.sum(-1), axis=-1)
-        q_greedy = jnp.take_along_axis(q_next, greedy[:, None, None], axis=1)[:, 0]
-        bootstrap = jnp.where((trunc & ~term)[:, None], gamma * q_greedy, 0.0)
-        total = total + (alive * discount)[:, None] * (reward + bootstrap)
-        ended = (term | trunc).astype(total.dtype)
-        keep = alive > 0
-        states = jax.tree_util.tree_map(
-            lambda a, b: jnp.where(keep.reshape(keep.shape + (1,) * (a.ndim - 1)), a, b),
-            new,
-            states,
-        )
-        return k + 1, states, greedy, alive * (1.0 - ended), discount * gamma, total
-
-    def running(carry):
-        return (carry[0] < horizon) & jnp.any(carry[3] > 0)
-
-    init = (
-        jnp.zeros((), jnp.int32),
-        start_states,
-        first_actions,
-        jnp.ones(n),
-        jnp.ones(()),
-        jnp.zeros((n, n_types)),
+@partial(jax.jit, static_argnames=("static", "sum_rewards"))
+def _realised(params, env_params, start_states, first_actions, gamma, horizon, *, static,
+              sum_rewards):
+    env = FunctionalEnv.from_static(static, env_params)
+    return rollout.discounted_returns(
+        env, params, start_states, first_actions, gamma, horizon, sum_rewards=sum_rewards
     )
-    _, _, _, alive, _, total = jax.lax.while_loop(running, body, init)
-    return total, alive
 
 
 def realised_q(
@@ -94,13 +58,7 @@ def realised_q(
 
     def run(states, actions):
         total, alive = _realised(
-            params,
-            env.params,
-            states,
-            actions,
-            gamma,
-            horizon,
-            step_fn=env.step,
+            params, env.params, states, actions, gamma, horizon, static=env.static,
             sum_rewards=not decomposed,
         )
         _check_finished(alive)
@@ -140,29 +98,21 @@ class FlightVerification:
     q_names: tuple[str, ...]
 
 
-def verify_flight(agent, flight, reference) -> FlightVerification:
-    """Realised Q for every decision and action of a recorded aircraft flight.
+def verify_flight(agent, flight, _reference=None) -> FlightVerification:
+    """Realised Q for every decision and action of a recorded flight.
 
     At the greedy action the rollout is the recorded flight itself, so those values follow
     from the flight's rewards by the backward recursion Qreal(s_t, a*) = r_t + gamma
-    Qreal(s_t+1, a*), ending in the time-limit bootstrap; only the other actions are rolled out.
+    Qreal(s_t+1, a*), ending in the time-limit bootstrap; only the other actions are rolled out
+    (from the recorded environment states).
     """
-    from xrlflight.envs import citation
-    from xrlflight.envs.references import resolve_profiles
-
-    profile = resolve_profiles(reference)[0]
-    env = citation.make_citation_env(agent.config.citation, profile)
+    env = flight.env
     gamma = agent.config.agent.gamma
     n, n_act = flight.n_steps, env.num_actions
     greedy = np.asarray(flight.action)
     steps = np.repeat(np.arange(n), n_act - 1)
     actions = np.array([[a for a in range(n_act) if a != g] for g in greedy]).reshape(-1)
-    states = citation.CitationState(
-        x=jnp.asarray(flight.x[steps], jnp.float32),
-        delta_e_rad=jnp.asarray(flight.delta_e_rad[steps], jnp.float32),
-        step=jnp.asarray(steps, jnp.int32),
-        profile=jnp.zeros(steps.size, jnp.int32),
-    )
+    states = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[steps]), flight.states)
     others = realised_q(
         env,
         agent.params,
@@ -177,7 +127,8 @@ def verify_flight(agent, flight, reference) -> FlightVerification:
     real[steps, actions] = others
     rewards = flight.reward if agent.decomposed else flight.reward.sum(-1, keepdims=True)
     q_end = flight.q[n]
-    value = q_end[q_end.sum(-1).argmax()]  # bootstrap at the time limit
+    # the bootstrap at the time limit; nothing after a true termination
+    value = np.zeros(q_end.shape[-1]) if flight.terminated else q_end[q_end.sum(-1).argmax()]
     for t in range(n - 1, -1, -1):
         value = rewards[t] + gamma * value
         real[t, greedy[t]] = value

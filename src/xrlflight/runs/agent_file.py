@@ -1,4 +1,9 @@
-"""A trained agent as a small shippable file: parameters, configuration, names, metadata."""
+"""A trained agent as a small shippable file: parameters, configuration, names, metadata.
+
+Loading needs nothing but the file: the network shapes come from the stored arrays and the
+environment's spec from the stored configuration, so an agent trained on a reference file
+still loads once that file is gone.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +16,9 @@ import numpy as np
 
 from xrlflight.agents import drdqn, networks
 from xrlflight.common import config_io
+from xrlflight.envs.spec import EnvSpec
 from xrlflight.runs import checkpoint
-from xrlflight.runs.config import TrainConfig, make_env
+from xrlflight.runs.config import TrainConfig
 
 SHIPPED_AGENT = (
     Path(__file__).resolve().parents[1] / "data" / "agents" / "citation-drdqn" / "agent.npz"
@@ -37,6 +43,11 @@ class TrainedAgent:
         return drdqn.greedy_action(self.params, obs)
 
     @property
+    def spec(self) -> EnvSpec:
+        """The spec of the environment the agent was trained on."""
+        return self.config.spec
+
+    @property
     def decomposed(self) -> bool:
         return self.config.agent.decomposed
 
@@ -47,24 +58,15 @@ class TrainedAgent:
 
 
 def save_agent(path: str | Path, params, config: TrainConfig, meta: dict) -> Path:
-    env = make_env(config)
-    action_names = _action_names(config)
+    spec = config.spec
     full_meta = {
         "format": checkpoint.AGENT_FORMAT,
         "config": config_io.to_dict(config),
-        "reward_names": list(env.reward_names),
-        "action_names": list(action_names),
+        "reward_names": list(spec.reward_names),
+        "action_names": list(spec.action_names),
         **meta,
     }
     return checkpoint.save_npz(path, params, full_meta)
-
-
-def _action_names(config: TrainConfig) -> tuple[str, ...]:
-    if config.env == "citation":
-        return tuple(f"{d:+g} deg" if d else "0 deg" for d in config.citation.action_deltas_deg)
-    from xrlflight.envs.cliffworld import ACTION_NAMES
-
-    return tuple(ACTION_NAMES)
 
 
 def load_agent(path: str | Path | None = None) -> TrainedAgent:
@@ -75,20 +77,32 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
     arrays, meta = checkpoint.read_npz(path, checkpoint.AGENT_FORMAT)
     try:
         config = config_io.from_dict(TrainConfig, meta["config"])
-    except (KeyError, config_io.ConfigError) as err:
+        reward_names = tuple(meta["reward_names"])
+        action_names = tuple(meta["action_names"])
+    except (KeyError, TypeError, config_io.ConfigError) as err:
         raise checkpoint.CheckpointError(
             f"{path}: bad configuration in agent file: {err}"
         ) from None
-    env = make_env(config)
-    template = drdqn.init_params(
-        jax.random.PRNGKey(0), config.agent, env.obs_dim, env.num_actions, env.num_rewards
+    first = arrays.get(jax.tree_util.keystr((jax.tree_util.SequenceKey(0),) * 2))
+    if first is None or first.ndim != 3:
+        raise checkpoint.CheckpointError(f"{path}: no first-layer weights [C, obs, out] found")
+    template = jax.eval_shape(
+        lambda k: drdqn.init_params(
+            k, config.agent, int(first.shape[1]), len(action_names), len(reward_names)
+        ),
+        jax.random.PRNGKey(0),
     )
     params = checkpoint.restore_tree(arrays, template, path)
+    bad = [k for k, v in arrays.items() if v.dtype.kind == "f" and not np.isfinite(v).all()]
+    if bad:
+        raise checkpoint.CheckpointError(
+            f"{path}: corrupted agent file: non-finite weights in {', '.join(sorted(bad)[:3])}"
+        )
     return TrainedAgent(
         params=params,
         config=config,
-        reward_names=tuple(meta["reward_names"]),
-        action_names=tuple(meta["action_names"]),
+        reward_names=reward_names,
+        action_names=action_names,
         meta=meta,
         path=path,
     )

@@ -76,11 +76,11 @@ def restore_tree(arrays: dict[str, np.ndarray], template, path: str | Path = "")
                 f"{path}: missing entry {key} (a file from another configuration?)"
             )
         arr = arrays[key]
-        want = np.asarray(leaf)
-        if arr.shape != want.shape or arr.dtype != want.dtype:
+        want_shape, want_dtype = tuple(np.shape(leaf)), np.dtype(leaf.dtype)
+        if arr.shape != want_shape or arr.dtype != want_dtype:
             raise CheckpointError(
                 f"{path}: entry {key} has shape {arr.shape} {arr.dtype}, expected "
-                f"{want.shape} {want.dtype} (a file from another configuration?)"
+                f"{want_shape} {want_dtype} (a file from another configuration?)"
             )
         out.append(arr)
     extra = set(arrays) - {jax.tree_util.keystr(p) for p, _ in leaves}

@@ -4,32 +4,50 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 from xrlflight.agents.drdqn import AgentConfig
-from xrlflight.common.config_io import ConfigError
-from xrlflight.envs.citation import CitationConfig
+from xrlflight.common.config_io import ConfigError, from_dict
+from xrlflight.envs import registry
+from xrlflight.envs.cliffworld import CliffWorldConfig
 from xrlflight.envs.core import FunctionalEnv
-
-ENVS = ("citation", "cliffworld")
+from xrlflight.envs.spec import EnvSpec
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """A whole training run. Written beside its results as config.toml."""
+    """A whole training run. Written beside its results as config.toml.
 
-    env: str = "citation"  # citation | cliffworld
-    reference: str = "training"  # citation only: scenario-1 | scenario-2 | training | a file
+    `env` is a registry name (`xrlflight.envs.registry.names()`); `env_config` is that
+    environment's own configuration dataclass (None: its defaults; in a file, its table of
+    settings, checked against that class).
+    """
+
+    env: str = "citation"
+    env_config: Any = None
     episodes: int = 7000
     seed: int = 0
     agent: AgentConfig = field(default_factory=AgentConfig)
-    citation: CitationConfig = field(default_factory=CitationConfig)
     chunk_episodes: int = 10  # episodes per compiled call (progress/log granularity)
     checkpoint_every_episodes: int = 250  # rounded up to a multiple of chunk_episodes
     moving_average_episodes: int = 100  # window of the logged moving average
 
     def __post_init__(self):
-        if self.env not in ENVS:
-            raise ConfigError(f"env must be one of {', '.join(ENVS)}, got {self.env!r}")
+        try:
+            entry = registry.entry(self.env)
+        except ValueError as err:
+            raise ConfigError(f"env: {err}") from None
+        ec = self.env_config
+        if ec is None:
+            ec = entry.config_cls()
+        elif isinstance(ec, dict):
+            ec = from_dict(entry.config_cls, ec, prefix="env_config.")
+        elif not isinstance(ec, entry.config_cls):
+            raise ConfigError(
+                f"env_config: environment {self.env!r} takes a {entry.config_cls.__name__}, "
+                f"got {type(ec).__name__}"
+            )
+        object.__setattr__(self, "env_config", ec)
         for name in (
             "episodes",
             "chunk_episodes",
@@ -39,23 +57,41 @@ class TrainConfig:
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
 
+    @classmethod
+    def migrate_config_dict(cls, data: dict) -> dict:
+        """Configurations of version 0.1 kept the environment's settings under its name
+        (`[citation]`) and the reference at the top level; read them as `env_config`."""
+        env = data.get("env", "citation")
+        if "env_config" in data or not ({"reference", env} & set(data)):
+            return data
+        data = dict(data)
+        env_config = dict(data.pop(env, None) or {})
+        reference = data.pop("reference", None)
+        field_name = registry.entry(env).reference_field if env in registry.names() else None
+        if reference is not None and field_name is not None:
+            env_config.setdefault(field_name, reference)
+        # Other environments' tables (every 0.1 file had [citation]) described nothing.
+        for other in registry.names():
+            data.pop(other, None)
+        data["env_config"] = env_config
+        return data
+
     @property
     def checkpoint_every(self) -> int:
         c = self.chunk_episodes
         return max(c, -(-self.checkpoint_every_episodes // c) * c)
+
+    @property
+    def spec(self) -> EnvSpec:
+        """The spec of the environment this run trains on (no files read)."""
+        return registry.env_spec(self.env, self.env_config)
 
     def replace(self, **changes) -> TrainConfig:
         return dataclasses.replace(self, **changes)
 
 
 def make_env(cfg: TrainConfig) -> FunctionalEnv:
-    if cfg.env == "citation":
-        from xrlflight.envs.citation import make_citation_env
-
-        return make_citation_env(cfg.citation, cfg.reference)
-    from xrlflight.envs.cliffworld import make_cliffworld
-
-    return make_cliffworld()
+    return registry.make_env(cfg.env, cfg.env_config)
 
 
 def _cliffworld(method: str) -> TrainConfig:
@@ -76,6 +112,7 @@ def _cliffworld(method: str) -> TrainConfig:
     )
     return TrainConfig(
         env="cliffworld",
+        env_config=CliffWorldConfig(),
         episodes=2000,
         agent=agent,
         chunk_episodes=25,

@@ -1,61 +1,33 @@
-"""A training run on disk: configuration, metrics log, checkpoints, resume, export, figure.
+"""The one host driver: K seeds of one configuration trained side by side, each in its folder.
 
-Layout of a run folder:
-    config.toml        the TrainConfig (the run's single source of settings)
-    metrics.csv        one row per episode (plain CSV: pandas.read_csv works)
-    checkpoint.npz     the full training state at the last checkpoint (resume from here)
-    agent.npz          the exported agent (parameters + configuration + metadata)
-    learning_curve.png total reward per episode and its moving average
-    run.json           version, seed, episodes, steps, wall time, steps per second
+`train_group(folders)` runs the compiled trainer (`xrlflight.agents.trainer`, K = number of
+folders) chunk by chunk; between chunks it appends each seed's metrics rows, checkpoints on
+schedule, shows progress and calls `on_chunk` (how the CliffWorld study evaluates). `train_run`
+is the `xrlflight train` run: one folder, with the checks for a new run or a resume; the study
+runner's vectorised groups call `train_group` with several. The folder layout is in
+`xrlflight.runs.run_folder`.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
-import re
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 
 import jax
 import numpy as np
 
-from xrlflight import __version__
 from xrlflight.agents import trainer as trainer_mod
 from xrlflight.common import config_io
-from xrlflight.common.files import write_text_atomic
-from xrlflight.runs import checkpoint
-from xrlflight.runs.agent_file import save_agent
 from xrlflight.runs.config import TrainConfig, make_env
-
-CONFIG_FILE = "config.toml"
-METRICS_FILE = "metrics.csv"
-CHECKPOINT_FILE = "checkpoint.npz"
-AGENT_FILE = "agent.npz"
-RUN_FILE = "run.json"
+from xrlflight.runs.run_folder import CONFIG_FILE, RunFolder
 
 
 class RunExistsError(FileExistsError):
     pass
-
-
-def slug(name: str) -> str:
-    return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
-
-
-def metric_columns(reward_names, q_names) -> list[str]:
-    cols = ["episode", "env_steps"]
-    cols += [f"return_{slug(n)}" for n in reward_names]
-    cols += ["return_total", "return_total_ma"]
-    cols += [f"loss_{slug(n)}" for n in q_names]
-    cols += ["epsilon", "updates", "wall_time_s"]
-    return cols
 
 
 @dataclass
@@ -68,13 +40,127 @@ class RunResult:
     final_moving_average: float
 
 
-def _q_names(cfg: TrainConfig, reward_names) -> tuple[str, ...]:
-    return tuple(reward_names) if cfg.agent.decomposed else ("total",)
-
-
-def _effective_chunk(cfg: TrainConfig) -> int:
+def effective_chunk(cfg: TrainConfig) -> int:
     # Chunks must tile the run exactly, so that a resumed run replays the same computation.
     return math.gcd(cfg.episodes, cfg.chunk_episodes, cfg.checkpoint_every)
+
+
+def make_group_trainer(cfg: TrainConfig, num_seeds: int = 1) -> trainer_mod.Trainer:
+    return trainer_mod.make_trainer(
+        make_env(cfg), cfg.agent, chunk_episodes=effective_chunk(cfg), num_seeds=num_seeds
+    )
+
+
+def checkpoint_template(cfg: TrainConfig):
+    """The shape of one seed's training state (for reading its checkpoint)."""
+    tr = make_group_trainer(cfg)
+    return jax.eval_shape(tr.init, jax.random.PRNGKey(0))
+
+
+def _rows(m: dict, j: int, first_episode: int, steps_before: int, totals: list, window: int,
+          wall_s: float) -> list[list]:
+    """Seed j's metrics rows of one chunk (m: metrics with a leading seed axis)."""
+    steps_after = steps_before + np.cumsum(np.asarray(m["length"][j]))
+    rows = []
+    for i in range(len(steps_after)):
+        ret = np.asarray(m["return"][j, i], float)
+        totals.append(float(ret.sum()))
+        rows.append(
+            [
+                first_episode + i + 1,
+                int(steps_after[i]),
+                *ret.tolist(),
+                float(ret.sum()),
+                float(np.mean(totals[-window:])),
+                *np.asarray(m["loss"][j, i], float).tolist(),
+                float(m["epsilon"][j, i]),
+                int(m["updates"][j, i]),
+                round(wall_s, 3),
+            ]
+        )
+    return rows
+
+
+def train_group(
+    folders: Sequence[RunFolder],
+    *,
+    progress: bool = False,
+    stop_after_episodes: int | None = None,
+    on_chunk: Callable[[object, int], None] | None = None,
+    extra_meta: dict | None = None,
+    log: Callable[[str], None] = lambda s: None,
+) -> list[dict]:
+    """Train seeds that share a configuration but for the seed, from one episode.
+
+    Every folder must be prepared (`start_new` or `load`) and stand at the same episode.
+    on_chunk(carry, episodes_done) runs after every chunk (carry: the seeds' state, with a
+    leading seed axis when there are several). Returns each seed's run.json data.
+    stop_after_episodes simulates an interruption (KeyboardInterrupt) for tests.
+    """
+    k = len(folders)
+    base = folders[0].cfg
+    for f in folders[1:]:
+        if f.cfg.replace(seed=0) != base.replace(seed=0):
+            raise ValueError("seeds trained together must share their configuration but the seed")
+    done = folders[0].episode
+    if any(f.episode != done for f in folders):
+        raise ValueError("seeds trained together must stand at the same episode")
+    tr = make_group_trainer(base, k)
+    seeds = [f.cfg.seed for f in folders]
+    carry = tr.init(jax.random.PRNGKey(seeds[0]) if k == 1 else trainer_mod.seed_keys(seeds))
+    if any(f.carry is not None for f in folders):
+        if k == 1:
+            carry = folders[0].carry
+        else:
+            fresh = trainer_mod.unstack(carry, k)
+            carry = trainer_mod.stack(
+                [f.carry if f.carry is not None else s for f, s in zip(folders, fresh, strict=True)]
+            )
+    for f in folders:
+        f.carry = None  # the group's carry holds it now
+    one = (lambda c, j: c) if k == 1 else trainer_mod.select
+    totals = [f.totals() for f in folders]
+    window = base.moving_average_episodes
+    bar = _progress(progress, base.episodes, done)
+    t_start = time.perf_counter()
+    steps_at_start = int(np.sum(np.asarray(carry.global_step)))
+    try:
+        while done < base.episodes:
+            steps_before = np.reshape(np.asarray(carry.global_step), (k,)).copy()
+            carry, m = tr.train_chunk(carry)
+            m = jax.device_get(m)
+            if k == 1:
+                m = {key: np.asarray(v)[None] for key, v in m.items()}
+            elapsed = time.perf_counter() - t_start
+            for j, f in enumerate(folders):
+                f.append(
+                    _rows(m, j, done, int(steps_before[j]), totals[j], window,
+                          f.wall_before_s + elapsed)
+                )
+            done += tr.chunk_episodes
+            if bar is not None:
+                steps = int(np.sum(np.asarray(carry.global_step))) - steps_at_start
+                avg = np.mean([np.mean(t[-window:]) for t in totals])
+                bar.set_postfix_str(f"{steps / max(elapsed, 1e-9):,.0f} steps/s, avg {avg:.1f}")
+                bar.update(tr.chunk_episodes)
+            if done % base.checkpoint_every == 0 or done >= base.episodes:
+                for j, f in enumerate(folders):
+                    f.save_checkpoint(one(carry, j), f.wall_before_s + elapsed)
+            if on_chunk is not None:
+                on_chunk(carry, done)
+            if stop_after_episodes is not None and stop_after_episodes <= done < base.episodes:
+                raise KeyboardInterrupt(f"stopped after {done} episodes")
+    finally:
+        if bar is not None:
+            bar.close()
+    elapsed = time.perf_counter() - t_start
+    extra = dict(extra_meta or {})
+    if k > 1:
+        extra |= {"group_size": k, "group_seeds": [f.cfg.seed for f in folders]}
+    return [
+        f.finish(one(carry, j), f.wall_before_s + elapsed, extra, log=log)
+        for j, f in enumerate(folders)
+    ]
 
 
 def train_run(
@@ -98,144 +184,32 @@ def train_run(
                 f"--resume uses the configuration saved in {out / CONFIG_FILE}; "
                 "the one given differs (drop it, or start a new run)"
             )
-        cfg = saved
+        folder = RunFolder(out, saved)
+        folder.load(checkpoint_template(saved))
+        if folder.carry is not None:
+            log(f"resuming {out} at episode {folder.episode} of {saved.episodes}")
+        else:
+            log(f"no checkpoint in {out} yet: starting from episode 0")
     else:
         cfg = cfg or TrainConfig()
-        if out.exists() and any(out.iterdir()):
-            if not overwrite:
-                raise RunExistsError(
-                    f"{out} already holds a run; use --resume to continue it or --overwrite "
-                    "to replace it"
-                )
-            for name in (
-                CONFIG_FILE,
-                METRICS_FILE,
-                CHECKPOINT_FILE,
-                AGENT_FILE,
-                RUN_FILE,
-                "learning_curve.png",
-            ):
-                (out / name).unlink(missing_ok=True)
-        out.mkdir(parents=True, exist_ok=True)
-        config_io.save(cfg, out / CONFIG_FILE)
-
-    env = make_env(cfg)
-    chunk = _effective_chunk(cfg)
-    trainer = trainer_mod.make_trainer(env, cfg.agent, chunk_episodes=chunk)
-    q_names = _q_names(cfg, env.reward_names)
-    columns = metric_columns(env.reward_names, q_names)
-
-    carry = trainer.init(jax.random.PRNGKey(cfg.seed))
-    wall_before = 0.0
-    rows: list[list] = []
-    if resume and (out / CHECKPOINT_FILE).is_file():
-        carry, meta = load_checkpoint(out / CHECKPOINT_FILE, carry)
-        wall_before = float(meta["wall_time_s"])
-        rows = _read_metrics(out / METRICS_FILE, columns, int(carry.episode))
-        log(f"resuming {out} at episode {int(carry.episode)} of {cfg.episodes}")
-    elif resume:
-        log(f"no checkpoint in {out} yet: starting from episode 0")
-    _write_metrics(out / METRICS_FILE, columns, rows)
-
-    done = int(carry.episode)
-    totals = [r[columns.index("return_total")] for r in rows]
-    bar = _progress(progress, cfg.episodes, done)
-    t_start = time.perf_counter()
-    steps_at_start = int(carry.global_step)
-    try:
-        while done < cfg.episodes:
-            steps_before = int(carry.global_step)
-            carry, m = trainer.train_chunk(carry)
-            m = jax.device_get(m)
-            steps_after_episode = steps_before + np.cumsum(np.asarray(m["length"]))
-            wall = wall_before + time.perf_counter() - t_start
-            new_rows = []
-            for i in range(chunk):
-                ep = done + i + 1
-                ret = np.asarray(m["return"][i], float)
-                totals.append(float(ret.sum()))
-                window = totals[-cfg.moving_average_episodes :]
-                new_rows.append(
-                    [
-                        ep,
-                        int(steps_after_episode[i]),
-                        *ret.tolist(),
-                        float(ret.sum()),
-                        float(np.mean(window)),
-                        *np.asarray(m["loss"][i], float).tolist(),
-                        float(m["epsilon"][i]),
-                        int(m["updates"][i]),
-                        round(wall, 3),
-                    ]
-                )
-            rows.extend(new_rows)
-            _append_metrics(out / METRICS_FILE, new_rows)
-            done = int(carry.episode)
-            elapsed = time.perf_counter() - t_start
-            sps = (int(carry.global_step) - steps_at_start) / max(elapsed, 1e-9)
-            if bar is not None:
-                bar.set_postfix_str(
-                    f"{sps:,.0f} steps/s, avg {np.mean(totals[-cfg.moving_average_episodes :]):.1f}"
-                )
-                bar.update(chunk)
-            if done % cfg.checkpoint_every == 0 or done >= cfg.episodes:
-                save_checkpoint(out / CHECKPOINT_FILE, carry, cfg, wall)
-            if (
-                stop_after_episodes is not None
-                and done >= stop_after_episodes
-                and done < cfg.episodes
-            ):
-                raise KeyboardInterrupt(f"stopped after {done} episodes")
-    finally:
-        if bar is not None:
-            bar.close()
-
-    wall = wall_before + time.perf_counter() - t_start
-    steps = int(carry.global_step)
-    meta = {
-        "version": __version__,
-        "seed": cfg.seed,
-        "episodes": done,
-        "env_steps": steps,
-        "training_time_s": round(wall, 2),
-        "created": datetime.now(UTC).isoformat(timespec="seconds"),
-        "method": cfg.agent.method,
-    }
-    save_agent(out / AGENT_FILE, carry.params, cfg, meta)
-    sps = steps / max(wall, 1e-9)
-    run_info = meta | {
-        "steps_per_s": round(sps, 1),
-        "final_moving_average": float(np.mean(totals[-cfg.moving_average_episodes :])),
-    }
-    write_text_atomic(out / RUN_FILE, json.dumps(run_info, indent=2) + "\n")
-    try:
-        from xrlflight.runs.figures import learning_curve
-
-        learning_curve(
-            out / METRICS_FILE,
-            out / "learning_curve.png",
-            title=f"{cfg.agent.method}, seed {cfg.seed}",
-        )
-    except Exception as err:  # a figure must never lose a finished run
-        log(f"warning: could not draw the learning curve: {err}")
-    return RunResult(out, done, steps, wall, sps, run_info["final_moving_average"])
-
-
-def save_checkpoint(path: Path, carry, cfg: TrainConfig, wall_time_s: float) -> Path:
-    meta = {
-        "format": checkpoint.CHECKPOINT_FORMAT,
-        "version": __version__,
-        "config": config_io.to_dict(cfg),
-        "episode": int(carry.episode),
-        "global_step": int(carry.global_step),
-        "wall_time_s": wall_time_s,
-    }
-    return checkpoint.save_npz(path, carry, meta)
-
-
-def load_checkpoint(path: Path, template):
-    arrays, meta = checkpoint.read_npz(path, checkpoint.CHECKPOINT_FORMAT)
-    return checkpoint.restore_tree(arrays, template, path), meta
+        if out.exists() and any(out.iterdir()) and not overwrite:
+            raise RunExistsError(
+                f"{out} already holds a run; use --resume to continue it or --overwrite "
+                "to replace it"
+            )
+        folder = RunFolder(out, cfg)
+        folder.start_new()
+    info = train_group(
+        [folder], progress=progress, stop_after_episodes=stop_after_episodes, log=log
+    )[0]
+    return RunResult(
+        out,
+        info["episodes"],
+        info["env_steps"],
+        info["training_time_s"],
+        info["steps_per_s"],
+        info["final_moving_average"],
+    )
 
 
 def _progress(enabled: bool, total: int, initial: int):
@@ -244,41 +218,3 @@ def _progress(enabled: bool, total: int, initial: int):
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, unit="ep", desc="training", dynamic_ncols=True)
-
-
-def _write_metrics(path: Path, columns, rows) -> None:
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(columns)
-    w.writerows(rows)
-    write_text_atomic(path, buf.getvalue())
-
-
-def _append_metrics(path: Path, rows) -> None:
-    with open(path, "a", newline="") as f:
-        csv.writer(f).writerows(rows)
-
-
-def _read_metrics(path: Path, columns, episodes: int) -> list[list]:
-    """The rows up to the checkpoint's episode (later rows are redone after a resume)."""
-    if not path.is_file():
-        return []
-    with open(path, newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        if header != columns:
-            raise checkpoint.CheckpointError(f"{path}: unexpected columns {header}")
-        rows = []
-        for r in reader:
-            if r and int(r[0]) <= episodes:
-                rows.append(
-                    [
-                        int(r[0]),
-                        int(r[1]),
-                        *map(float, r[2:-3]),
-                        float(r[-3]),
-                        int(r[-2]),
-                        float(r[-1]),
-                    ]
-                )
-    return rows

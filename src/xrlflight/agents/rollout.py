@@ -1,0 +1,193 @@
+"""The one rollout: an agent's Q-networks acting in a functional environment, batched.
+
+Every consumer flies through here: a recorded flight (`rollout`, one start), the CliffWorld
+evaluator (`rollout` from many starts) and verification (`discounted_returns`, many starts,
+each taking a given first action and then acting greedily). Both share `_advance`, one
+batched step with finished rollouts frozen, and `choose`, the policy:
+
+- greedy: argmax_a sum_c Q_c(s, a), ties to the lowest index;
+- epsilon-greedy: with probability epsilon a uniform random action (needs `key`);
+- a given action sequence `actions [N, T]` (acting greedily after it runs out);
+- `first_actions [N]` overrides the first action of any of them.
+
+Arrays carry a leading rollout axis N. A batch of one steps the environment unbatched, so a
+lone flight is computed exactly as the Gymnasium environment computes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from xrlflight.agents import networks
+from xrlflight.envs.core import FunctionalEnv
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Trajectory:
+    """A recorded batch of rollouts over T steps (T + 1 states).
+
+    states: the environment state pytree [N, T + 1, ...]; obs [N, T + 1, obs_dim];
+    q [N, T + 1, A, C] the Q-values at each state; action, reward, terminated, truncated
+    [N, T (, C)]; alive [N, T]: step k was taken (the episode had not ended before it).
+    """
+
+    states: Any
+    obs: jax.Array
+    q: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    terminated: jax.Array
+    truncated: jax.Array
+    alive: jax.Array
+
+
+def _batched_step(env: FunctionalEnv, n: int):
+    if n == 1:
+
+        def step_one(states, actions):
+            squeeze = lambda x: x[0]  # noqa: E731
+            out = env.step(None, jax.tree_util.tree_map(squeeze, states), actions[0], env.params)
+            return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], out)
+
+        return step_one
+    v = jax.vmap(env.step, in_axes=(None, 0, 0, None))
+    return lambda states, actions: v(None, states, actions, env.params)
+
+
+def _mask(alive, new, old):
+    return jax.tree_util.tree_map(
+        lambda a, b: jnp.where(alive.reshape(alive.shape + (1,) * (a.ndim - 1)), a, b), new, old
+    )
+
+
+def choose(q, k, *, actions=None, first_actions=None, epsilon=0.0, key=None):
+    """The actions [N] at step k from the Q-values q [N, A, C] (see the module doc)."""
+    action = jnp.argmax(q.sum(-1), axis=-1)
+    if key is not None:
+        k_explore, k_random = jax.random.split(jax.random.fold_in(key, k))
+        n, n_act = q.shape[0], q.shape[1]
+        explore = jax.random.uniform(k_explore, (n,)) < epsilon
+        action = jnp.where(explore, jax.random.randint(k_random, (n,), 0, n_act), action)
+    if actions is not None:
+        given = actions[:, jnp.minimum(k, actions.shape[1] - 1)]
+        action = jnp.where(k < actions.shape[1], given, action)
+    if first_actions is not None:
+        action = jnp.where(k == 0, first_actions, action)
+    return action.astype(jnp.int32)
+
+
+def _advance(step, params, states, obs, actions, alive):
+    """One batched step; finished rollouts keep their state. Returns the new Q-values too."""
+    new, obs2, reward, term, trunc = step(states, actions)
+    q2 = networks.q_values(params, obs2)
+    states = _mask(alive, new, states)
+    obs = _mask(alive, obs2, obs)
+    return states, obs, q2, reward, term, trunc
+
+
+def rollout(
+    env: FunctionalEnv,
+    params,
+    states,
+    obs,
+    num_steps: int,
+    *,
+    actions=None,
+    first_actions=None,
+    epsilon: float = 0.0,
+    key=None,
+) -> Trajectory:
+    """Fly N rollouts for `num_steps` steps from `states` / `obs` [N, ...], recording all.
+
+    Compile it with `jax.jit(rollout, static_argnames=("env", "num_steps"))` or inside a
+    jitted caller; `env` is hashable only by identity, so build it once.
+    """
+    n = obs.shape[0]
+    step = _batched_step(env, n)
+    q0 = networks.q_values(params, obs)
+
+    def body(carry, k):
+        states, obs, q, alive = carry
+        a = choose(q, k, actions=actions, first_actions=first_actions, epsilon=epsilon, key=key)
+        states2, obs2, q2, reward, term, trunc = _advance(step, params, states, obs, a, alive)
+        q2 = jnp.where(alive[:, None, None], q2, q)
+        record = (states, obs, q, a, reward, term, trunc, alive)
+        return (states2, obs2, q2, alive & ~(term | trunc)), record
+
+    init = (states, obs, q0, jnp.ones(n, bool))
+    (last, last_obs, last_q, _), rec = jax.lax.scan(body, init, jnp.arange(num_steps))
+    rec_states, rec_obs, rec_q, a, reward, term, trunc, alive = jax.tree_util.tree_map(
+        lambda x: jnp.swapaxes(x, 0, 1), rec
+    )
+    append = lambda seq, end: jnp.concatenate([seq, end[:, None]], axis=1)  # noqa: E731
+    return Trajectory(
+        states=jax.tree_util.tree_map(append, rec_states, last),
+        obs=append(rec_obs, last_obs),
+        q=append(rec_q, last_q),
+        action=a,
+        reward=jnp.where(alive[..., None], reward, 0.0),
+        terminated=term & alive,
+        truncated=trunc & alive,
+        alive=alive,
+    )
+
+
+def discounted_returns(
+    env: FunctionalEnv,
+    params,
+    states,
+    first_actions,
+    gamma,
+    horizon,
+    *,
+    sum_rewards: bool = False,
+    bootstrap: bool = True,
+):
+    """Discounted returns [N, C] of taking first_actions[i] in states[i], then greedy.
+
+    At a time-limit truncation the agent's own greedy Q of the last state is added,
+    discounted, exactly as the training target bootstraps (a true termination adds nothing):
+
+        G_c = sum_{k<K} gamma^k r_c,k  +  gamma^K Q_c(s_K, a*(s_K))  [if truncated]
+
+    The loop stops as soon as every rollout has ended, or after `horizon` steps; returns
+    (G [N, C], alive [N] as float: 1 where a rollout had not ended by then).
+    sum_rewards: the rewards are summed first (a non-decomposed agent, C = 1).
+    """
+    n = first_actions.shape[0]
+    step = _batched_step(env, n)
+    obs0 = jnp.zeros((n, params[0][0].shape[1]))
+    n_types = networks.q_values(params, obs0[:1]).shape[-1]
+
+    def body(carry):
+        k, states, actions, alive, discount, total = carry
+        new, obs, reward, term, trunc = step(states, actions)
+        if sum_rewards:
+            reward = jnp.sum(reward, axis=-1, keepdims=True)
+        q_next = networks.q_values(params, obs)  # [N, A, C]
+        greedy = jnp.argmax(q_next.sum(-1), axis=-1)
+        q_greedy = jnp.take_along_axis(q_next, greedy[:, None, None], axis=1)[:, 0]
+        boot = jnp.where((trunc & ~term)[:, None], gamma * q_greedy, 0.0) if bootstrap else 0.0
+        total = total + (alive * discount)[:, None] * (reward + boot)
+        ended = (term | trunc).astype(total.dtype)
+        states = _mask(alive > 0, new, states)
+        return k + 1, states, greedy, alive * (1.0 - ended), discount * gamma, total
+
+    def running(carry):
+        return (carry[0] < horizon) & jnp.any(carry[3] > 0)
+
+    init = (
+        jnp.zeros((), jnp.int32),
+        states,
+        first_actions,
+        jnp.ones(n),
+        jnp.ones(()),
+        jnp.zeros((n, n_types)),
+    )
+    _, _, _, alive, _, total = jax.lax.while_loop(running, body, init)
+    return total, alive

@@ -1,0 +1,182 @@
+"""One training run's folder on disk: its files, its metrics log, its checkpoint and export.
+
+Layout of a run folder:
+    config.toml        the TrainConfig (the run's single source of settings)
+    metrics.csv        one row per episode (plain CSV: pandas.read_csv works)
+    checkpoint.npz     the full training state at the last checkpoint (resume from here)
+    agent.npz          the exported agent (parameters + configuration + metadata)
+    learning_curve.png total reward per episode and its moving average
+    run.json           version, seed, episodes, steps, wall time, steps per second
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from xrlflight import __version__
+from xrlflight.common import config_io
+from xrlflight.common.files import write_text_atomic
+from xrlflight.runs import checkpoint
+from xrlflight.runs.agent_file import save_agent
+from xrlflight.runs.config import TrainConfig
+
+CONFIG_FILE = "config.toml"
+METRICS_FILE = "metrics.csv"
+CHECKPOINT_FILE = "checkpoint.npz"
+AGENT_FILE = "agent.npz"
+RUN_FILE = "run.json"
+CURVE_FILE = "learning_curve.png"
+RUN_FILES = (CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE, AGENT_FILE, RUN_FILE, CURVE_FILE)
+
+
+def slug(name: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
+
+
+def q_names(cfg: TrainConfig) -> tuple[str, ...]:
+    """The Q components of a run: its reward types, or ("total",) for DQN."""
+    return cfg.spec.reward_names if cfg.agent.decomposed else ("total",)
+
+
+def metric_columns(cfg: TrainConfig) -> list[str]:
+    cols = ["episode", "env_steps"]
+    cols += [f"return_{slug(n)}" for n in cfg.spec.reward_names]
+    cols += ["return_total", "return_total_ma"]
+    cols += [f"loss_{slug(n)}" for n in q_names(cfg)]
+    cols += ["epsilon", "updates", "wall_time_s"]
+    return cols
+
+
+def load_checkpoint(path: Path, template):
+    """(training state shaped like `template`, metadata) from a checkpoint file."""
+    arrays, meta = checkpoint.read_npz(path, checkpoint.CHECKPOINT_FORMAT)
+    return checkpoint.restore_tree(arrays, template, path), meta
+
+
+@dataclass
+class RunFolder:
+    """One seed's run folder while it trains (see the module doc for the files)."""
+
+    out: Path
+    cfg: TrainConfig
+    carry: object = None  # the loaded checkpoint state, or None to start from the seed's key
+    wall_before_s: float = 0.0  # wall time of the earlier sessions of this run
+    rows: list = field(default_factory=list)
+
+    @property
+    def episode(self) -> int:
+        return 0 if self.carry is None else int(self.carry.episode)
+
+    def start_new(self) -> None:
+        """Clear the run's files and write its configuration and an empty log."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        for name in RUN_FILES:
+            (self.out / name).unlink(missing_ok=True)
+        config_io.save(self.cfg, self.out / CONFIG_FILE)
+        self.rows = []
+        self._write_metrics()
+
+    def load(self, template) -> None:
+        """Continue from the checkpoint (if any), keeping the log rows up to it."""
+        path = self.out / CHECKPOINT_FILE
+        if path.is_file():
+            self.carry, meta = load_checkpoint(path, template)
+            self.wall_before_s = float(meta["wall_time_s"])
+            self.rows = self._read_metrics(self.episode)
+        else:
+            self.carry, self.rows = None, []
+        self._write_metrics()
+
+    def totals(self) -> list[float]:
+        i = metric_columns(self.cfg).index("return_total")
+        return [r[i] for r in self.rows]
+
+    def append(self, rows: list[list]) -> None:
+        self.rows.extend(rows)
+        with open(self.out / METRICS_FILE, "a", newline="") as f:
+            csv.writer(f).writerows(rows)
+
+    def save_checkpoint(self, carry, wall_time_s: float) -> Path:
+        meta = {
+            "format": checkpoint.CHECKPOINT_FORMAT,
+            "version": __version__,
+            "config": config_io.to_dict(self.cfg),
+            "episode": int(carry.episode),
+            "global_step": int(carry.global_step),
+            "wall_time_s": wall_time_s,
+        }
+        return checkpoint.save_npz(self.out / CHECKPOINT_FILE, carry, meta)
+
+    def finish(self, carry, wall_time_s: float, extra: dict | None = None, log=None) -> dict:
+        """Export the agent, write run.json and the learning curve; returns run.json's data."""
+        steps = int(carry.global_step)
+        meta = {
+            "version": __version__,
+            "seed": self.cfg.seed,
+            "episodes": int(carry.episode),
+            "env_steps": steps,
+            "training_time_s": round(wall_time_s, 2),
+            "created": datetime.now(UTC).isoformat(timespec="seconds"),
+            "method": self.cfg.agent.method,
+            **(extra or {}),
+        }
+        save_agent(self.out / AGENT_FILE, carry.params, self.cfg, meta)
+        totals = self.totals()
+        info = meta | {
+            "steps_per_s": round(steps / max(wall_time_s, 1e-9), 1),
+            "final_moving_average": float(np.mean(totals[-self.cfg.moving_average_episodes :])),
+        }
+        write_text_atomic(self.out / RUN_FILE, json.dumps(info, indent=2) + "\n")
+        try:
+            from xrlflight.runs.figures import learning_curve
+
+            learning_curve(
+                self.out / METRICS_FILE,
+                self.out / CURVE_FILE,
+                title=f"{self.cfg.agent.method}, seed {self.cfg.seed}",
+            )
+        except Exception as err:  # a figure must never lose a finished run
+            if log is not None:
+                log(f"warning: could not draw the learning curve: {err}")
+        return info
+
+    def _write_metrics(self) -> None:
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(metric_columns(self.cfg))
+        w.writerows(self.rows)
+        write_text_atomic(self.out / METRICS_FILE, buf.getvalue())
+
+    def _read_metrics(self, episodes: int) -> list[list]:
+        """The rows up to the checkpoint's episode (later rows are redone after a resume)."""
+        path = self.out / METRICS_FILE
+        if not path.is_file():
+            return []
+        columns = metric_columns(self.cfg)
+        with open(path, newline="") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            if header != columns:
+                raise checkpoint.CheckpointError(f"{path}: unexpected columns {header}")
+            rows = []
+            for r in reader:
+                if r and int(r[0]) <= episodes:
+                    rows.append(
+                        [
+                            int(r[0]),
+                            int(r[1]),
+                            *map(float, r[2:-3]),
+                            float(r[-3]),
+                            int(r[-2]),
+                            float(r[-1]),
+                        ]
+                    )
+        return rows

@@ -11,6 +11,13 @@ import json
 import sys
 from pathlib import Path
 
+from xrlflight.cli.common import (
+    add_hidden_alias,
+    add_json_option,
+    add_no_figures_option,
+    add_no_progress_option,
+)
+
 DEFAULT_OUT = Path("results/cliffworld")
 
 
@@ -28,17 +35,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "summary.json into --out."
         ),
     )
-    p.add_argument("--runs", type=int, default=5, help="runs per method (default 5)")
+    p.add_argument("--runs", type=int, default=5, metavar="N", help="runs per method (default 5)")
     p.add_argument(
         "--out",
         default=str(DEFAULT_OUT),
         metavar="DIR",
         help=f"folder for summary.json, curves.csv and the figures (default {DEFAULT_OUT})",
     )
-    p.add_argument(
-        "--json",
-        action="store_true",
-        help="print the headline results as JSON (the full summary is written to DIR/summary.json)",
+    add_json_option(
+        p, "the headline results", " (the full summary is written to DIR/summary.json)"
     )
     p.add_argument(
         "--episodes",
@@ -64,13 +69,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         default="drdqn,drdsarsa",
         help="comma-separated methods (default drdqn,drdsarsa)",
     )
-    p.add_argument("--no-figures", action="store_true", help="skip drawing the figures")
+    add_no_figures_option(p)
     p.add_argument(
-        "--vectorise",
+        "--vectorize",
         action="store_true",
         help="train the runs together with jax.vmap (measured much slower on CPU)",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_hidden_alias(p, "--vectorise", dest="vectorize", action="store_true")
+    add_no_progress_option(p, "lines on stderr")
     p.set_defaults(func=run)
     return p
 
@@ -90,9 +96,10 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         undertrained_episode=min(args.undertrained_episode, args.episodes),
         methods=methods,
-        vectorise=args.vectorise,
+        vectorise=args.vectorize,
     )
-    log = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+    quiet = args.no_progress
+    log = (lambda s: None) if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     summary = run_study(cfg, args.out, figures=not args.no_figures, log=log)
     if args.json:
         print(json.dumps(json_report(summary), indent=1))

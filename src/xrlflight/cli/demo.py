@@ -9,7 +9,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from xrlflight.cli.report import add_explain_options
+from xrlflight.cli.common import (
+    add_agent_option,
+    add_explain_options,
+    add_no_figures_option,
+    explain_options,
+    load_agent_with_hint,
+)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -25,29 +31,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "with their sentences and the DRX of the preset segments."
         ),
     )
-    p.add_argument(
-        "--agent",
-        metavar="PATH",
-        help="an exported agent file (agent.npz) or its run folder (default: the shipped agent)",
-    )
+    add_agent_option(p)
     p.add_argument(
         "--out",
         metavar="DIR",
         default="results/demo",
         help="the folder to write into (default: results/demo)",
     )
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    add_no_figures_option(p)
     add_explain_options(p)
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.cli.explain import _load, _options
     from xrlflight.demo import format_demo, run_demo
 
-    options = _options(args)
-    agent = _load(args.agent)
+    options = explain_options(args)
+    agent = load_agent_with_hint(args.agent)
     out = run_demo(
         agent,
         args.out,

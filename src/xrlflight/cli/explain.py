@@ -7,8 +7,16 @@ drawn by :mod:`xrlflight.reports.explain_figures`. docs/explain-command.md is th
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
+
+from xrlflight.cli.common import (
+    add_agent_option,
+    add_explain_options,
+    add_json_option,
+    add_reference_option,
+    explain_options,
+    load_agent_with_hint,
+)
 
 DEFAULT_REFERENCE = "scenario-2"
 
@@ -25,12 +33,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "equal-reward alarm and the MSX boundary rule) are on unless switched off."
         ),
     )
-    p.add_argument("--agent", metavar="PATH",
-                   help="an exported agent file (agent.npz) or its run folder "
-                        "(default: the shipped agent)")
-    p.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="REF",
-                   help="scenario-1, scenario-2 or a profile file (.csv) "
-                        f"(default: {DEFAULT_REFERENCE})")
+    add_agent_option(p)
+    add_reference_option(p, DEFAULT_REFERENCE)
     p.add_argument("--at", metavar="TIMES",
                    help="comma-separated times in seconds, each explained at the nearest "
                         "decision, e.g. 18.6,20.6 (default for the built-in scenarios: the "
@@ -42,55 +46,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--segments", metavar="SEGMENTS",
                    help="DRX per segment, START-END in seconds, comma separated, e.g. "
                         "0-5,5-15,15-30; decisions with START <= t < END")
-    p.add_argument("--json", action="store_true",
-                   help="print the report as JSON (schema xrlflight-explain/1)")
+    add_json_option(p, "the report", " (schema xrlflight-explain/1)")
     p.add_argument("--out", metavar="DIR", help="write the figures (PNG) into DIR")
-    p.add_argument("--no-alarm", action="store_true",
-                   help="switch off the equal-reward alarm (thesis modification 1)")
-    p.add_argument("--no-boundary-rule", action="store_true",
-                   help="switch off the 3 %% MSX boundary rule (thesis modification 2)")
-    p.add_argument("--no-verify", action="store_true",
-                   help="skip the realised values (simulated rollouts from each explained "
-                        "state, about a second) shown beside the predicted RDX")
-    p.add_argument("--alarm-tol", type=float, default=None, metavar="FRACTION",
-                   help="the alarm's relative tolerance (default 0.01: 1 %% of the "
-                        "comparison's size)")
-    p.add_argument("--boundary-tol", type=float, default=None, metavar="FRACTION",
-                   help="the boundary rule's tolerance (default 0.03: 3 %% of sum MSX+)")
+    add_explain_options(
+        p,
+        verify_help="skip the realised values (simulated rollouts from each explained state, "
+        "about a second) shown beside the predicted RDX",
+    )
     p.set_defaults(func=run)
     return p
-
-
-def _load(path):
-    from xrlflight.runs.agent_file import SHIPPED_AGENT, load_agent
-    from xrlflight.runs.checkpoint import CheckpointError
-
-    try:
-        return load_agent(path)
-    except CheckpointError as err:
-        if path is None and not SHIPPED_AGENT.is_file():
-            raise CheckpointError(
-                f"{err} (the shipped agent is not installed; train one with `xrlflight train` "
-                "and give its agent.npz with --agent PATH)"
-            ) from None
-        raise
-
-
-def _options(args):
-    from xrlflight.reports.explain_report import ExplainOptions
-
-    opts = ExplainOptions(equal_reward_alarm=not args.no_alarm,
-                          boundary_rule=not args.no_boundary_rule)
-    changes = {}
-    for flag, name, value in (("--alarm-tol", "alarm_rel_tol", args.alarm_tol),
-                              ("--boundary-tol", "boundary_tol", args.boundary_tol)):
-        if value is not None:
-            if not 0 <= value < float("inf"):
-                raise ValueError(f"{flag} must be a finite number >= 0, got {value:g}")
-            changes[name] = float(value)
-    if changes:
-        opts = dataclasses.replace(opts, **changes)
-    return opts
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
     # Parse everything that needs no agent first, so that typing errors show at once.
     times = er.parse_times(args.at) if args.at is not None else None
     segments = er.parse_segments(args.segments) if args.segments is not None else ()
-    options = _options(args)
-    agent = _load(args.agent)
+    options = explain_options(args)
+    agent = load_agent_with_hint(args.agent)
     vs = (er.parse_action(args.vs, agent.action_names, er.action_values_deg(agent))
           if args.vs is not None else None)
     flight = fly(agent, args.reference)

@@ -1,103 +1,27 @@
-"""The `xrlflight` command: thin argument parsing that calls the library."""
+"""The `xrlflight` command: builds the parser from the subcommand modules and dispatches.
+
+Each subcommand is one module of this package with ``add_parser(subparsers)`` and ``run(args)``;
+the options they share are spelled once, in :mod:`xrlflight.cli.common`.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
-from xrlflight.cli import cliffworld, demo, explain, report, study, verify
+from xrlflight.cli import (
+    cliffworld,
+    demo,
+    evaluate,
+    explain,
+    model,
+    report,
+    study,
+    train,
+    verify,
+)
 
-DEFAULT_MODEL_OUT = Path("results/model")
 SINGLE_THREAD_COMMANDS = ("train", "study", "sweep", "cliffworld")
-
-
-def _cmd_model(args: argparse.Namespace) -> int:
-    from xrlflight.reports import model_checks as mc
-
-    summary = mc.model_summary()
-    figures = {}
-    if not args.no_figures:
-        out = Path(args.out)
-        figures["trim_response"] = str(
-            mc.plot_response(mc.trim_response(), out / "fig6_1_trim_response.png")
-        )
-        figures["step_response"] = str(
-            mc.plot_response(mc.step_response(), out / "fig6_2_step_response.png")
-        )
-    summary["figures"] = figures
-    if args.json:
-        print(json.dumps(summary, indent=2))
-        return 0
-    print("Cessna Citation 500 longitudinal linear model (deviations from trim, SI units)")
-    print(mc.format_modes(summary))
-    t = summary["trim"]
-    print(
-        f"trim: h = {t['h_m']:g} m, V = {t['V_m_s']:g} m/s, "
-        f"alpha = theta = {t['theta_deg']:g} deg, "
-        f"delta_e = {t['delta_e_deg']:g} deg, n = {t['n_g']:g} g"
-    )
-    for name, path in figures.items():
-        print(f"figure ({name.replace('_', ' ')}): {path}")
-    return 0
-
-
-def _load_train_config(args):
-    from xrlflight.common import config_io
-    from xrlflight.runs import config as cfg_mod
-
-    if args.config and args.preset:
-        raise ValueError("give either --config or --preset, not both")
-    if args.config:
-        cfg = config_io.load(cfg_mod.TrainConfig, args.config)
-    elif args.preset or not args.resume:
-        cfg = cfg_mod.preset(args.preset or "thesis")
-    else:
-        cfg = None
-    changes = {}
-    if args.seed is not None:
-        changes["seed"] = args.seed
-    if args.episodes is not None:
-        changes["episodes"] = args.episodes
-    if changes:
-        if cfg is None:
-            raise ValueError("--seed and --episodes cannot change a run being resumed")
-        cfg = cfg.replace(**changes)
-    return cfg
-
-
-def _cmd_train(args: argparse.Namespace) -> int:
-    from xrlflight.runs.training import train_run
-
-    cfg = _load_train_config(args)
-    out = args.out or args.resume
-    if out is None:
-        raise ValueError("give --out DIR for a new run, or --resume DIR")
-    res = train_run(cfg, out, resume=bool(args.resume), overwrite=args.overwrite,
-                    progress=not args.no_progress)
-    print(f"trained {res.episodes} episodes ({res.env_steps:,} steps) in {res.wall_time_s:.1f} s "
-          f"({res.steps_per_s:,.0f} steps/s); final moving-average reward "
-          f"{res.final_moving_average:.1f}")
-    print(f"run folder: {res.out_dir} (config.toml, metrics.csv, checkpoint.npz, agent.npz, "
-          "learning_curve.png)")
-    return 0
-
-
-def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from xrlflight.flights.evaluate import flight_metrics, format_metrics
-    from xrlflight.flights.flight import fly
-    from xrlflight.runs.agent_file import load_agent
-
-    agent = load_agent(args.agent)
-    flight = fly(agent, args.reference)
-    metrics = flight_metrics(flight)
-    if args.json:
-        print(json.dumps(metrics, indent=2))
-    else:
-        print(format_metrics(metrics, f"{agent.config.agent.method} agent ({agent.path}) on "
-                                      f"{flight.reference}:"))
-    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,32 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("model", help="aircraft model checks: eigenmodes and verification figures")
-    p.add_argument("--json", action="store_true", help="print the modes as JSON")
-    p.add_argument("--out", default=str(DEFAULT_MODEL_OUT), help="folder for the figures")
-    p.add_argument("--no-figures", action="store_true", help="skip drawing the figures")
-    p.set_defaults(func=_cmd_model)
-
-    p = sub.add_parser("train", help="train drDQN/DQN (thesis preset by default)")
-    p.add_argument("--config", help="a configuration file (.toml or .json)")
-    p.add_argument("--preset", help="a named configuration: thesis, thesis-dqn, "
-                   "cliffworld-drdqn, cliffworld-drdsarsa (default: thesis)")
-    p.add_argument("--seed", type=int, help="random seed (overrides the configuration)")
-    p.add_argument("--episodes", type=int, help="number of episodes (overrides the configuration)")
-    p.add_argument("--out", help="the run folder to create")
-    p.add_argument("--resume", metavar="DIR", help="continue an interrupted run in DIR")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing run in --out")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_train)
-
-    p = sub.add_parser("evaluate", help="fly an agent greedily through a profile; flight metrics")
-    p.add_argument("--agent", help="an exported agent (.npz or run folder; default: shipped)")
-    p.add_argument("--reference", default="scenario-1",
-                   help="scenario-1, scenario-2 or a profile file (default scenario-1)")
-    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    p.set_defaults(func=_cmd_evaluate)
-
-    for command in (explain, verify, study, cliffworld, report, demo):
+    for command in (model, train, evaluate, explain, verify, study, cliffworld, report, demo):
         command.add_parser(sub)
     return parser
 

@@ -1,13 +1,22 @@
 """`xrlflight report`: one self-contained HTML page explaining every decision of a flight.
 
 Thin argument parsing: the page is built by :mod:`xrlflight.viewer.report`, from the same
-report as `xrlflight explain` (whose options it shares). docs/viewer.md is the manual.
+report as `xrlflight explain` (whose options it shares, from :mod:`xrlflight.cli.common`).
+docs/viewer.md is the manual.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+from xrlflight.cli.common import (
+    add_agent_option,
+    add_explain_options,
+    add_reference_option,
+    explain_options,
+    load_agent_with_hint,
+)
 
 DEFAULT_REFERENCE = "scenario-2"
 
@@ -16,39 +25,6 @@ def default_out(reference_name: str) -> Path:
     """results/report-<reference>.html."""
     safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in reference_name)
     return Path("results") / f"report-{safe}.html"
-
-
-def add_explain_options(p: argparse.ArgumentParser) -> None:
-    """The explanation switches of `xrlflight explain`, with the same names and meaning."""
-    p.add_argument(
-        "--no-alarm",
-        action="store_true",
-        help="switch off the equal-reward alarm (thesis modification 1)",
-    )
-    p.add_argument(
-        "--no-boundary-rule",
-        action="store_true",
-        help="switch off the 3 %% MSX boundary rule (thesis modification 2)",
-    )
-    p.add_argument(
-        "--alarm-tol",
-        type=float,
-        default=None,
-        metavar="FRACTION",
-        help="the alarm's relative tolerance (default 0.01)",
-    )
-    p.add_argument(
-        "--boundary-tol",
-        type=float,
-        default=None,
-        metavar="FRACTION",
-        help="the boundary rule's tolerance (default 0.03)",
-    )
-    p.add_argument(
-        "--no-verify",
-        action="store_true",
-        help="skip the realised values (a simulation of every decision and action; a few seconds)",
-    )
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -63,17 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "MSX-, the sentence, realised values), and DRX over preset or selected segments."
         ),
     )
-    p.add_argument(
-        "--agent",
-        metavar="PATH",
-        help="an exported agent file (agent.npz) or its run folder (default: the shipped agent)",
-    )
-    p.add_argument(
-        "--reference",
-        default=DEFAULT_REFERENCE,
-        metavar="REF",
-        help=f"scenario-1, scenario-2 or a profile file (.csv) (default: {DEFAULT_REFERENCE})",
-    )
+    add_agent_option(p)
+    add_reference_option(p, DEFAULT_REFERENCE)
     p.add_argument(
         "--out",
         metavar="FILE",
@@ -97,15 +64,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.cli.explain import _load, _options
     from xrlflight.flights.flight import fly
     from xrlflight.reports import explain_report as er
     from xrlflight.viewer import write_report
 
     times = er.parse_times(args.at) if args.at is not None else None
     segments = er.parse_segments(args.segments) if args.segments is not None else None
-    options = _options(args)
-    agent = _load(args.agent)
+    options = explain_options(args)
+    agent = load_agent_with_hint(args.agent)
     flight = fly(agent, args.reference)
     for t in times or ():
         try:

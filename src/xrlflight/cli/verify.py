@@ -1,24 +1,36 @@
-"""`xrlflight verify`: check explanations against what the aircraft then does."""
+"""`xrlflight verify`: check explanations against what the aircraft then does.
+
+Thin argument parsing: the rollouts are :mod:`xrlflight.flights.verify`, the summary and
+figures :mod:`xrlflight.flights.verify_report`.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 
+from xrlflight.cli.common import (
+    add_agent_option,
+    add_json_option,
+    add_reference_option,
+    add_thesis_switches,
+)
 
-def add_parser(sub) -> None:
-    p = sub.add_parser("verify", help="predicted vs realised Q-values and explanations of a flight")
-    p.add_argument("--agent", help="an exported agent (default: the shipped autopilot)")
-    p.add_argument(
-        "--reference",
-        default="scenario-2",
-        help="scenario-1, scenario-2 or a profile file (default scenario-2)",
+DEFAULT_REFERENCE = "scenario-2"
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the `verify` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "verify", help="predicted vs realised Q-values and explanations of a flight"
     )
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--out", help="folder for the figures")
-    p.add_argument("--no-alarm", action="store_true", help="MSX without the equal-reward alarm")
-    p.add_argument("--no-boundary-rule", action="store_true", help="MSX without the boundary rule")
+    add_agent_option(p)
+    add_reference_option(p, DEFAULT_REFERENCE)
+    add_json_option(p, "the summary")
+    p.add_argument("--out", metavar="DIR", help="write the figures (PNG) into DIR")
+    add_thesis_switches(p)
     p.set_defaults(func=run)
+    return p
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,0 +1,126 @@
+"""What the subcommands share: each option spelled, shown and explained the same way everywhere,
+and the helpers behind the explanation options. No subcommand imports another; they all
+import this module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+AGENT_HELP = "an exported agent file (agent.npz) or its run folder (default: the shipped agent)"
+
+
+def add_hidden_alias(p: argparse.ArgumentParser, old: str, *, dest: str, **kwargs) -> None:
+    """Accept an old spelling of an option without showing it in --help.
+
+    `dest` and `kwargs` must be those of the option it stands for (so both fill one field).
+    """
+    p.add_argument(old, dest=dest, help=argparse.SUPPRESS, **kwargs)
+
+
+def add_agent_option(p: argparse.ArgumentParser) -> None:
+    """--agent PATH: an exported agent or its run folder (None: the shipped agent)."""
+    p.add_argument("--agent", metavar="PATH", help=AGENT_HELP)
+
+
+def add_reference_option(p: argparse.ArgumentParser, default: str) -> None:
+    """--reference REF: a built-in scenario or a profile file."""
+    p.add_argument(
+        "--reference",
+        default=default,
+        metavar="REF",
+        help=f"scenario-1, scenario-2 or a profile file (.csv) (default: {default})",
+    )
+
+
+def add_json_option(p: argparse.ArgumentParser, what: str, detail: str = "") -> None:
+    """--json: print `what` as JSON instead of text (`detail`: appended to the help)."""
+    p.add_argument("--json", action="store_true", help=f"print {what} as JSON{detail}")
+
+
+def add_no_figures_option(p: argparse.ArgumentParser) -> None:
+    """--no-figures: draw no PNG figures."""
+    p.add_argument("--no-figures", action="store_true", help="skip drawing the figures (PNG)")
+
+
+def add_no_progress_option(p: argparse.ArgumentParser, what: str) -> None:
+    """--no-progress (also accepted: --quiet): show no progress (`what` says which)."""
+    p.add_argument("--no-progress", action="store_true", help=f"no progress {what}")
+    add_hidden_alias(p, "--quiet", dest="no_progress", action="store_true")
+
+
+def add_thesis_switches(p: argparse.ArgumentParser) -> None:
+    """--no-alarm and --no-boundary-rule: switch off the two thesis modifications."""
+    p.add_argument(
+        "--no-alarm",
+        action="store_true",
+        help="switch off the equal-reward alarm (thesis modification 1)",
+    )
+    p.add_argument(
+        "--no-boundary-rule",
+        action="store_true",
+        help="switch off the 3 %% MSX boundary rule (thesis modification 2)",
+    )
+
+
+VERIFY_EVERY_DECISION_HELP = (
+    "skip the realised values (a simulation of every decision and action; a few seconds)"
+)
+
+
+def add_explain_options(
+    p: argparse.ArgumentParser, *, verify_help: str = VERIFY_EVERY_DECISION_HELP
+) -> None:
+    """The explanation options of `explain`, `report` and `demo` (read by explain_options):
+    the thesis switches, their tolerances and --no-verify (`verify_help` says what it skips)."""
+    add_thesis_switches(p)
+    p.add_argument(
+        "--alarm-tol",
+        type=float,
+        default=None,
+        metavar="FRACTION",
+        help="the alarm's relative tolerance (default 0.01: 1 %% of the comparison's size)",
+    )
+    p.add_argument(
+        "--boundary-tol",
+        type=float,
+        default=None,
+        metavar="FRACTION",
+        help="the boundary rule's tolerance (default 0.03: 3 %% of sum MSX+)",
+    )
+    p.add_argument("--no-verify", action="store_true", help=verify_help)
+
+
+def explain_options(args: argparse.Namespace):
+    """The ExplainOptions given by the options of add_explain_options (checked)."""
+    from xrlflight.reports.explain_report import ExplainOptions
+
+    opts = ExplainOptions(equal_reward_alarm=not args.no_alarm,
+                          boundary_rule=not args.no_boundary_rule)
+    changes = {}
+    for flag, name, value in (("--alarm-tol", "alarm_rel_tol", args.alarm_tol),
+                              ("--boundary-tol", "boundary_tol", args.boundary_tol)):
+        if value is not None:
+            if not 0 <= value < float("inf"):
+                raise ValueError(f"{flag} must be a finite number >= 0, got {value:g}")
+            changes[name] = float(value)
+    if changes:
+        opts = dataclasses.replace(opts, **changes)
+    return opts
+
+
+def load_agent_with_hint(path):
+    """load_agent(path), saying how to get an agent when the shipped one is not installed."""
+    from xrlflight.runs.agent_file import SHIPPED_AGENT, load_agent
+    from xrlflight.runs.checkpoint import CheckpointError
+
+    try:
+        return load_agent(path)
+    except CheckpointError as err:
+        if path is None and not SHIPPED_AGENT.is_file():
+            raise CheckpointError(
+                f"{err} (the shipped agent is not installed; train one with `xrlflight train` "
+                "and give its agent.npz with --agent PATH)"
+            ) from None
+        raise

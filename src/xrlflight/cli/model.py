@@ -1,0 +1,61 @@
+"""`xrlflight model`: the aircraft model checks (eigenmodes, trim and step responses).
+
+Thin argument parsing: the checks are :mod:`xrlflight.reports.model_checks`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from xrlflight.cli.common import add_json_option, add_no_figures_option
+
+DEFAULT_OUT = Path("results/model")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the `model` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "model", help="aircraft model checks: eigenmodes and verification figures"
+    )
+    add_json_option(p, "the modes")
+    p.add_argument(
+        "--out",
+        default=str(DEFAULT_OUT),
+        metavar="DIR",
+        help=f"folder for the figures (default {DEFAULT_OUT})",
+    )
+    add_no_figures_option(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from xrlflight.reports import model_checks as mc
+
+    summary = mc.model_summary()
+    figures = {}
+    if not args.no_figures:
+        out = Path(args.out)
+        figures["trim_response"] = str(
+            mc.plot_response(mc.trim_response(), out / "fig6_1_trim_response.png")
+        )
+        figures["step_response"] = str(
+            mc.plot_response(mc.step_response(), out / "fig6_2_step_response.png")
+        )
+    summary["figures"] = figures
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print("Cessna Citation 500 longitudinal linear model (deviations from trim, SI units)")
+    print(mc.format_modes(summary))
+    t = summary["trim"]
+    print(
+        f"trim: h = {t['h_m']:g} m, V = {t['V_m_s']:g} m/s, "
+        f"alpha = theta = {t['theta_deg']:g} deg, "
+        f"delta_e = {t['delta_e_deg']:g} deg, n = {t['n_g']:g} g"
+    )
+    for name, path in figures.items():
+        print(f"figure ({name.replace('_', ' ')}): {path}")
+    return 0

@@ -1,0 +1,68 @@
+"""`xrlflight train`: one training run (drDQN or DQN), resumable.
+
+Thin argument parsing: the run is :func:`xrlflight.runs.training.train_run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from xrlflight.cli.common import add_no_progress_option
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the `train` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser("train", help="train drDQN/DQN (thesis preset by default)")
+    p.add_argument("--config", metavar="FILE", help="a configuration file (.toml or .json)")
+    p.add_argument("--preset", metavar="NAME", help="a named configuration: thesis, thesis-dqn, "
+                   "cliffworld-drdqn, cliffworld-drdsarsa (default: thesis)")
+    p.add_argument("--seed", type=int, help="random seed (overrides the configuration)")
+    p.add_argument("--episodes", type=int, help="number of episodes (overrides the configuration)")
+    p.add_argument("--out", metavar="DIR", help="the run folder to create")
+    p.add_argument("--resume", metavar="DIR", help="continue an interrupted run in DIR")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing run in --out")
+    add_no_progress_option(p, "bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def load_train_config(args: argparse.Namespace):
+    """The TrainConfig given by --config/--preset, --seed and --episodes (None: resume's own)."""
+    from xrlflight.common import config_io
+    from xrlflight.runs import config as cfg_mod
+
+    if args.config and args.preset:
+        raise ValueError("give either --config or --preset, not both")
+    if args.config:
+        cfg = config_io.load(cfg_mod.TrainConfig, args.config)
+    elif args.preset or not args.resume:
+        cfg = cfg_mod.preset(args.preset or "thesis")
+    else:
+        cfg = None
+    changes = {}
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    if args.episodes is not None:
+        changes["episodes"] = args.episodes
+    if changes:
+        if cfg is None:
+            raise ValueError("--seed and --episodes cannot change a run being resumed")
+        cfg = cfg.replace(**changes)
+    return cfg
+
+
+def run(args: argparse.Namespace) -> int:
+    from xrlflight.runs.training import train_run
+
+    cfg = load_train_config(args)
+    out = args.out or args.resume
+    if out is None:
+        raise ValueError("give --out DIR for a new run, or --resume DIR")
+    res = train_run(cfg, out, resume=bool(args.resume), overwrite=args.overwrite,
+                    progress=not args.no_progress)
+    print(f"trained {res.episodes} episodes ({res.env_steps:,} steps) in {res.wall_time_s:.1f} s "
+          f"({res.steps_per_s:,.0f} steps/s); final moving-average reward "
+          f"{res.final_moving_average:.1f}")
+    print(f"run folder: {res.out_dir} (config.toml, metrics.csv, checkpoint.npz, agent.npz, "
+          "learning_curve.png)")
+    return 0

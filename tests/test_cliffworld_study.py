@@ -13,19 +13,21 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from xrlflight.cliffworld_study import study as cs
+from xrlflight.cliffworld_study import analysis, protocol, training
 from xrlflight.envs import cliffworld as cw
 from xrlflight.envs.cliffworld_exact import exact_policy, exact_q
+from xrlflight.explain import explain_comparison
 
 CLIFF, COIN = cw.REWARD_NAMES.index("cliff"), cw.REWARD_NAMES.index("coin")
 
 
 @pytest.fixture(scope="module")
 def drdqn_study():
-    cfg = cs.StudyConfig(runs=2, episodes=2000, seed=0, methods=("drdqn",))
-    evaluate, starts = cs._evaluator(cfg.eval_episodes, cfg.eval_seed)  # shared, compiled once
-    res = cs.train_method("drdqn", cfg, evaluate)
-    return cfg, res, cs.summarise(cfg, {"drdqn": res}, starts)
+    cfg = protocol.StudyConfig(runs=2, episodes=2000, seed=0, methods=("drdqn",))
+    # shared, compiled once
+    evaluate, starts = training.shared_evaluator(cfg.eval_episodes, cfg.eval_seed)
+    res = training.train_method("drdqn", cfg, evaluate)
+    return cfg, res, analysis.summarise(cfg, {"drdqn": res}, starts)
 
 
 # ---- the claims on learned drDQN -----------------------------------------------------------
@@ -34,8 +36,8 @@ def drdqn_study():
 def test_drdqn_policy_is_figure_3_9_in_every_run(drdqn_study):
     _, res, summary = drdqn_study
     for q in res.q_final:
-        policy = cs.greedy_policy(q)
-        assert cs.matches_figure_3_9(policy), cs.policy_differences(policy)
+        policy = analysis.greedy_policy(q)
+        assert analysis.matches_figure_3_9(policy), analysis.policy_differences(policy)
     assert summary["claims"]["drdqn_policy_figure_3_9_every_run"]
 
 
@@ -43,7 +45,7 @@ def test_drdqn_q_at_the_four_states_within_half_of_exact(drdqn_study):
     cfg, res, summary = drdqn_study
     exact = exact_q(0.99)
     for q in res.q_final:
-        for s in cs.STATES:
+        for s in protocol.STATES:
             np.testing.assert_allclose(q[s], exact[s], atol=cfg.q_tol, err_msg=str(s))
     # Measured: well inside the tolerance (0.002 to 0.08 over ten seeds).
     assert summary["methods"]["drdqn"]["q_error_four_states"]["max"] < 0.25
@@ -53,7 +55,7 @@ def test_drdqn_q_at_the_four_states_within_half_of_exact(drdqn_study):
 def test_drdqn_alarm_at_1_2_down_vs_right(drdqn_study):
     _, res, summary = drdqn_study
     for q in res.q_final:
-        c = cs.explain_comparison(q[1, 2], cs.DOWN, cs.RIGHT)
+        c = explain_comparison(q[1, 2], protocol.DOWN, protocol.RIGHT)
         assert c.alarm, c
         # Down is still the greedy action: the agent picks it on a small learned difference.
         assert c.totals[0] > c.totals[1]
@@ -69,8 +71,8 @@ def test_drdqn_boundary_rule_at_0_2_right_vs_down(drdqn_study):
     _, res, summary = drdqn_study
     transitions = 0
     for q in res.q_final:
-        on = cs.explain_comparison(q[0, 2], cs.RIGHT, cs.DOWN)
-        off = cs.explain_comparison(q[0, 2], cs.RIGHT, cs.DOWN, boundary_rule=False)
+        on = explain_comparison(q[0, 2], protocol.RIGHT, protocol.DOWN)
+        off = explain_comparison(q[0, 2], protocol.RIGHT, protocol.DOWN, boundary_rule=False)
         assert not on.alarm
         assert on.plus == (CLIFF, COIN)
         if off.plus == (CLIFF,):
@@ -101,10 +103,10 @@ def test_undertrained_drdqn_makes_mistakes(drdqn_study):
     _, res, summary = drdqn_study
     exact = exact_q(0.99)
     for q in res.q_under:
-        assert not cs.matches_figure_3_9(cs.greedy_policy(q))
-        assert cs.greedy_policy(q)[0, 0] == cs.RIGHT
-        assert abs(q[0, 0, cs.RIGHT].sum() - exact[0, 0, cs.RIGHT].sum()) < 0.5
-        assert exact[0, 0, cs.DOWN, -1] - q[0, 0, cs.DOWN, -1] > 5.0  # treasure too low
+        assert not analysis.matches_figure_3_9(analysis.greedy_policy(q))
+        assert analysis.greedy_policy(q)[0, 0] == protocol.RIGHT
+        assert abs(q[0, 0, protocol.RIGHT].sum() - exact[0, 0, protocol.RIGHT].sum()) < 0.5
+        assert exact[0, 0, protocol.DOWN, -1] - q[0, 0, protocol.DOWN, -1] > 5.0  # treasure too low
     under = summary["methods"]["drdqn"]["explanations"]["undertrained"]
     assert under["episode"] == 250
     pairs = [(c["a1"], c["a2"]) for c in under["states"]["(0,0)"]["comparisons"]]
@@ -116,16 +118,18 @@ def test_undertrained_drdqn_makes_mistakes(drdqn_study):
 
 def test_figure_3_9_is_the_exact_optimal_policy():
     policy = exact_policy(0.99)
-    assert cs.policy_names(policy) == [list(row) for row in cs.FIGURE_3_9]
-    assert cs.matches_figure_3_9(policy)
-    for alt in (cs.UP, cs.RIGHT):
+    assert analysis.policy_names(policy) == [list(row) for row in protocol.FIGURE_3_9]
+    assert analysis.matches_figure_3_9(policy)
+    for alt in (protocol.UP, protocol.RIGHT):
         p = policy.copy()
         p[1, 2] = alt
-        assert cs.matches_figure_3_9(p)
+        assert analysis.matches_figure_3_9(p)
     p = policy.copy()
-    p[1, 2] = cs.LEFT
-    assert not cs.matches_figure_3_9(p)
-    assert cs.policy_differences(p) == [{"cell": [1, 2], "learned": "Left", "figure_3_9": "Down"}]
+    p[1, 2] = protocol.LEFT
+    assert not analysis.matches_figure_3_9(p)
+    assert analysis.policy_differences(p) == [
+        {"cell": [1, 2], "learned": "Left", "figure_3_9": "Down"}
+    ]
 
 
 def _exact_params():
@@ -137,21 +141,21 @@ def _exact_params():
 
 def test_evaluator_scores_the_exact_policy_at_the_optimum():
     env = cw.make_cliffworld()
-    evaluate, starts = cs.make_evaluator(env, 50, 2024)
+    evaluate, starts = training.make_evaluator(env, 50, 2024)
     params = _exact_params()
-    np.testing.assert_allclose(cs.q_table(params), np.nan_to_num(exact_q(0.99)), atol=1e-5)
+    np.testing.assert_allclose(training.q_table(params), np.nan_to_num(exact_q(0.99)), atol=1e-5)
     ret, length = evaluate(params)
     assert ret.shape == (50, 6) and length.shape == (50,)
     assert starts.shape == (50, 2)
     assert all((r, c) in cw.WHITE_CELLS for r, c in starts.tolist())
-    optimum = cs.evaluation_optimum(starts)
+    optimum = analysis.evaluation_optimum(starts)
     assert float(np.asarray(ret).sum(-1).mean()) == pytest.approx(optimum, abs=1e-5)
     assert np.asarray(length).max() <= 8  # the optimal policy ends within 8 steps
     # The same key gives the same starts; a bad policy scores lower.
-    _, starts2 = cs.make_evaluator(env, 50, 2024)
+    _, starts2 = training.make_evaluator(env, 50, 2024)
     np.testing.assert_array_equal(starts, starts2)
     ((w, b),) = params
-    worse = ((w.at[:, :, cs.UP].add(100.0), b),)  # always Up: bumps until the time limit
+    worse = ((w.at[:, :, protocol.UP].add(100.0), b),)  # always Up: bumps until the time limit
     ret_bad, length_bad = evaluate(worse)
     assert float(np.asarray(ret_bad).sum(-1).mean()) < optimum - 10
     assert np.asarray(length_bad).max() == cw.MAX_STEPS
@@ -160,16 +164,16 @@ def test_evaluator_scores_the_exact_policy_at_the_optimum():
 def test_q_errors():
     exact = exact_q(0.99)
     q = np.nan_to_num(exact).copy()
-    assert cs.q_error_greedy(q, exact) == pytest.approx(0.0, abs=1e-12)
-    q[0, 0, cs.DOWN, 5] += 0.3  # on the greedy action
-    q[1, 1, cs.RIGHT, 0] -= 0.7  # a non-greedy action at one of the four states
-    assert cs.q_error_greedy(q, exact) == pytest.approx(0.3)
-    assert cs.q_error_states(q, exact) == pytest.approx(0.7)
+    assert analysis.q_error_greedy(q, exact) == pytest.approx(0.0, abs=1e-12)
+    q[0, 0, protocol.DOWN, 5] += 0.3  # on the greedy action
+    q[1, 1, protocol.RIGHT, 0] -= 0.7  # a non-greedy action at one of the four states
+    assert analysis.q_error_greedy(q, exact) == pytest.approx(0.3)
+    assert analysis.q_error_states(q, exact) == pytest.approx(0.7)
 
 
 def test_convergence_episode():
     eps = np.array([25, 50, 75, 100])
-    f = cs.convergence_episode
+    f = analysis.convergence_episode
     assert f(eps, [1.0, 4.0, 4.05, 4.0], 4.0, 0.1) == 50
     assert f(eps, [4.0, 3.0, 4.0, 4.0], 4.0, 0.1) == 75  # a dip resets it
     assert f(eps, [4.0, 4.0, 4.0, 4.0], 4.0, 0.1) == 25
@@ -179,8 +183,8 @@ def test_convergence_episode():
 
 def test_moving_average():
     x = np.array([[1.0, 2.0, 3.0, 4.0, 5.0]])
-    np.testing.assert_allclose(cs.moving_average(x, 2), [[1.0, 1.5, 2.5, 3.5, 4.5]])
-    np.testing.assert_allclose(cs.moving_average(x[0], 10), [1.0, 1.5, 2.0, 2.5, 3.0])
+    np.testing.assert_allclose(analysis.moving_average(x, 2), [[1.0, 1.5, 2.5, 3.5, 4.5]])
+    np.testing.assert_allclose(analysis.moving_average(x[0], 10), [1.0, 1.5, 2.0, 2.5, 3.0])
 
 
 def test_study_config_rejects_bad_protocols():
@@ -194,15 +198,15 @@ def test_study_config_rejects_bad_protocols():
         dict(convergence_tol=-1.0),
     ):
         with pytest.raises(ValueError):
-            cs.StudyConfig(**bad)
-    assert cs.StudyConfig(runs=3, seed=7).seeds == [7, 8, 9]
+            protocol.StudyConfig(**bad)
+    assert protocol.StudyConfig(runs=3, seed=7).seeds == [7, 8, 9]
 
 
 def test_explanations_of_the_exact_values():
     """On the exact values the alarm fires at (1,2) Down vs Right, and the paper's MSX+ at
     (0,2) is already {cliff, coin} (cliff +9.9 exactly balances gold -9.9, so cliff alone does
     not strictly exceed d): the boundary case needs an estimation error."""
-    e = cs.explanations(np.nan_to_num(exact_q(0.99)))
+    e = analysis.explanations(np.nan_to_num(exact_q(0.99)))
     assert e["(0,0)"]["greedy"] == "Down" and e["(1,1)"]["greedy"] == "Left"
     down_right = e["(1,2)"]["comparisons"][1]
     assert (down_right["a1"], down_right["a2"]) == ("Down", "Right") and down_right["alarm"]
@@ -233,7 +237,7 @@ def test_cliffworld_command_end_to_end(tmp_path, capsys):
         "--out",
         str(out),
         "--json",
-        "--quiet",
+        "--no-progress",
     ]
     assert main(argv) == 0
     printed = json.loads(capsys.readouterr().out)
@@ -246,7 +250,7 @@ def test_cliffworld_command_end_to_end(tmp_path, capsys):
         assert np.asarray(m["q_four_states"]["(1,2)"]["mean"]).shape == (4, 6)
         assert m["q_error_greedy"]["max"] >= 0 and m["wall_time_s"] > 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["schema"] == cs.SCHEMA
+    assert summary["schema"] == protocol.SCHEMA
     assert summary["protocol"]["episodes"] == 50
     assert summary["methods"]["drdqn"]["evaluation"]["episodes"] == [25, 50]
     names = set(summary["files"])
@@ -258,8 +262,8 @@ def test_cliffworld_command_end_to_end(tmp_path, capsys):
         "fig3_8_evaluation_score.png",
         "fig3_9_policy_drdqn.png",
         "fig3_9_policy_drdsarsa.png",
-        *(f"explain_drdqn_{r}_{c}.png" for r, c in cs.STATES),
-        *(f"explain_drdqn_undertrained_{r}_{c}.png" for r, c in cs.STATES),
+        *(f"explain_drdqn_{r}_{c}.png" for r, c in protocol.STATES),
+        *(f"explain_drdqn_undertrained_{r}_{c}.png" for r, c in protocol.STATES),
         "curves.csv",
         "summary.json",
     ]:
@@ -267,7 +271,7 @@ def test_cliffworld_command_end_to_end(tmp_path, capsys):
     header = (out / "curves.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["episode", "drdqn_return_mean", "drdqn_return_ma150", "drdqn_loss_mean"]
     assert len((out / "curves.csv").read_text().splitlines()) == 51
-    # Text output (no --json) names the claims.
+    # Text output (no --json) names the claims; --quiet is the old spelling of --no-progress.
     assert main([*argv[:-2], "--no-figures", "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "drDQN claims:" in text and "convergence episode" in text
@@ -283,10 +287,10 @@ def test_cliffworld_command_rejects_bad_input(tmp_path, capsys):
 @pytest.mark.slow
 def test_vectorised_runs_give_the_sequential_results():
     """jax.vmap over the seeds computes the same runs (it is only much slower on CPU)."""
-    evaluate, _ = cs._evaluator(50, 2024)
+    evaluate, _ = training.shared_evaluator(50, 2024)
     kw = dict(runs=2, episodes=10, eval_every=5, undertrained_episode=5, methods=("drdqn",))
-    seq = cs.train_method("drdqn", cs.StudyConfig(**kw), evaluate)
-    vec = cs.train_method("drdqn", cs.StudyConfig(**kw, vectorise=True), evaluate)
+    seq = training.train_method("drdqn", protocol.StudyConfig(**kw), evaluate)
+    vec = training.train_method("drdqn", protocol.StudyConfig(**kw, vectorise=True), evaluate)
     np.testing.assert_allclose(vec.q_final, seq.q_final, atol=1e-4)
     np.testing.assert_allclose(vec.q_under, seq.q_under, atol=1e-4)
     np.testing.assert_allclose(vec.train_return, seq.train_return, atol=1e-4)

@@ -1,6 +1,6 @@
 """`xrlflight cliffworld`: the thesis's CliffWorld study (drDQN and drDSARSA, 5 runs).
 
-Thin argument parsing: the study is :mod:`xrlflight.cliffworld_study.study`;
+Thin argument parsing: the study is :func:`xrlflight.cliffworld_study.study.run_study`;
 docs/cliffworld-study.md is the manual.
 """
 
@@ -82,12 +82,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.cliffworld_study.study import (
-        StudyConfig,
-        format_summary,
-        json_report,
-        run_study,
-    )
+    from xrlflight.cliffworld_study.analysis import format_summary, json_report
+    from xrlflight.cliffworld_study.protocol import StudyConfig
+    from xrlflight.cliffworld_study.study import run_study
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     cfg = StudyConfig(

@@ -18,9 +18,11 @@ from xrlflight.agents.drdqn import AgentConfig
 from xrlflight.common import config_io
 from xrlflight.common.config_io import ConfigError
 from xrlflight.runs.config import TrainConfig, preset
+from xrlflight.runs.figures import read_metrics
 from xrlflight.runs.training import train_run
-from xrlflight.studies import report as study_report
-from xrlflight.studies import study
+from xrlflight.studies import aggregate, runners, state, study, tasks, timing
+from xrlflight.studies import plan as plans
+from xrlflight.studies import summary as study_summary
 
 QUIET = {"progress": False, "log": lambda s: None}
 
@@ -72,40 +74,42 @@ def mtimes(run_dir):
 
 def test_parse_values_and_dotted_settings():
     base = preset("thesis-dqn")
-    assert study.set_dotted(base, "agent.hidden", "128x128").agent.hidden == (128, 128)
-    assert study.set_dotted(base, "agent.hidden", "none").agent.hidden == ()
-    assert study.set_dotted(base, "agent.learning_rate", "5e-4").agent.learning_rate == 5e-4
-    assert study.set_dotted(base, "agent.batch_size", "256").agent.batch_size == 256
+    assert config_io.set_dotted(base, "agent.hidden", "128x128").agent.hidden == (128, 128)
+    assert config_io.set_dotted(base, "agent.hidden", "none").agent.hidden == ()
+    assert config_io.set_dotted(base, "agent.learning_rate", "5e-4").agent.learning_rate == 5e-4
+    assert config_io.set_dotted(base, "agent.batch_size", "256").agent.batch_size == 256
     assert (
-        study.set_dotted(base, "agent.target_update_steps", "3.2768e4").agent.target_update_steps
+        config_io.set_dotted(
+            base, "agent.target_update_steps", "3.2768e4"
+        ).agent.target_update_steps
         == 32768
     )
-    assert study.set_dotted(base, "agent.init_std", "none").agent.init_std is None
-    assert study.set_dotted(base, "episodes", "20").episodes == 20
+    assert config_io.set_dotted(base, "agent.init_std", "none").agent.init_std is None
+    assert config_io.set_dotted(base, "episodes", "20").episodes == 20
     with pytest.raises(ConfigError, match="unknown setting 'agent.lr'"):
-        study.set_dotted(base, "agent.lr", "1")
+        config_io.set_dotted(base, "agent.lr", "1")
     with pytest.raises(ConfigError, match="agent.batch_size: expected an integer"):
-        study.set_dotted(base, "agent.batch_size", "6.5")
+        config_io.set_dotted(base, "agent.batch_size", "6.5")
     with pytest.raises(ConfigError, match="table of settings"):
-        study.set_dotted(base, "agent", "1")
+        config_io.set_dotted(base, "agent", "1")
     with pytest.raises(ConfigError, match="learning_rate"):
-        study.set_dotted(base, "agent.learning_rate", "-1")
-    assert study.parse_param("agent.hidden=128x128x128, 64x64") == (
+        config_io.set_dotted(base, "agent.learning_rate", "-1")
+    assert plans.parse_param("agent.hidden=128x128x128, 64x64") == (
         "agent.hidden",
         ("128x128x128", "64x64"),
     )
     with pytest.raises(ConfigError):
-        study.parse_param("agent.hidden")
-    assert study.parse_seeds("3") == (0, 1, 2)
-    assert study.parse_seeds("3", first=10) == (10, 11, 12)
-    assert study.parse_seeds("4,1") == (4, 1)
+        plans.parse_param("agent.hidden")
+    assert plans.parse_seeds("3") == (0, 1, 2)
+    assert plans.parse_seeds("3", first=10) == (10, 11, 12)
+    assert plans.parse_seeds("4,1") == (4, 1)
     with pytest.raises(ConfigError):
-        study.parse_seeds("1,1")
+        plans.parse_seeds("1,1")
 
 
 def test_plans():
     base = tiny_cfg()
-    p = study.study_plan(base, ["drdqn", "dqn"], (0, 1))
+    p = plans.study_plan(base, ["drdqn", "dqn"], (0, 1))
     pairs = p.pairs()
     assert [(s.group, s.seed, s.run_dir) for s in pairs] == [
         ("drdqn", 0, "runs/drdqn/seed_0"),
@@ -115,11 +119,11 @@ def test_plans():
     ]
     cfg = config_io.from_dict(TrainConfig, pairs[3].config)
     assert cfg.seed == 1 and cfg.agent.method == "dqn" and cfg.agent.hidden == (16,)
-    assert study.Plan.from_dict(json.loads(json.dumps(p.to_dict()))) == p
+    assert plans.Plan.from_dict(json.loads(json.dumps(p.to_dict()))) == p
     with pytest.raises(ConfigError):
-        study.study_plan(base, ["dqn", "dqn"], (0,))
+        plans.study_plan(base, ["dqn", "dqn"], (0,))
 
-    s = study.sweep_plan(
+    s = plans.sweep_plan(
         base, [("agent.hidden", ("8x8", "16")), ("agent.learning_rate", ("1e-3", "-1"))], (0,)
     )
     assert [g.label for g in s.groups] == [
@@ -132,18 +136,18 @@ def test_plans():
     assert s.groups[0].config["agent"]["learning_rate"] == 1e-3  # the others at base values
     assert s.groups[3].config is None and "learning_rate" in s.groups[3].error
     with pytest.raises(ConfigError, match="unknown setting"):
-        study.sweep_plan(base, [("agent.nope", ("1",))], (0,))
+        plans.sweep_plan(base, [("agent.nope", ("1",))], (0,))
     # A folder keeps its base configuration.
-    other = study.study_plan(base.replace(episodes=5), ["dqn"], (0,))
+    other = plans.study_plan(base.replace(episodes=5), ["dqn"], (0,))
     with pytest.raises(ConfigError, match="episodes: 4 -> 5"):
-        study.check_same_study(p, other)
+        plans.check_same_study(p, other)
 
 
 def test_projection_and_scheduling():
-    assert study_report.lpt_makespan([3, 3, 2, 2], 2) == 5
-    assert study_report.lpt_makespan([3, 3, 2, 2, 2], 2) == 7  # LPT, not the optimum 6
-    assert study_report.lpt_makespan([5], 4) == 5
-    p = study_report.projection(
+    assert timing.lpt_makespan([3, 3, 2, 2], 2) == 5
+    assert timing.lpt_makespan([3, 3, 2, 2, 2], 2) == 7  # LPT, not the optimum 6
+    assert timing.lpt_makespan([5], 4) == 5
+    p = timing.projection(
         {
             "drdqn": {"process_s_per_episode": 0.45, "seeds_per_process": 1, "overhead_s": 10},
             "dqn": {"process_s_per_episode": 0.15, "seeds_per_process": 1, "overhead_s": 10},
@@ -162,7 +166,7 @@ def test_projection_and_scheduling():
     assert p["per_method"]["dqn"]["processes"] == 25
     assert p["wall_time"][0]["wall_hours"] == pytest.approx(25 * 7000 / 3600, abs=1e-3)
     # Vectorised: 25 seeds in groups of 4 make 7 processes.
-    p = study_report.projection(
+    p = timing.projection(
         {"dqn": {"process_s_per_episode": 2.0, "seeds_per_process": 4}},
         slots_per_machine=7,
         machines=(1,),
@@ -173,8 +177,8 @@ def test_projection_and_scheduling():
 
 def test_trailing_mean_is_the_training_logs():
     x = np.array([1.0, 2, 3, 4, 5])
-    assert study_report.trailing_mean(x, 2).tolist() == [1, 1.5, 2.5, 3.5, 4.5]
-    assert study_report.trailing_mean(x, 10).tolist() == [1, 1.5, 2, 2.5, 3]
+    assert aggregate.trailing_mean(x, 2).tolist() == [1, 1.5, 2.5, 3.5, 4.5]
+    assert aggregate.trailing_mean(x, 10).tolist() == [1, 1.5, 2, 2.5, 3]
 
 
 # ------------------------------------------------------------------------------------------
@@ -246,7 +250,7 @@ def killed_and_resumed(tmp_path_factory):
     broken = json.loads((out / "study.json").read_text())
     assert not (out / "runs/drdqn/seed_1/run.json").exists()
 
-    plan = study.load_plan(out)[0]
+    plan = plans.load_plan(out)[0]
     t0 = time.perf_counter()
     res = study.run_study(plan, out, log=lambda s: None)  # one worker per allowed core
     return {
@@ -264,13 +268,13 @@ def test_killed_study_resumes_without_redoing_finished_pairs(killed_and_resumed,
     out = r["out"]
     by_pair = {(o["group"], o["seed"]): o for o in r["result"].outcomes}
     assert r["result"].failed == []
-    assert by_pair[("drdqn", 0)]["status"] == study.SKIPPED
+    assert by_pair[("drdqn", 0)]["status"] == state.SKIPPED
     assert mtimes(out / "runs/drdqn/seed_0") == r["first"]  # finished before: untouched
     # The broken pair was resumed from its checkpoint (episode 2, or 4 if the kill came
     # late), not started over; the others were trained.
-    assert by_pair[("drdqn", 1)]["status"] == study.TRAINED
+    assert by_pair[("drdqn", 1)]["status"] == state.TRAINED
     assert by_pair[("drdqn", 1)]["resumed_from"] in (2, 4)
-    assert by_pair[("dqn", 0)]["status"] == by_pair[("dqn", 1)]["status"] == study.TRAINED
+    assert by_pair[("dqn", 0)]["status"] == by_pair[("dqn", 1)]["status"] == state.TRAINED
     for m in ("drdqn", "dqn"):
         for s in (0, 1):
             info = json.loads((out / f"runs/{m}/seed_{s}/run.json").read_text())
@@ -318,8 +322,8 @@ def test_study_results(killed_and_resumed):
         assert (out / "figures" / name).stat().st_size > 1000, name
 
     # The aggregate is the mean and sample sigma over the runs' own metrics.
-    agg = study_report.read_metrics(out / "aggregate/drdqn.csv")
-    runs = [study_report.read_metrics(out / f"runs/drdqn/seed_{s}/metrics.csv") for s in (0, 1)]
+    agg = read_metrics(out / "aggregate/drdqn.csv")
+    runs = [read_metrics(out / f"runs/drdqn/seed_{s}/metrics.csv") for s in (0, 1)]
     assert agg["episode"].tolist() == list(range(1, 7)) and set(agg["runs"]) == {2}
     for col in ("return_total", "return_altitude", "return_total_ma", "loss_theta_tracking"):
         x = np.stack([r[col] for r in runs])
@@ -331,9 +335,9 @@ def test_study_results(killed_and_resumed):
     sums = [sum(r[c] for c in r if c.startswith("loss_")) for r in runs]
     np.testing.assert_allclose(agg["loss_sum_mean"], np.mean(sums, axis=0), rtol=1e-5, atol=1e-6)
     # The per-type moving average uses the run's window (3 here), like return_total_ma.
-    ma = np.mean([study_report.trailing_mean(r["return_altitude"], 3) for r in runs], axis=0)
+    ma = np.mean([aggregate.trailing_mean(r["return_altitude"], 3) for r in runs], axis=0)
     np.testing.assert_allclose(agg["return_altitude_ma_mean"], ma, rtol=1e-5, atol=1e-6)
-    dqn = study_report.read_metrics(out / "aggregate/dqn.csv")
+    dqn = read_metrics(out / "aggregate/dqn.csv")
     assert "loss_total_mean" in dqn and "loss_theta_tracking_mean" not in dqn
 
 
@@ -429,11 +433,11 @@ def test_a_dying_worker_is_reported(tmp_path):
     import multiprocessing
     import threading
 
-    plan = study.study_plan(tiny_cfg(), ["dqn"], (0,))
+    plan = plans.study_plan(tiny_cfg(), ["dqn"], (0,))
     (spec,) = plan.pairs()
     seen = []
     before = {p.pid for p in multiprocessing.active_children()}
-    t = threading.Thread(target=study.run_local, args=([[spec]], tmp_path, 1, seen.append))
+    t = threading.Thread(target=runners.run_local, args=([[spec]], tmp_path, 1, seen.append))
     t.start()
     try:
         t0 = time.monotonic()
@@ -447,13 +451,13 @@ def test_a_dying_worker_is_reported(tmp_path):
     finally:
         t.join(timeout=120)
     (o,) = seen
-    assert o["status"] == study.FAILED and "worker process died (exit code -9)" in o["error"]
+    assert o["status"] == state.FAILED and "worker process died (exit code -9)" in o["error"]
 
 
 def test_sweep_figures(tmp_path):
     """Figures 5.1-5.12 style: one curve per value, from finished runs (made here directly)."""
     base = tiny_cfg(episodes=2, chunk_episodes=1, checkpoint_every_episodes=1)
-    plan = study.sweep_plan(base, [("agent.batch_size", ("32", "64"))], (0, 1))
+    plan = plans.sweep_plan(base, [("agent.batch_size", ("32", "64"))], (0, 1))
     for spec in plan.pairs():
         # Fake finished runs: real folders would take training; the report only reads files.
         d = tmp_path / spec.run_dir
@@ -485,7 +489,7 @@ def test_sweep_figures(tmp_path):
         (d / "run.json").write_text(
             json.dumps({"episodes": 2, "training_time_s": 3.0, "final_moving_average": -1.0})
         )
-    summary = study_report.write_results(plan, tmp_path, [], workers=1)
+    summary = study_summary.write_results(plan, tmp_path, [], workers=1)
     assert summary["figures"] == [
         "figures/sweep_agent.batch_size_learning.png",
         "figures/sweep_agent.batch_size_loss.png",
@@ -511,29 +515,28 @@ def test_vectorised_seeds_match_seeds_trained_alone(tmp_path):
     for s in (1, 2, 3):
         train_run(cfg.replace(seed=s), alone / f"seed_{s}", **QUIET)
 
-    plan = study.study_plan(cfg, ["drdqn"], (1, 2, 3))
+    plan = plans.study_plan(cfg, ["drdqn"], (1, 2, 3))
     specs = plan.pairs()
     sdir = tmp_path / "group"
     with pytest.raises(KeyboardInterrupt):  # seed 1 trained alone to episode 2, then stopped
         train_run(cfg.replace(seed=1), sdir / specs[0].run_dir, stop_after_episodes=2, **QUIET)
     # Seeds 2 and 3 start together; seed 1 goes on from its checkpoint (another subgroup).
     # The group is stopped at episode 2 like a killed study.
-    got = study.execute_task(specs, sdir, stop_after_episodes=2)
+    got = tasks.execute_task(specs, sdir, stop_after_episodes=2)
     by_seed = {o["seed"]: o for o in got}
-    assert by_seed[1]["status"] == study.TRAINED and by_seed[1]["resumed_from"] == 2
-    assert by_seed[2]["status"] == by_seed[3]["status"] == study.FAILED
+    assert by_seed[1]["status"] == state.TRAINED and by_seed[1]["resumed_from"] == 2
+    assert by_seed[2]["status"] == by_seed[3]["status"] == state.FAILED
     assert "interrupted" in by_seed[2]["error"]
     # Resume: seed 1 is skipped; seeds 2 and 3 go on together from their own checkpoints.
-    got = study.execute_task(specs, sdir)
+    got = tasks.execute_task(specs, sdir)
     by_seed = {o["seed"]: o for o in got}
-    assert by_seed[1]["status"] == study.SKIPPED
+    assert by_seed[1]["status"] == state.SKIPPED
     assert by_seed[2]["resumed_from"] == by_seed[3]["resumed_from"] == 2
     assert by_seed[2]["group_size"] == 2
     for s in (1, 2, 3):
         assert_same_metrics(alone / f"seed_{s}", sdir / f"runs/drdqn/seed_{s}")
     info = json.loads((sdir / "runs/drdqn/seed_3/run.json").read_text())
     assert info["group_size"] == 2 and info["group_seeds"] == [2, 3]
-    assert info["multiseed_mode"] == "lockstep"
     # Each seed's folder is an ordinary run folder: its agent loads on its own.
     from xrlflight.runs.agent_file import load_agent
 
@@ -545,35 +548,3 @@ def test_vectorised_seeds_match_seeds_trained_alone(tmp_path):
         jax.tree_util.tree_leaves(a.params), jax.tree_util.tree_leaves(b.params), strict=True
     ):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-3, atol=1e-4)
-
-
-def test_multiseed_modes_agree():
-    """The plain vmap of the trainer and the lockstep trainer compute the same thing."""
-    import jax
-
-    from xrlflight.agents import multiseed
-    from xrlflight.envs.citation import make_citation_env
-
-    env = make_citation_env()
-    agent = AgentConfig(
-        method="dqn",
-        hidden=(8,),
-        buffer_size=1000,
-        learning_starts=200,
-        target_update_steps=300,
-        learning_rate=1e-3,
-        epsilon_decay_episodes=2,
-    )
-    out = {}
-    for mode in multiseed.MODES:
-        mt = multiseed.make_multiseed_trainer(env, agent, 2, chunk_episodes=1, mode=mode)
-        c = mt.init(multiseed.seed_keys([4, 5]))
-        c, m = mt.train_chunk(c)
-        assert not bool(m["desync"])
-        assert m["return"].shape == (2, 1, 3) and m["loss"].shape == (2, 1, 1)
-        out[mode] = jax.device_get(m)
-    for k in ("return", "loss", "updates", "length", "epsilon"):
-        np.testing.assert_allclose(out["lockstep"][k], out["vmap"][k], rtol=1e-5, atol=1e-6)
-    assert multiseed.default_mode(env) == "lockstep"
-    with pytest.raises(ValueError):
-        multiseed.make_multiseed_trainer(env, agent, 0)

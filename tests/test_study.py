@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from tiny_configs import tiny_agent
 
-from xrlflight.agents.drdqn import AgentConfig
 from xrlflight.common import config_io
 from xrlflight.common.config_io import ConfigError
 from xrlflight.runs.config import TrainConfig, preset

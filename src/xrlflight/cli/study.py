@@ -1,7 +1,8 @@
 """`xrlflight study` and `xrlflight sweep`: many resumable training runs, aggregated.
 
-Thin argument parsing: the runner is :mod:`xrlflight.studies.study`, the results
-:mod:`xrlflight.studies.report`. docs/studies.md is the manual.
+Thin argument parsing: the plan is :mod:`xrlflight.studies.plan`, the runner
+:mod:`xrlflight.studies.study`, the results :mod:`xrlflight.studies.summary`. docs/studies.md
+is the manual.
 """
 
 from __future__ import annotations
@@ -132,29 +133,29 @@ def _base_config(args, kind: str):
 
 def _plan(args):
     from xrlflight.common import config_io
-    from xrlflight.studies import study
+    from xrlflight.studies import plan as plans
 
     out = Path(args.out)
-    saved = study.load_plan(out)[0] if (out / study.STUDY_FILE).is_file() else None
+    saved = plans.load_plan(out)[0] if (out / plans.STUDY_FILE).is_file() else None
     if saved is not None and saved.kind != args.kind:
         raise ValueError(f"{out} holds a {saved.kind}, not a {args.kind}")
     reuse = saved is not None and not (args.config or args.preset)
     if args.summary_only:
         if saved is None:
-            raise FileNotFoundError(f"no study in {out}: no {study.STUDY_FILE}")
+            raise FileNotFoundError(f"no study in {out}: no {plans.STUDY_FILE}")
         return saved
     if reuse:  # the folder's own base configuration (an --episodes given must agree)
-        base = study._train_config(saved.base)
+        base = plans.train_config(saved.base)
         if args.episodes is not None:
             base = base.replace(episodes=args.episodes)
     else:
         base = _base_config(args, args.kind)
     if args.seeds is not None:
-        seeds = study.parse_seeds(args.seeds, args.first_seed)
+        seeds = plans.parse_seeds(args.seeds, args.first_seed)
     elif saved is not None:
         seeds = saved.seeds
     else:
-        seeds = study.parse_seeds(5, args.first_seed)
+        seeds = plans.parse_seeds(5, args.first_seed)
     if args.kind == "study":
         if args.methods:
             methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -162,17 +163,17 @@ def _plan(args):
             methods = [g.method for g in saved.groups]
         else:
             methods = DEFAULT_METHODS.split(",")
-        plan = study.study_plan(base, methods, seeds)
+        plan = plans.study_plan(base, methods, seeds)
     else:
         if args.param:
-            params = [study.parse_param(p) for p in args.param]
+            params = [plans.parse_param(p) for p in args.param]
         elif saved is not None:
             params = [(n, list(v)) for n, v in saved.params]
         else:
             raise config_io.ConfigError("give at least one --param NAME=V1,V2,...")
-        plan = study.sweep_plan(base, params, seeds)
+        plan = plans.sweep_plan(base, params, seeds)
     if saved is not None:
-        study.check_same_study(saved, plan)
+        plans.check_same_study(saved, plan)
     return plan
 
 
@@ -187,14 +188,15 @@ def _machines(text: str) -> list[int]:
 
 
 def _print_projection(p: dict) -> None:
-    from xrlflight.studies.report import projection_markdown
+    from xrlflight.studies.summary import projection_markdown
 
     print(projection_markdown(p))
 
 
 def run_study_cmd(args: argparse.Namespace) -> int:
-    from xrlflight.studies import report as study_report
-    from xrlflight.studies import study
+    from xrlflight.studies import plan as plans
+    from xrlflight.studies import runners, study
+    from xrlflight.studies import summary as study_summary
 
     machines = _machines(args.machines)
     if getattr(args, "project", None):
@@ -206,7 +208,7 @@ def run_study_cmd(args: argparse.Namespace) -> int:
             except ValueError:
                 raise ValueError(f"--project wants METHOD=SECONDS,..., got {item!r}") from None
         p = study.projection_only(
-            per, slots_per_machine=args.workers or len(study.available_cpus()), machines=machines
+            per, slots_per_machine=args.workers or len(runners.available_cpus()), machines=machines
         )
         print(json.dumps(p, indent=2) if args.json else "", end="")
         if not args.json:
@@ -218,8 +220,8 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     plan = _plan(args)
     out = Path(args.out)
     if args.summary_only:
-        info = study.load_plan(out)[1]
-        summary = study_report.write_results(
+        info = plans.load_plan(out)[1]
+        summary = study_summary.write_results(
             plan,
             out.resolve(),
             [],
@@ -243,7 +245,7 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print((out / study_report.SUMMARY_MD).read_text())
+        print((out / study_summary.SUMMARY_MD).read_text())
         print(f"study folder: {out} (summary.md, summary.json, aggregate/, figures/, runs/)")
     if failed:
         print(

@@ -14,11 +14,9 @@ import argparse
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from xrlflight.agents import networks
-from xrlflight.envs import citation
 from xrlflight.flights.flight import fly
 from xrlflight.flights.verify import verify_flight
 from xrlflight.runs.agent_file import load_agent
@@ -47,11 +45,11 @@ def main() -> None:
     args = ap.parse_args()
     agent = load_agent(args.agent)
     flight = fly(agent, args.reference)
-    verify_flight(agent, flight, args.reference)  # compile
+    verify_flight(agent, flight)  # compile
     best = np.inf
     for _ in range(3):
         t = time.perf_counter()
-        v = verify_flight(agent, flight, args.reference)
+        v = verify_flight(agent, flight)
         best = min(best, time.perf_counter() - t)
     n = flight.n_steps
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}; {n} decisions x 3 actions")
@@ -60,18 +58,13 @@ def main() -> None:
         f"({'meets' if best < 2 else 'misses'} the 2 s target)"
     )
 
-    env = citation.make_citation_env(agent.config.citation, args.reference)
+    env = flight.env
     step, qf = jax.jit(env.step), jax.jit(networks.q_values)
     picks = range(0, n, args.loop_stride)
     t = time.perf_counter()
     diffs = []
     for k in picks:
-        state = citation.CitationState(
-            x=jnp.asarray(flight.x[k]),
-            delta_e_rad=jnp.asarray(flight.delta_e_rad[k]),
-            step=jnp.asarray(k, jnp.int32),
-            profile=jnp.asarray(0, jnp.int32),
-        )
+        state = flight.state_at(k)
         for a in range(3):
             val = loop_rollout(env, agent.params, state, a, agent.config.agent.gamma, step, qf)
             diffs.append(float(np.max(np.abs(val - v.realised[k, a]) / (1 + np.abs(val)))))

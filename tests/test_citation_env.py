@@ -9,7 +9,7 @@ import scipy.linalg as sl
 from xrlflight.envs import citation as c
 from xrlflight.envs import citation_model as m
 
-RC = c.make_params().reward_consts
+RC = c.make_params().reward
 KEY = jax.random.PRNGKey(0)
 DEG = np.pi / 180
 

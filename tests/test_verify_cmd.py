@@ -16,27 +16,20 @@ from xrlflight.runs.agent_file import load_agent
 def verified(tiny_agent_path):
     agent = load_agent(tiny_agent_path)
     flight = fly(agent, "scenario-1")
-    return agent, flight, verify_flight(agent, flight, "scenario-1")
+    return agent, flight, verify_flight(agent, flight)
 
 
 def test_greedy_values_from_the_flight_equal_rolled_out_values(verified):
     """verify_flight gets the greedy action's values from the recorded flight by a backward
     recursion; rolling those (state, action) pairs out explicitly must give the same."""
-    import jax.numpy as jnp
+    import jax
 
-    from xrlflight.envs import citation
     from xrlflight.flights.verify import realised_q
 
     agent, flight, v = verified
-    env = citation.make_citation_env(agent.config.citation, "scenario-1")
     steps = np.array([0, 1, 250, 598, 599])
-    states = citation.CitationState(
-        x=jnp.asarray(flight.x[steps]),
-        delta_e_rad=jnp.asarray(flight.delta_e_rad[steps]),
-        step=jnp.asarray(steps, jnp.int32),
-        profile=jnp.zeros(steps.size, jnp.int32),
-    )
-    rolled = realised_q(env, agent.params, states, flight.action[steps], 0.99, 600)
+    states = jax.tree_util.tree_map(lambda a: np.asarray(a)[steps], flight.states)
+    rolled = realised_q(flight.env, agent.params, states, flight.action[steps], 0.99, 600)
     np.testing.assert_allclose(
         v.realised[steps, flight.action[steps]], rolled, rtol=1e-4, atol=1e-3
     )
@@ -104,7 +97,7 @@ def test_explain_shows_realised_rdx_beside_predicted(tiny_agent_path, capsys):
     assert report["verified"] is True
     agent = load_agent(tiny_agent_path)
     flight = fly(agent, "scenario-2")
-    v = verify_flight(agent, flight, "scenario-2")
+    v = verify_flight(agent, flight)
     inst = report["instants"][0]
     k, g = inst["step"], inst["greedy_action"]
     for c in inst["comparisons"]:

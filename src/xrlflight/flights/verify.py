@@ -98,7 +98,7 @@ class FlightVerification:
     q_names: tuple[str, ...]
 
 
-def verify_flight(agent, flight, _reference=None) -> FlightVerification:
+def verify_flight(agent, flight) -> FlightVerification:
     """Realised Q for every decision and action of a recorded flight.
 
     At the greedy action the rollout is the recorded flight itself, so those values follow

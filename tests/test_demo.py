@@ -139,3 +139,15 @@ def test_demo_without_the_shipped_agent_says_what_to_do(tmp_path, capsys, monkey
     monkeypatch.setattr(agent_file, "SHIPPED_AGENT", tmp_path / "missing" / "agent.npz")
     rc, _, err = run_cli(["demo", "--out", str(tmp_path / "out")], capsys)
     assert rc == 2 and "--agent" in err
+
+
+def test_demo_needs_an_environment_that_flies_references(tmp_path):
+    from types import SimpleNamespace
+
+    from xrlflight.demo import run_demo
+    from xrlflight.envs import registry
+
+    agent = SimpleNamespace(spec=registry.env_spec("cliffworld"), path=None)
+    with pytest.raises(ValueError, match="reference profiles"):
+        run_demo(agent, tmp_path / "out")
+    assert not (tmp_path / "out").exists()

@@ -333,3 +333,117 @@ def test_file_name_slugs():
     assert time_slug(12) == "t12_00s"
     assert [action_slug(a) for a in ACTIONS] == ["m0.1", "0", "p0.1"]
     assert action_slug("Up / Down") == "Up_Down"
+
+
+def test_parse_action_in_the_spec_unit():
+    names, values = ("-1 rad", "0 rad", "+2 rad"), (-1.0, 0.0, 2.0)
+    assert er.parse_action("2", names, values) == 2  # a plain integer is an index
+    assert er.parse_action("+2", names, values) == 2
+    assert er.parse_action("-1rad", names, values) == 0
+    assert er.parse_action("0 RAD", names, values) == 1
+    assert er.parse_action("0.5 m", ("a", "b"), (0.5, 1.0), unit="m") == 0
+    with pytest.raises(ValueError, match="no action"):
+        er.parse_action("-1 deg", names, values)
+    with pytest.raises(ValueError, match="no action"):
+        er.parse_action("-1", ("Up", "Down"), None)
+
+
+def test_actions_state_and_limits_come_from_the_spec(flown, tiny_agent_path, capsys):
+    agent, _ = flown
+    spec = agent.spec
+    assert er.action_values(agent) == er.action_values_deg(agent) == spec.action_values
+    assert er.parse_agent_action("-0.1deg", agent) == 0
+    assert er.parse_agent_action("+0.1", agent) == 2
+    rep = _json(["--agent", str(tiny_agent_path), "--at", "20.6"], capsys)
+    assert list(rep["instants"][0]["state"]) == list(spec.state_keys)
+    assert list(rep["limits"].items()) == list(spec.limit_values().items())
+
+
+def test_at_instants_equals_explain_flight(flown):
+    agent, flight = flown
+    segments = ((0.0, 5.0), (5.0, 30.0))
+    full = er.explain_flight(agent, flight, [float(t) for t in flight.t_s[: flight.n_steps]],
+                             segments=segments, reference="scenario-2")
+    times = (2.5, 20.61, 2.5, 0.0)
+    got = er.at_instants(full, flight, times)
+    assert got == er.explain_flight(agent, flight, times, segments=segments,
+                                    reference="scenario-2")
+    assert list(got) == list(full) and [i["t_requested_s"] for i in got["instants"]] == [
+        2.5, 20.61, 2.5, 0.0]
+    assert len(full["instants"]) == flight.n_steps  # the full report is left as it was
+    with pytest.raises(ValueError, match="--at 40"):
+        er.at_instants(full, flight, (40.0,))
+    with pytest.raises(ValueError, match="at least one"):
+        er.at_instants(full, flight, ())
+
+
+def _captured_figures(monkeypatch):
+    from xrlflight.reports import explain_figures as ef
+
+    figs = []
+
+    def keep(fig, path):
+        figs.append(fig)
+        return path
+
+    monkeypatch.setattr(ef, "save_figure", keep)
+    return figs
+
+
+def test_time_history_draws_the_spec(flown, monkeypatch, tmp_path):
+    from xrlflight.envs.spec import EnvSpec, Limit, RewardType, Series
+    from xrlflight.reports import explain_figures as ef
+
+    agent, flight = flown
+    spec = agent.spec
+    panels = ef.time_history_panels(spec, flight.physical)
+    # One panel per series; the reference is drawn over the series it follows; each limit on
+    # the panel of its series.
+    drawn = [k for p in panels for k in p.keys]
+    assert sorted(drawn) == sorted(s.key for s in spec.series if s.key in flight.physical)
+    for p in panels:
+        assert all(r.key.replace("_ref", "", 1) == p.series.key for r in p.references)
+        assert all(lim.series in p.keys for lim in p.limits)
+    assert sorted(lim.key for p in panels for lim in p.limits) == sorted(spec.limit_values())
+    report = er.explain_flight(agent, flight, (20.6,))
+    figs = _captured_figures(monkeypatch)
+    ef.plot_time_history(flight, report, tmp_path / "a.png", spec)
+    axes = figs[-1].axes
+    assert len(axes) == min(len(panels), ef.TIME_HISTORY_PANELS)
+    for ax, p in zip(axes, panels, strict=False):
+        assert ax.get_ylabel() == f"{p.series.label} [{p.series.unit}]"
+        flat = [line.get_ydata() for line in ax.lines]  # an axhline: two equal y values
+        levels = sorted(y[0] for y in flat if len(y) == 2 and y[0] == y[1])
+        assert levels == sorted(report["limits"][lim.key] for lim in p.limits)
+    # Another spec over the same flight: its series, its limits.
+    other = EnvSpec(
+        name="test", title="test", action_names=tuple(agent.action_names), obs_names=("x",),
+        reward_types=(RewardType("height", "#123456", -1.0, 0.0),), max_steps=600,
+        fixed_length=True, series=(Series("h_m", "altitude h", "m"),),
+        limits=(Limit("floor", "h_m", 1800.0, "floor", "height"),),
+    )
+    ef.plot_time_history(flight, {**report, "limits": other.limit_values()}, tmp_path / "b.png",
+                         other)
+    (ax,) = figs[-1].axes
+    assert ax.get_ylabel() == "altitude h [m]"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["altitude h", "floor 1800 m"]
+
+
+def test_figure_colours_follow_the_reward_names(flown):
+    from xrlflight.envs import registry
+    from xrlflight.reports import explain_figures as ef
+
+    agent, flight = flown
+    report = er.explain_flight(agent, flight, (20.6,))
+    spec = agent.spec
+    assert ef.type_colours(report, spec) == [spec.reward_type(n).colour for n in agent.q_names]
+    shuffled = {**report, "q_names": report["q_names"][::-1]}
+    assert ef.type_colours(shuffled, spec) == ef.type_colours(report, spec)[::-1]
+    assert ef.type_colours(report) == ef.type_colours(report, spec)  # spec looked up
+    cliff = registry.env_spec("cliffworld")
+    cliff_report = {**report, "reward_names": list(cliff.reward_names),
+                    "q_names": list(cliff.reward_names), "action_names": list(cliff.action_names)}
+    assert ef.spec_of_report(cliff_report) == cliff
+    assert ef.type_colours(cliff_report) == list(cliff.reward_colours)
+    with pytest.raises(ValueError, match="agent.spec"):
+        ef.spec_of_report({**report, "reward_names": ["nothing like it"]})

@@ -346,3 +346,102 @@ def test_docs_give_the_legend_texts():
     for term, text in LEGEND:
         assert term in doc
         assert " ".join(text.split()) in flat, term
+
+
+def test_every_decision_is_explained_once(agent, flight, monkeypatch):
+    """build_report_data explains the flight once; the marked instants are cut from that and
+    equal what explain_flight gives for them."""
+    calls = []
+    real = viewer.explain_flight
+
+    def counting(*args, **kwargs):
+        calls.append(args[2])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(viewer, "explain_flight", counting)
+    times, segments = (18.6, 20.61, 18.6), ((0.0, 5.0), (5.0, 30.0))
+    data, instants = build_report_data(
+        agent, flight, reference="scenario-2", instants_s=times, segments=segments
+    )
+    assert len(calls) == 1 and len(calls[0]) == flight.n_steps
+    want = er.explain_flight(agent, flight, times, segments=segments, reference="scenario-2")
+    assert instants == want
+    assert [i["t_requested_s"] for i in instants["instants"]] == list(times)
+    assert [m["step"] for m in data["instants"]] == [372, 412, 372]
+    # Nothing is shared with the page data.
+    instants["instants"][0]["q"][0][0] = 99.0
+    assert data["steps"][372]["q"][0][0] != 99.0
+
+
+def test_page_draws_what_the_spec_lists(agent, flight):
+    spec = agent.spec
+    data, _ = build_report_data(agent, flight, reference="scenario-2")
+    keys = [s.key for s in spec.series if s.key in flight.physical]
+    assert [m["key"] for m in data["series_meta"]] == keys
+    assert set(data["series"]) == {"t_s", *keys}
+    assert [m["key"] for m in data["limits_meta"]] == list(spec.limit_values())
+    assert {m["key"]: m["value"] for m in data["limits_meta"]} == data["limits"]
+    for m in data["limits_meta"]:
+        assert m["colour"] == spec.colour_of(m["reward_type"], "none")
+    for m in data["series_meta"]:
+        if m["reward_type"] is not None:
+            assert m["colour"] == spec.colour_of(m["reward_type"], "none")
+    assert data["colours"]["types"] == [spec.reward_type(n).colour for n in agent.q_names]
+    for m in data["series_meta"]:
+        assert data["panels"][m["panel"]]["key"] in (m["key"], m["reference_of"])
+    for m in data["limits_meta"]:
+        on_panel = {s["key"] for s in data["series_meta"] if s["panel"] == m["panel"]}
+        assert m["series"] in on_panel
+
+
+def test_time_history_follows_a_changed_spec(flight):
+    """Colours and limit lines come from the spec's reward types by name, not by position."""
+    import dataclasses
+
+    from xrlflight.envs.spec import EnvSpec, Limit, RewardType, Series
+
+    spec = EnvSpec(
+        name="test",
+        title="a made-up task over the recorded flight",
+        action_names=("a", "b"),
+        obs_names=("x",),
+        reward_types=(
+            RewardType("calm", "#111111", -1.0, 0.0),
+            RewardType("height", "#222222", -1.0, 0.0),
+        ),
+        max_steps=600,
+        fixed_length=True,
+        series=(
+            Series("h_m", "altitude h", "m"),
+            Series("q_deg_s", "pitch rate q", "deg/s", "calm"),
+            Series("q_ref_deg_s", "not recorded", "deg/s"),
+        ),
+        limits=(
+            Limit("q_top", "q_deg_s", 2.0, "calm band", "calm"),
+            Limit("q_bottom", "q_deg_s", -2.0, "calm band", "calm"),
+            Limit("h_floor", "h_m", 1800.0, "floor", "height"),
+            Limit("h_soft", "h_m", 1850.0, "soft floor"),
+            Limit("gone", "gamma_deg", 0.0, "not drawn", "height"),
+        ),
+    )
+    series, limits, panels = viewer._time_history(spec, flight, spec.limit_values())
+    assert [p["key"] for p in panels] == ["h_m", "q_deg_s"]
+    assert [(m["key"], m["panel"], m["colour"]) for m in series] == [
+        ("h_m", 0, "#000000"), ("q_deg_s", 1, "#111111")]
+    assert [(m["key"], m["panel"], m["colour"], m["dash"]) for m in limits] == [
+        ("q_top", 1, "#111111", "dash"), ("q_bottom", 1, "#111111", "dash"),
+        ("h_floor", 0, "#222222", "dash"), ("h_soft", 0, viewer.LIMIT_COLOUR, "dot")]
+    assert [m["legend"] for m in limits] == [
+        "calm band 2 / -2 deg/s", None, "floor 1800 m", "soft floor 1850 m"]
+    swapped = dataclasses.replace(spec, reward_types=spec.reward_types[::-1])
+    _, limits2, _ = viewer._time_history(swapped, flight, spec.limit_values())
+    assert [m["colour"] for m in limits2] == [m["colour"] for m in limits]
+
+
+def test_the_page_script_knows_no_reward_structure(agent):
+    """viewer.js draws from the page data: no limit key, series key or reward type in it."""
+    js = (ROOT / "src" / "xrlflight" / "viewer" / "viewer.js").read_text(encoding="utf-8")
+    spec = agent.spec
+    for word in (*spec.limit_values(), *(s.key for s in spec.series), *spec.reward_names,
+                 "n_limit", "h_limit", "COL.reference"):
+        assert word not in js, word

@@ -1,17 +1,17 @@
 """`xrlflight demo`: the shipped autopilot through both thesis scenarios, explained.
 
-For scenario 1 and scenario 2: fly the agent, write the HTML report (every decision, see
-:mod:`xrlflight.viewer`), the explain report of the thesis's instants and our preset segments
-as JSON (what `xrlflight explain --reference S --segments ... --json` prints) and its figures
-(:func:`xrlflight.reports.explain_figures.write_figures`). Then print the key decisions as
-a table with their sentences, and the DRX of the preset segments.
+For each scenario (by default the thesis's two): fly the agent, write the HTML report (every
+decision, see :mod:`xrlflight.viewer`), the explain report of the thesis's instants and our
+preset segments as JSON (what `xrlflight explain --reference S --segments ... --json` prints)
+and its figures (:func:`xrlflight.reports.explain_figures.write_figures`). Then print the key
+decisions as a table with their sentences, and the DRX of the preset segments.
 """
 
 from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +20,7 @@ from xrlflight.flights.flight import fly
 from xrlflight.reports.explain_report import ExplainOptions
 
 DEFAULT_OUT = Path("results/demo")
+# The built-in default: the thesis's two scenarios (their instants and our preset segments).
 SCENARIOS = ("scenario-1", "scenario-2")
 
 
@@ -53,18 +54,35 @@ def run_demo(
     figures: bool = True,
     options: ExplainOptions | None = None,
     log: Callable[[str], None] | None = None,
+    scenarios: Sequence[str] = SCENARIOS,
 ) -> DemoOutput:
-    """Fly, explain and write everything for both scenarios into out_dir/<scenario>/."""
+    """Fly, explain and write everything for each scenario into out_dir/<scenario>/.
+
+    scenarios: the references to fly (default: the thesis's two); the instants marked and the
+    preset segments are those of :func:`xrlflight.viewer.marked_instants` and
+    :func:`xrlflight.viewer.preset_segments` (none for other references).
+    """
     from xrlflight.viewer import marked_instants, preset_segments, write_report
 
+    spec = agent.spec
+    if not spec.references:
+        raise ValueError(
+            f"the demo flies reference profiles, and the agent's environment ({spec.title}) "
+            "has none"
+        )
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
     outputs = []
-    for ref in SCENARIOS:
+    for ref in scenarios:
         if log:
-            log(f"{ref}: flying, explaining {'and verifying ' if verify else ''}600 decisions ...")
+            log(f"{ref}: flying ...")
         folder = out_dir / ref
         flight = fly(agent, ref)
+        if log:
+            log(
+                f"{ref}: explaining {'and verifying ' if verify else ''}{flight.n_steps} "
+                "decisions ..."
+            )
         res = write_report(
             agent,
             ref,
@@ -80,7 +98,7 @@ def run_demo(
         if figures:
             from xrlflight.reports.explain_figures import write_figures
 
-            figs = write_figures(flight, report, folder / "figures")
+            figs = write_figures(flight, report, folder / "figures", spec)
         report["figures"] = [str(p) for p in figs]
         explain_path = folder / "explain.json"
         explain_path.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")

@@ -1,21 +1,26 @@
 """Figures of `xrlflight explain`, in the style of the thesis's article (figures 3-17).
 
-All figures are drawn from an explain report (:mod:`xrlflight.reports.explain_report`) and,
-for the time history, the recorded flight; never from typed-in numbers. Each reward type keeps
-its colour from :data:`~xrlflight.common.plotting.REWARD_COLOURS` (Okabe-Ito, colour-blind
-safe) in every figure; a non-decomposed agent's single "total" component is black. In the time
-history the conventions of the thesis's figures 3 and 12 are kept with colour-blind-safe hues:
-reference dashed green, limits dashed vermillion, explained instants dotted purple.
+All figures are drawn from an explain report (:mod:`xrlflight.reports.explain_report`), the
+environment's spec (:class:`xrlflight.envs.spec.EnvSpec`: what to draw and in which colour)
+and, for the time history, the recorded flight; never from typed-in numbers. Each reward type
+keeps its spec colour (Okabe-Ito, colour-blind safe) in every figure; a non-decomposed agent's
+single "total" component is black. The time history draws the spec's series and limits (see
+:func:`time_history_panels`) with the conventions of the thesis's figures 3 and 12 in
+colour-blind-safe hues: reference dashed green, limits dashed vermillion, explained instants
+dotted purple.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, pyplot, save_figure
+from xrlflight.common.plotting import TOTAL_COLOUR, pyplot, save_figure
+from xrlflight.envs.spec import EnvSpec, Limit, Series
 from xrlflight.explain.sentences import format_signed
 from xrlflight.flights.flight import Flight
 
@@ -25,6 +30,8 @@ LIMIT_COLOUR = "#D55E00"  # vermillion, dashed (thesis: red dashed limits)
 INSTANT_COLOUR = "#CC79A7"  # reddish purple, dotted (thesis: purple dotted instants)
 SEGMENT_SHADE = "#999999"
 
+# A printed time history holds at most this many panels: those of the spec's first series.
+TIME_HISTORY_PANELS = 5
 
 
 # ---- names ---------------------------------------------------------------------------------
@@ -43,11 +50,37 @@ def action_slug(name: str) -> str:
     return text or "action"
 
 
-def type_colours(report: dict) -> list[str]:
-    """One colour per Q component: the reward type's colour, black for a single 'total'."""
+def spec_of_report(report: dict) -> EnvSpec:
+    """The spec of a registered environment with the report's reward types and actions.
+
+    For callers that pass no spec (the spec's limit values may differ from the agent's: the
+    figures take those from ``report["limits"]``). An error when no environment matches.
+    """
+    from xrlflight.envs import registry
+
+    rewards, actions = tuple(report["reward_names"]), tuple(report["action_names"])
+    found = [registry.env_spec(name) for name in registry.names()]
+    found = [s for s in found if s.reward_names == rewards]
+    for spec in found:
+        if spec.action_names == actions:
+            return spec
+    if found:
+        return found[0]
+    raise ValueError(
+        f"no registered environment has the reward types {list(rewards)}; pass the agent's "
+        "spec (agent.spec) to draw its figures"
+    )
+
+
+def type_colours(report: dict, spec: EnvSpec | None = None) -> list[str]:
+    """One colour per Q component: its reward type's spec colour, black for a single 'total'.
+
+    spec: the environment's (default: :func:`spec_of_report`).
+    """
     if not report["agent"]["decomposed"]:
         return [TOTAL_COLOUR] * len(report["q_names"])
-    return [REWARD_COLOURS[i % len(REWARD_COLOURS)] for i in range(len(report["q_names"]))]
+    spec = spec or spec_of_report(report)
+    return [spec.colour_of(name, TOTAL_COLOUR) for name in report["q_names"]]
 
 
 def _t(t_s: float) -> str:
@@ -57,56 +90,113 @@ def _t(t_s: float) -> str:
 # ---- time history (figures 3 and 12) -------------------------------------------------------
 
 
-def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
-    """theta with theta_ref, q, n with its limits, h with its limit, delta_e; instants marked."""
+@dataclass(frozen=True)
+class Panel:
+    """One panel of a time history: a series, the references drawn over it, its limits.
+
+    limit_groups: the panel's limits grouped by label, in spec order (a band's two ends share
+    one label and one legend entry); the first group is the main limit, later ones are drawn
+    fainter.
+    """
+
+    series: Series
+    references: tuple[Series, ...] = ()
+    limit_groups: tuple[tuple[Limit, ...], ...] = ()
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return (self.series.key, *(r.key for r in self.references))
+
+    @property
+    def limits(self) -> tuple[Limit, ...]:
+        return tuple(lim for group in self.limit_groups for lim in group)
+
+
+def _reference_base(key: str) -> str | None:
+    """'theta_ref_deg' -> 'theta_deg': the series a reference series follows, by its key."""
+    parts = key.split("_")
+    if "ref" not in parts[1:]:
+        return None
+    i = parts.index("ref", 1)
+    return "_".join(parts[:i] + parts[i + 1 :])
+
+
+def time_history_panels(spec: EnvSpec, available: Iterable[str] | None = None) -> list[Panel]:
+    """The panels of a time history, from the spec's series and limits, in spec order.
+
+    One panel per series, except that a reference series (its key is another series' key with
+    '_ref' inserted, e.g. 'theta_ref_deg' for 'theta_deg') is drawn over the series it follows.
+    Each limit goes on the panel of its ``series``. available: the keys the flight records
+    (series it lacks are left out); None keeps every series.
+    """
+    keep = None if available is None else set(available)
+    series = [s for s in spec.series if keep is None or s.key in keep]
+    keys = {s.key for s in series}
+    mains = [s for s in series if _reference_base(s.key) not in keys]
+    refs = {m.key: [] for m in mains}
+    for s in series:
+        base = _reference_base(s.key)
+        if base in keys:
+            refs[base].append(s)
+    panels = []
+    for m in mains:
+        on_panel = {m.key, *(r.key for r in refs[m.key])}
+        groups: dict[str, list[Limit]] = {}
+        for lim in spec.limits:
+            if lim.series in on_panel:
+                groups.setdefault(lim.label, []).append(lim)
+        panels.append(
+            Panel(m, tuple(refs[m.key]), tuple(tuple(g) for g in groups.values()))
+        )
+    return panels
+
+
+def limit_legend(group: Sequence[Limit], values: dict, unit: str) -> str:
+    """'load-factor band 0.7 / 1.3 g': a limit group's label, its values and unit."""
+    text = " / ".join(f"{float(values.get(lim.key, lim.value)):g}" for lim in group)
+    return f"{group[0].label} {text} {unit}".rstrip()
+
+
+def _axis_label(s: Series) -> str:
+    return f"{s.label} [{s.unit}]" if s.unit else s.label
+
+
+def plot_time_history(
+    flight: Flight, report: dict, path: str | Path, spec: EnvSpec | None = None
+) -> Path:
+    """The spec's series over time, a panel each (references over the series they follow),
+    with their limits; segments shaded, instants marked. At most TIME_HISTORY_PANELS panels.
+
+    spec: the environment's (default: :func:`spec_of_report`); the limit values are the
+    report's.
+    """
     plt = pyplot()
-    p, t, lim = flight.physical, flight.t_s, report["limits"]
-    fig, axes = plt.subplots(5, 1, figsize=(9, 10.5), sharex=True)
-    ax_theta, ax_q, ax_n, ax_h, ax_de = axes
-
-    ax_theta.plot(t, p["theta_deg"], color=SIGNAL_COLOUR, lw=1.3, label=r"$\theta$")
-    ax_theta.plot(
-        t, p["theta_ref_deg"], color=REFERENCE_COLOUR, lw=1.3, ls="--", label=r"$\theta_{ref}$"
+    spec = spec or spec_of_report(report)
+    p, t, values = flight.physical, flight.t_s, report["limits"]
+    panels = time_history_panels(spec, p)[:TIME_HISTORY_PANELS]
+    if not panels:
+        raise ValueError(f"the {spec.name} spec lists no series this flight records")
+    fig, axes = plt.subplots(
+        len(panels), 1, figsize=(9, 2.1 * len(panels)), sharex=True, squeeze=False
     )
-    ax_theta.set_ylabel(r"$\theta$ [deg]")
-    ax_theta.legend(loc="best", fontsize=8)
-
-    ax_q.plot(t, p["q_deg_s"], color=SIGNAL_COLOUR, lw=1.3)
-    ax_q.set_ylabel("q [deg/s]")
-
-    ax_n.plot(t, p["n_g"], color=SIGNAL_COLOUR, lw=1.3, label="n")
-    for level in (lim["n_min_g"], lim["n_max_g"]):
-        ax_n.axhline(level, color=LIMIT_COLOUR, ls="--", lw=1.1)
-    ax_n.plot(
-        [],
-        [],
-        color=LIMIT_COLOUR,
-        ls="--",
-        lw=1.1,
-        label=f"limits {lim['n_min_g']:g} / {lim['n_max_g']:g} g",
-    )
-    ax_n.set_ylabel("n [g]")
-    ax_n.legend(loc="best", fontsize=8)
-
-    ax_h.plot(t, p["h_m"], color=SIGNAL_COLOUR, lw=1.3, label="h")
-    ax_h.axhline(
-        lim["h_limit_m"], color=LIMIT_COLOUR, ls="--", lw=1.1, label=f"limit {lim['h_limit_m']:g} m"
-    )
-    ax_h.axhline(
-        lim["h_break_m"],
-        color=LIMIT_COLOUR,
-        ls="--",
-        lw=0.9,
-        alpha=0.45,
-        label=f"reward x10 above {lim['h_break_m']:g} m",
-    )
-    ax_h.set_ylabel("h [m]")
-    ax_h.legend(loc="best", fontsize=8)
-
-    ax_de.plot(t, p["delta_e_deg"], color=SIGNAL_COLOUR, lw=1.3)
-    ax_de.set_ylabel(r"$\delta_e$ [deg]")
-    ax_de.set_xlabel("time t [s]")
-    ax_de.set_xlim(float(t[0]), float(t[-1]))
+    axes = list(axes[:, 0])
+    for ax, panel in zip(axes, panels, strict=True):
+        ax.plot(t, p[panel.series.key], color=SIGNAL_COLOUR, lw=1.3, label=panel.series.label)
+        for ref in panel.references:
+            ax.plot(t, p[ref.key], color=REFERENCE_COLOUR, lw=1.3, ls="--", label=ref.label)
+        for j, group in enumerate(panel.limit_groups):
+            style = dict(color=LIMIT_COLOUR, ls="--", lw=1.1)
+            if j > 0:
+                style.update(lw=0.9, alpha=0.45)
+            for lim in group:
+                ax.axhline(float(values.get(lim.key, lim.value)), **style)
+            ax.plot([], [], **style, label=limit_legend(group, values, panel.series.unit))
+        ax.set_ylabel(_axis_label(panel.series))
+        if len(panel.references) + len(panel.limit_groups) > 0:
+            ax.legend(loc="best", fontsize=8)
+    ax_top, ax_bottom = axes[0], axes[-1]
+    ax_bottom.set_xlabel("time t [s]")
+    ax_bottom.set_xlim(float(t[0]), float(t[-1]))
 
     for k, seg in enumerate(report["segments"]):
         for ax in axes:
@@ -117,11 +207,11 @@ def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
                 alpha=0.12 if k % 2 == 0 else 0.05,
                 lw=0,
             )
-        ax_theta.text(
+        ax_top.text(
             (seg["t_start_s"] + seg["t_end_s"]) / 2,
             1.01,
             seg["label"],
-            transform=ax_theta.get_xaxis_transform(),
+            transform=ax_top.get_xaxis_transform(),
             ha="center",
             va="bottom",
             fontsize=8,
@@ -134,11 +224,11 @@ def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
         seen.add(inst["step"])
         for ax in axes:
             ax.axvline(inst["t_s"], color=INSTANT_COLOUR, ls=":", lw=1.4)
-        ax_de.text(
+        ax_bottom.text(
             inst["t_s"],
             0.02,
             f" t = {_t(inst['t_s'])} s",
-            transform=ax_de.get_xaxis_transform(),
+            transform=ax_bottom.get_xaxis_transform(),
             rotation=90,
             ha="right",
             va="bottom",
@@ -159,13 +249,13 @@ def plot_time_history(flight: Flight, report: dict, path: str | Path) -> Path:
 # ---- Q-value bars (figure 4) ---------------------------------------------------------------
 
 
-def plot_q_bars(report: dict, inst: dict, path: str | Path) -> Path:
+def plot_q_bars(report: dict, inst: dict, path: str | Path, spec: EnvSpec | None = None) -> Path:
     """Grouped bars: per action, one bar per reward type; the total marked in black."""
     plt = pyplot()
     q = np.asarray(inst["q"])
     names, actions = report["q_names"], report["action_names"]
     n_a, n_c = q.shape
-    colours = type_colours(report)
+    colours = type_colours(report, spec)
     width = 0.8 / n_c
     x = np.arange(n_a)
     fig, ax = plt.subplots(figsize=(max(6.0, 1.9 * n_a + 1.5), 4.2))
@@ -212,12 +302,14 @@ def _alarm_text(report: dict, cmp: dict) -> tuple[str, str]:
     return "no equal-reward alarm", "#555555"
 
 
-def plot_rdx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
+def plot_rdx(
+    report: dict, inst: dict, cmp: dict, path: str | Path, spec: EnvSpec | None = None
+) -> Path:
     """Bars of RDX per reward type of the greedy action against one other; alarm shown."""
     plt = pyplot()
     names = report["q_names"]
     delta = np.asarray(cmp["rdx"])
-    colours = type_colours(report)
+    colours = type_colours(report, spec)
     x = np.arange(len(names))
     fig, ax = plt.subplots(figsize=(max(5.5, 1.6 * len(names) + 2), 4.2))
     bars = ax.bar(x, delta, 0.6, color=colours, edgecolor="black", lw=0.6)
@@ -268,12 +360,14 @@ def plot_rdx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
 # ---- MSX -----------------------------------------------------------------------------------
 
 
-def plot_msx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
+def plot_msx(
+    report: dict, inst: dict, cmp: dict, path: str | Path, spec: EnvSpec | None = None
+) -> Path:
     """MSX+ (reasons for the greedy action) against d, and MSX- (reasons against) against v."""
     plt = pyplot()
     names = report["q_names"]
     delta = np.asarray(cmp["rdx"])
-    colours = type_colours(report)
+    colours = type_colours(report, spec)
     fig, (ax_p, ax_m) = plt.subplots(1, 2, figsize=(9, 4.2), sharey=True)
     panels = (
         (
@@ -347,11 +441,11 @@ def plot_msx(report: dict, inst: dict, cmp: dict, path: str | Path) -> Path:
 # ---- DRX (figures 11 and 17) ---------------------------------------------------------------
 
 
-def plot_drx(report: dict, path: str | Path) -> Path:
+def plot_drx(report: dict, path: str | Path, spec: EnvSpec | None = None) -> Path:
     """Grouped bars per segment: how often each reward type was in MSX+."""
     plt = pyplot()
     segs, names = report["segments"], report["q_names"]
-    colours = type_colours(report)
+    colours = type_colours(report, spec)
     n_s, n_c = len(segs), len(names)
     width = 0.8 / n_c
     x = np.arange(n_s)
@@ -394,24 +488,31 @@ def plot_drx(report: dict, path: str | Path) -> Path:
 # ---- all of them ---------------------------------------------------------------------------
 
 
-def write_figures(flight: Flight, report: dict, out_dir: str | Path) -> list[Path]:
-    """Draw every figure of a report into out_dir; returns the paths (each written once)."""
+def write_figures(
+    flight: Flight, report: dict, out_dir: str | Path, spec: EnvSpec | None = None
+) -> list[Path]:
+    """Draw every figure of a report into out_dir; returns the paths (each written once).
+
+    spec: the spec of the agent's environment (``agent.spec``); without it, the registered
+    environment with the report's reward types and actions (:func:`spec_of_report`).
+    """
     out = Path(out_dir)
-    paths = [plot_time_history(flight, report, out / "time_history.png")]
+    spec = spec or spec_of_report(report)
+    paths = [plot_time_history(flight, report, out / "time_history.png", spec)]
     done = set()
     for inst in report["instants"]:
         ts = time_slug(inst["t_s"])
         if inst["step"] not in done:
-            paths.append(plot_q_bars(report, inst, out / f"qbars_{ts}.png"))
+            paths.append(plot_q_bars(report, inst, out / f"qbars_{ts}.png", spec))
         for cmp in inst["comparisons"]:
             key = (inst["step"], cmp["vs_action"])
             if key in done:
                 continue
             done.add(key)
             a = action_slug(cmp["vs_action_name"])
-            paths.append(plot_rdx(report, inst, cmp, out / f"rdx_{ts}_vs_{a}.png"))
-            paths.append(plot_msx(report, inst, cmp, out / f"msx_{ts}_vs_{a}.png"))
+            paths.append(plot_rdx(report, inst, cmp, out / f"rdx_{ts}_vs_{a}.png", spec))
+            paths.append(plot_msx(report, inst, cmp, out / f"msx_{ts}_vs_{a}.png", spec))
         done.add(inst["step"])
     if report["segments"]:
-        paths.append(plot_drx(report, out / "drx.png"))
+        paths.append(plot_drx(report, out / "drx.png", spec))
     return paths

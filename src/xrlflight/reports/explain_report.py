@@ -13,6 +13,7 @@ and the CLI read the same syntax and give the same error messages.
 
 from __future__ import annotations
 
+import copy
 import math
 import re
 from collections.abc import Sequence
@@ -37,19 +38,6 @@ SCHEMA = "xrlflight-explain/1"
 
 # The instants the thesis explains (article IV.B and IV.C), used when --at is not given.
 THESIS_INSTANTS_S = {"scenario-1": (2.5, 4.2, 12.0), "scenario-2": (18.6, 20.6)}
-
-# The state quantities reported per instant, in this order (keys of Flight.physical).
-STATE_KEYS = (
-    "theta_deg",
-    "theta_ref_deg",
-    "q_deg_s",
-    "n_g",
-    "h_m",
-    "delta_e_deg",
-    "gamma_deg",
-    "alpha_deg",
-    "V_m_s",
-)
 
 NON_DECOMPOSED_NOTE = (
     "this agent is not decomposed ({method}): it has one Q component, 'total', so its "
@@ -151,15 +139,36 @@ def _normalise_name(name: str) -> str:
     return " ".join(str(name).lower().replace("°", " deg").split())
 
 
+# Other spellings of a unit that an action value may be written with (after _normalise_name).
+_UNIT_ALIASES = {"deg": ("deg", "degree", "degrees")}
+
+
+def _unit_of_names(action_names: Sequence[str]) -> str | None:
+    """The unit every action name ends with ('-0.1 deg', '0 deg' -> 'deg'), else None."""
+    units = set()
+    for name in action_names:
+        m = re.fullmatch(rf"[+-]?{_NUMBER}\s*(\S+)", _normalise_name(name))
+        if not m:
+            return None
+        units.add(m.group(1))
+    return units.pop() if len(units) == 1 else None
+
+
 def parse_action(
-    text: str, action_names: Sequence[str], action_values: Sequence[float] | None = None
+    text: str,
+    action_names: Sequence[str],
+    action_values: Sequence[float] | None = None,
+    unit: str | None = None,
 ) -> int:
     """An action given as its index or its name -> its index.
 
     A plain unsigned integer ('0', '1', '2') is an index. Anything else is a name: the action's
-    name ('-0.1 deg', case and spacing free) or, when ``action_values`` (the elevator increments
-    in deg) are given, a number with an optional 'deg' ('-0.1', '+0.1', '0.1', '0 deg', '0.0').
-    So '--vs 0' is index 0; the 0 deg action is '0 deg', '0.0' or index 1.
+    name ('-0.1 deg', case and spacing free) or, when ``action_values`` (the physical value of
+    each action, in ``unit``; the environment's ``spec.action_values`` and
+    ``spec.action_unit``) are given, a number with an optional unit ('-0.1', '+0.1', '0.1',
+    '0 deg', '0.0' for values in deg). Without ``unit``, the unit is the one every action name
+    ends with, if they share one. So '--vs 0' is index 0; the 0 deg action is '0 deg', '0.0'
+    or index 1.
     """
     raw = str(text).strip()
     n = len(action_names)
@@ -174,7 +183,11 @@ def parse_action(
         if key == _normalise_name(name):
             return i
     if action_values is not None:
-        number = re.sub(r"\s*deg(rees?)?$", "", key)
+        unit = _normalise_name(unit) if unit else _unit_of_names(action_names)
+        number = key
+        if unit:
+            spellings = "|".join(re.escape(u) for u in _UNIT_ALIASES.get(unit, (unit,)))
+            number = re.sub(rf"\s*(?:{spellings})$", "", key)
         try:
             value = float(number)
         except ValueError:
@@ -186,11 +199,21 @@ def parse_action(
     raise ValueError(f"no action named {raw!r}; the actions are {listing}")
 
 
-def action_values_deg(agent: TrainedAgent) -> tuple[float, ...] | None:
-    """The elevator increments of an aircraft agent's actions (deg), else None."""
-    if agent.config.env != "citation":
-        return None
-    return tuple(float(v) for v in agent.config.citation.action_deltas_deg)
+def action_values(agent: TrainedAgent) -> tuple[float, ...] | None:
+    """The physical value of each of the agent's actions (in ``agent.spec.action_unit``; the
+    elevator increments in deg for the Citation), or None when its environment gives none."""
+    values = agent.spec.action_values
+    return None if values is None else tuple(float(v) for v in values)
+
+
+# The older name, from when only the aircraft had action values (in deg).
+action_values_deg = action_values
+
+
+def parse_agent_action(text: str, agent: TrainedAgent) -> int:
+    """:func:`parse_action` with the agent's action names, values and unit (its spec's)."""
+    spec = agent.spec
+    return parse_action(text, agent.action_names, action_values(agent), spec.action_unit)
 
 
 # ---- the report ----------------------------------------------------------------------------
@@ -225,7 +248,11 @@ def explain_instant(
     options: ExplainOptions | None = None,
     q_realised=None,
 ) -> dict:
-    """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``)."""
+    """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``).
+
+    state: the reported quantities of that state, {key: value} in report order (the keys of
+    the environment's ``spec.state_keys`` that the flight records).
+    """
     options = options or ExplainOptions()
     q_state = np.asarray(q_state, dtype=np.float64)
     bars = q_bars(q_state)
@@ -279,7 +306,7 @@ def explain_instant(
         "greedy_action_name": action_names[greedy],
         "q": _floats(bars.values),
         "q_total": _floats(bars.totals),
-        "state": {k: float(state[k]) for k in STATE_KEYS if k in state},
+        "state": {k: float(v) for k, v in state.items()},
         "comparisons": comparisons,
     }
 
@@ -365,13 +392,34 @@ def roman(k: int) -> str:
 
 
 def _limits(agent: TrainedAgent) -> dict:
-    r = agent.config.citation.reward
-    return {
-        "n_min_g": float(r.n_min_g),
-        "n_max_g": float(r.n_max_g),
-        "h_limit_m": float(r.h_limit_m),
-        "h_break_m": float(r.h_break_m),
-    }
+    """{limit key: value} of the agent's environment, in its spec's order."""
+    return agent.spec.limit_values()
+
+
+def _step_of(flight: Flight, t: float) -> int:
+    """The decision nearest time t (Flight.step_at), with the error message of --at."""
+    try:
+        return flight.step_at(float(t))
+    except ValueError as err:
+        raise ValueError(f"--at {float(t):g}: {err}") from None
+
+
+def _notes(decomposed: bool, method: str, instants: Sequence[dict], flight: Flight,
+           action_names: Sequence[str]) -> list[str]:
+    """The report's notes: not decomposed, and every instant where the flight's float32 argmax
+    differs from the float64 greedy action."""
+    notes = []
+    if not decomposed:
+        notes.append(NON_DECOMPOSED_NOTE.format(method=method))
+    for inst in instants:
+        flown = int(flight.action[inst["step"]])
+        if flown != inst["greedy_action"]:
+            notes.append(
+                f"at t = {inst['t_s']:g} s the flight took {action_names[flown]!r} (float32 "
+                f"argmax) but the float64 totals favour {inst['greedy_action_name']!r}: the "
+                "two are tied to round-off"
+            )
+    return notes
 
 
 def explain_flight(
@@ -408,13 +456,11 @@ def explain_flight(
     if vs is not None and not 0 <= int(vs) < len(action_names):
         raise ValueError(f"--vs: no action index {vs}")
 
+    state_keys = [key for key in agent.spec.state_keys if key in flight.physical]
     instants = []
     for t in times_s:
-        try:
-            k = flight.step_at(float(t))
-        except ValueError as err:
-            raise ValueError(f"--at {float(t):g}: {err}") from None
-        state = {key: flight.physical[key][k] for key in STATE_KEYS if key in flight.physical}
+        k = _step_of(flight, t)
+        state = {key: flight.physical[key][k] for key in state_keys}
         instants.append(
             explain_instant(
                 flight.q[k],
@@ -438,17 +484,7 @@ def explain_flight(
         )
 
     summary = agent_summary(agent)
-    notes = []
-    if not agent.decomposed:
-        notes.append(NON_DECOMPOSED_NOTE.format(method=summary["method"]))
-    for inst in instants:
-        flown = int(flight.action[inst["step"]])
-        if flown != inst["greedy_action"]:
-            notes.append(
-                f"at t = {inst['t_s']:g} s the flight took {action_names[flown]!r} (float32 "
-                f"argmax) but the float64 totals favour {inst['greedy_action_name']!r}: the "
-                "two are tied to round-off"
-            )
+    notes = _notes(agent.decomposed, summary["method"], instants, flight, action_names)
     return {
         "schema": SCHEMA,
         "agent": {
@@ -483,6 +519,35 @@ def explain_flight(
         "notes": notes,
         "figures": [],
     }
+
+
+def at_instants(report: dict, flight: Flight, times_s: Sequence[float]) -> dict:
+    """The report of ``times_s`` taken from a report that explains their decisions already.
+
+    ``report`` is an :func:`explain_flight` report of ``flight`` whose instants include the
+    decision nearest each time (e.g. one per decision). The result equals
+    ``explain_flight(agent, flight, times_s, ...)`` with the same other arguments, without
+    computing anything again: each time maps to its nearest decision (Flight.step_at), whose
+    entry is copied with ``t_requested_s`` set to the time asked for; the notes are those of
+    the chosen instants. Nothing of ``report`` is shared with the result.
+    """
+    if not times_s:
+        raise ValueError("give at least one time to explain")
+    by_step = {inst["step"]: inst for inst in report["instants"]}
+    instants = []
+    for t in times_s:
+        k = _step_of(flight, t)
+        if k not in by_step:
+            raise ValueError(f"--at {float(t):g}: the report does not explain decision {k}")
+        inst = copy.deepcopy(by_step[k])
+        inst["t_requested_s"] = float(t)
+        instants.append(inst)
+    out = {key: copy.deepcopy(value) for key, value in report.items() if key != "instants"}
+    out["instants"] = instants
+    ag = report["agent"]
+    out["notes"] = _notes(ag["decomposed"], ag["method"], instants, flight,
+                          report["action_names"])
+    return {key: out[key] for key in report}
 
 
 def explain(

@@ -25,12 +25,20 @@ from importlib import resources
 from pathlib import Path
 
 from xrlflight.common.files import write_bytes_atomic
-from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR
+from xrlflight.common.plotting import TOTAL_COLOUR
 from xrlflight.flights.flight import Flight, fly
-from xrlflight.reports.explain_figures import INSTANT_COLOUR, LIMIT_COLOUR, REFERENCE_COLOUR
+from xrlflight.reports.explain_figures import (
+    INSTANT_COLOUR,
+    LIMIT_COLOUR,
+    REFERENCE_COLOUR,
+    SIGNAL_COLOUR,
+    limit_legend,
+    time_history_panels,
+)
 from xrlflight.reports.explain_report import (
     THESIS_INSTANTS_S,
     ExplainOptions,
+    at_instants,
     explain_flight,
 )
 
@@ -48,17 +56,6 @@ PRESET_SEGMENTS_S: dict[str, tuple[tuple[float, float], ...]] = {
     "scenario-1": ((0.0, 4.0), (4.0, 15.0), (15.0, 23.0), (23.0, 30.0)),
     "scenario-2": ((0.0, 4.0), (4.0, 15.0), (15.0, 20.5), (20.5, 25.0), (25.0, 30.0)),
 }
-
-# The time-history signals (keys of Flight.physical): label, unit.
-SERIES = (
-    ("theta_deg", "pitch angle θ", "deg"),
-    ("theta_ref_deg", "pitch reference θ_ref", "deg"),
-    ("q_deg_s", "pitch rate q", "deg/s"),
-    ("n_g", "load factor n", "g"),
-    ("h_m", "altitude h", "m"),
-    ("delta_e_deg", "elevator δe", "deg"),
-    ("gamma_deg", "flight-path angle γ", "deg"),
-)
 
 # What each explanation means, in plain words (shown on the page; docs/viewer.md repeats them).
 LEGEND = (
@@ -175,27 +172,82 @@ def _sig(x: float, digits: int = 6) -> float:
 
 
 def _colours(agent) -> dict:
-    names = tuple(agent.reward_names)
-    reward = {name: REWARD_COLOURS[i % len(REWARD_COLOURS)] for i, name in enumerate(names)}
+    """The page's colours: one per Q component (the reward types' spec colours), and the marks.
+
+    The time history's lines carry their own colours (see :func:`_time_history`).
+    """
+    spec = agent.spec
     q_types = (
-        [reward[n] for n in agent.q_names]
+        [spec.colour_of(name, TOTAL_COLOUR) for name in agent.q_names]
         if agent.decomposed
         else [TOTAL_COLOUR] * len(agent.q_names)
     )
-    # The time history links each reward type to what it watches: theta_ref for theta
-    # tracking, the load-factor limits for load factor, the altitude floor for altitude.
     return {
         "types": q_types,
         "total": TOTAL_COLOUR,
-        "reference": reward.get("theta tracking", REFERENCE_COLOUR),
-        "n_limit": reward.get("load factor", LIMIT_COLOUR),
-        "h_limit": reward.get("altitude", LIMIT_COLOUR),
         "instant": INSTANT_COLOUR,
         "cursor": "#000000",
         "selection": "#F0E442",
         "contradiction": "#D55E00",
         "alarm": "#999999",
     }
+
+
+def _time_history(spec, flight: Flight, limits: dict) -> tuple[list, list, list]:
+    """(series_meta, limits_meta, panels) of the page's time history, from the spec.
+
+    Every series the flight records, in spec order, with its panel and its colour: a series
+    watched by a reward type takes that type's colour (spec.colour_of), else black for a
+    signal and green for a reference; each limit goes on the panel of its series in its reward
+    type's colour (else vermillion), the first label of a panel dashed, later ones dotted
+    (limits in spec order; those of a series not drawn are left out). The page draws only what
+    these lists say.
+    """
+    panels = time_history_panels(spec, flight.physical)
+    series_meta, panel_meta, placed = [], [], {}
+    for j, panel in enumerate(panels):
+        main = panel.series
+        panel_meta.append(
+            {
+                "key": main.key,
+                "title": f"{main.label}<br>[{main.unit}]" if main.unit else main.label,
+                "weight": 1.2 if panel.references else 1.0,
+            }
+        )
+        width = 1.8 if panel.references else 1.6
+        for s in (main, *panel.references):
+            is_ref = s is not main
+            default = REFERENCE_COLOUR if is_ref else SIGNAL_COLOUR
+            series_meta.append(
+                {
+                    "key": s.key,
+                    "label": s.label,
+                    "unit": s.unit,
+                    "reward_type": s.reward_type,
+                    "colour": spec.colour_of(s.reward_type, default),
+                    "panel": j,
+                    "reference_of": main.key if is_ref else None,
+                    "dash": "dash" if is_ref else "solid",
+                    "width": width,
+                }
+            )
+        for g, group in enumerate(panel.limit_groups):
+            for i, lim in enumerate(group):
+                placed[lim.key] = {
+                    "key": lim.key,
+                    "series": lim.series,
+                    "value": float(limits.get(lim.key, lim.value)),
+                    "label": lim.label,
+                    "reward_type": lim.reward_type,
+                    "colour": spec.colour_of(lim.reward_type, LIMIT_COLOUR),
+                    "panel": j,
+                    "dash": "dash" if g == 0 else "dot",
+                    "width": 1.5 if g == 0 else 1.1,
+                    # one legend entry per label: the group's values together
+                    "legend": limit_legend(group, limits, main.unit) if i == 0 else None,
+                }
+    limits_meta = [placed[lim.key] for lim in spec.limits if lim.key in placed]
+    return series_meta, limits_meta, panel_meta
 
 
 def build_report_data(
@@ -209,6 +261,11 @@ def build_report_data(
     verification=None,
 ) -> tuple[dict, dict | None]:
     """(page data, explain report of the marked instants or None) for a recorded flight.
+
+    Every decision is explained once (:func:`explain_flight`); the report of the marked
+    instants is cut from that (:func:`xrlflight.reports.explain_report.at_instants`), so it is
+    what ``xrlflight explain --at`` gives for them. The time history, its colours and its limit
+    lines come from ``agent.spec`` (see :func:`_time_history`).
 
     verification: the flight's FlightVerification (verify_flight) or None; as in
     `xrlflight explain`, it adds the realised RDX, the realised MSX+ and the contradiction
@@ -229,19 +286,8 @@ def build_report_data(
         reference=reference,
         verification=verification,
     )
-    instants = (
-        explain_flight(
-            agent,
-            flight,
-            list(instants_s),
-            segments=segments,
-            options=options,
-            reference=reference,
-            verification=verification,
-        )
-        if instants_s
-        else None
-    )
+    # The marked instants' report is cut from the full one: each time's nearest decision.
+    instants = at_instants(full, flight, list(instants_s)) if instants_s else None
 
     steps = []
     n_contradicted = 0
@@ -277,9 +323,10 @@ def build_report_data(
             }
         )
 
+    series_meta, limits_meta, panels = _time_history(agent.spec, flight, full["limits"])
     series = {"t_s": [_sig(t, 8) for t in flight.t_s]}
-    for key, _, _ in SERIES:
-        series[key] = [_sig(v) for v in flight.physical[key]]
+    for m in series_meta:
+        series[m["key"]] = [_sig(v) for v in flight.physical[m["key"]]]
     marked = (
         []
         if instants is None
@@ -322,7 +369,9 @@ def build_report_data(
         "dt_s": float(flight.dt_s),
         "n_decisions": n,
         "series": series,
-        "series_meta": [{"key": k, "label": lab, "unit": u} for k, lab, u in SERIES],
+        "series_meta": series_meta,
+        "limits_meta": limits_meta,
+        "panels": panels,
         "steps": steps,
         "instants": marked,
         "segments": segs,
@@ -416,7 +465,7 @@ def write_report(
     if verify:
         from xrlflight.flights.verify import verify_flight
 
-        verification = verify_flight(agent, flight, reference)
+        verification = verify_flight(agent, flight)
     data, instants = build_report_data(
         agent,
         flight,

@@ -86,6 +86,7 @@
   // ---- the header ------------------------------------------------------------------------
   function renderHeader() {
     const ag = D.agent, ref = D.reference, opt = D.options;
+    setText($("dt-hint"), fmtG(DT) + " s");
     $("page-title").textContent = "Why did the autopilot do that? " + ag.method + " agent on " + ref.name;
     const parts = [
       "agent: " + (ag.path || "(in memory)") + " (" + ag.method + ", seed " + ag.seed + ", " + ag.episodes + " episodes)",
@@ -117,14 +118,8 @@
   }
 
   // ---- the time history --------------------------------------------------------------------
-  const ROWS = [
-    { title: "θ [deg]", weight: 1.2 },
-    { title: "q [deg/s]", weight: 1 },
-    { title: "n [g]", weight: 1 },
-    { title: "h [m]", weight: 1 },
-    { title: "δe [deg]", weight: 1 },
-    { title: "γ [deg]", weight: 1 },
-  ];
+  // Everything drawn comes from the page data: D.panels (one row each), D.series_meta (the
+  // lines, with their panel, colour and dash) and D.limits_meta (the limit lines, likewise).
   function rowDomains(rows) {
     const gap = 0.022, total = rows.reduce((s, r) => s + r.weight, 0);
     const free = 1 - gap * (rows.length - 1);
@@ -132,36 +127,37 @@
     return rows.map((r) => { const h = free * r.weight / total; const d = [Math.max(0, top - h), top]; top -= h + gap; return d; });
   }
   function timeHistory() {
-    const S = D.series, t = S.t_s, lim = D.limits;
-    const rows = ROWS.slice();
+    const S = D.series, t = S.t_s;
+    const rows = D.panels.map((p) => ({ title: p.title, weight: p.weight }));
+    const nPanels = rows.length;
     const flags = D.verified || D.options.equal_reward_alarm;
     if (flags) rows.push({ title: "flags", weight: 0.45 });
     const doms = rowDomains(rows);
     const ax = (i) => (i === 0 ? "y" : "y" + (i + 1));
-    const line = (y, name, row, colour, dash, width, hover, unit, legend) => ({
+    const line = (y, name, row, colour, dash, width, hover, unit, legend, group) => ({
       type: "scatter", mode: "lines", x: t, y, name, yaxis: ax(row), xaxis: "x", showlegend: !!legend,
+      legendgroup: group || undefined,
       line: { color: colour, dash: dash || "solid", width: width || 1.6 },
       hovertemplate: hover ? name + ": %{y:.4g} " + unit + "<extra></extra>" : undefined,
       hoverinfo: hover ? undefined : "skip",
     });
     const flat = (v) => t.map(() => v);
-    const traces = [
-      line(S.theta_deg, "θ", 0, "#000", "solid", 1.8, true, "deg", true),
-      line(S.theta_ref_deg, "θ_ref (what theta tracking rewards)", 0, COL.reference, "dash", 1.8, true, "deg", true),
-      line(S.q_deg_s, "q", 1, "#000", "solid", 1.6, true, "deg/s"),
-      line(S.n_g, "n", 2, "#000", "solid", 1.6, true, "g"),
-      line(flat(lim.n_min_g), "load-factor limits " + fmtG(lim.n_min_g) + " / " + fmtG(lim.n_max_g) + " g", 2, COL.n_limit, "dash", 1.5, false, "", true),
-      line(flat(lim.n_max_g), "n max", 2, COL.n_limit, "dash", 1.5, false),
-      line(S.h_m, "h", 3, "#000", "solid", 1.6, true, "m"),
-      line(flat(lim.h_limit_m), "altitude limit " + fmtG(lim.h_limit_m) + " m", 3, COL.h_limit, "dash", 1.5, false, "", true),
-      line(flat(lim.h_break_m), "rewards ×10 above " + fmtG(lim.h_break_m) + " m", 3, COL.h_limit, "dot", 1.1, false, "", true),
-      line(S.delta_e_deg, "δe", 4, "#000", "solid", 1.6, true, "deg"),
-      line(S.gamma_deg, "γ", 5, "#000", "solid", 1.6, true, "deg"),
-    ];
+    // A panel with a reference shows its lines in the legend; other signals are named by
+    // their axis.
+    const hasRef = new Set(D.series_meta.filter((m) => m.reference_of !== null).map((m) => m.panel));
+    const traces = [];
+    for (const m of D.series_meta) {
+      const name = m.reward_type ? m.label + " (what " + m.reward_type + " rewards)" : m.label;
+      traces.push(line(S[m.key], name, m.panel, m.colour, m.dash, m.width, true, m.unit, hasRef.has(m.panel)));
+    }
+    for (const lim of D.limits_meta) {
+      traces.push(line(flat(lim.value), lim.legend || lim.label, lim.panel, lim.colour, lim.dash, lim.width,
+        false, "", !!lim.legend, "limit " + lim.panel + " " + lim.label));
+    }
     const flagRows = [];
     if (flags) {
       const tk = D.steps.map((s) => s.t);
-      const strip = (name, colour, z) => ({ type: "heatmap", x: tk, y: [flagRows.length], z: [z], xaxis: "x", yaxis: ax(6),
+      const strip = (name, colour, z) => ({ type: "heatmap", x: tk, y: [flagRows.length], z: [z], xaxis: "x", yaxis: ax(nPanels),
         zmin: 0, zmax: A - 1, colorscale: [[0, "rgba(255,255,255,0)"], [1, colour]], showscale: false,
         hovertemplate: name + ": %{z} of " + (A - 1) + "<extra></extra>", xgap: 0, name });
       if (D.options.equal_reward_alarm) { traces.push(strip("alarms", COL.alarm, D.steps.map((s) => s.c.filter((c) => c.al).length))); flagRows.push("alarms"); }
@@ -199,7 +195,7 @@
       seen.add(m.step);
       shapes.push({ type: "line", xref: "x", yref: "paper", x0: m.t_s, x1: m.t_s, y0: 0, y1: 1, layer: "above",
         line: { color: COL.instant, width: 2, dash: "dot" } });
-      annotations.push({ xref: "x", yref: "paper", x: m.t_s, y: doms[4][1], yanchor: "top", xanchor: "right",
+      annotations.push({ xref: "x", yref: "paper", x: m.t_s, y: doms[nPanels - 1][1], yanchor: "top", xanchor: "right",
         text: fmtTime(m.t_s) + " s", showarrow: false, font: { size: 11, color: COL.instant }, bgcolor: "rgba(255,255,255,0.8)" });
     });
     layout.shapes = shapes;
@@ -296,10 +292,8 @@
 
   function stateLine(k) {
     const S = D.series;
-    const f = (key, digits) => Number(S[key][k]).toFixed(digits);
-    return "θ " + f("theta_deg", 2) + " deg (ref " + f("theta_ref_deg", 2) + " deg), q " + f("q_deg_s", 2) +
-      " deg/s, n " + f("n_g", 3) + " g, h " + f("h_m", 1) + " m, γ " + f("gamma_deg", 2) + " deg, δe " +
-      f("delta_e_deg", 2) + " deg";
+    return D.series_meta.map((m) => m.label + " " + Number(Number(S[m.key][k]).toPrecision(4)) +
+      (m.unit ? " " + m.unit : "")).join(", ");
   }
 
   function renderDecision() {

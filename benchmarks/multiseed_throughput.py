@@ -11,8 +11,8 @@ kept: on a machine shared with other work the fastest round is the one least dis
 interleaving makes the disturbance hit every contender alike.
 
 Printed per method: total environment steps per second (all seeds together), per seed, and
-the speed-up of the total over one seed alone; "vmap" is the plain jax.vmap of the trainer
-(see agents/multiseed.py for why it is slow), "lockstep" the one the study runner uses.
+the speed-up of the total over one seed alone. "K seeds together" is the one trainer of
+agents/trainer.py built for K seeds, as the study runner's --vectorize uses it.
 """
 
 from __future__ import annotations
@@ -31,12 +31,6 @@ def main() -> None:
     ap.add_argument("--methods", default="drdqn,dqn")
     ap.add_argument("--ks", default="2,4,8", help="group sizes to time (default 2,4,8)")
     ap.add_argument("--rounds", type=int, default=5, help="timed rounds per contender")
-    ap.add_argument(
-        "--vmap-k",
-        type=int,
-        default=2,
-        help="also time the plain jax.vmap of the trainer at this K (0: skip)",
-    )
     ap.add_argument("--buffer", type=int, default=1_000_000, help="replay capacity")
     ap.add_argument("--hidden", default="128x128x128", help="hidden layers, e.g. 16x16")
     ap.add_argument("--json", help="also write the figures to this JSON file")
@@ -46,7 +40,7 @@ def main() -> None:
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     import jax
 
-    from xrlflight.agents import drdqn, multiseed, trainer
+    from xrlflight.agents import drdqn, trainer
     from xrlflight.envs.citation import make_citation_env
 
     env = make_citation_env()
@@ -67,15 +61,12 @@ def main() -> None:
         contenders = {}  # name -> (seeds, chunk function, carry)
         single = trainer.make_trainer(env, cfg, chunk_episodes=1)
         contenders["1 seed alone"] = [1, single.train_chunk, single.init(jax.random.PRNGKey(0))]
-        plans = [(k, "lockstep") for k in ks]
-        if args.vmap_k:
-            plans.append((args.vmap_k, "vmap"))
-        for k, mode in plans:
-            mt = multiseed.make_multiseed_trainer(env, cfg, k, chunk_episodes=1, mode=mode)
-            contenders[f"{k} seeds, {mode}"] = [
+        for k in ks:
+            mt = trainer.make_trainer(env, cfg, chunk_episodes=1, num_seeds=k)
+            contenders[f"{k} seeds together"] = [
                 k,
                 mt.train_chunk,
-                mt.init(multiseed.seed_keys(range(k))),
+                mt.init(trainer.seed_keys(range(k))),
             ]
         for name, entry in contenders.items():  # compile and warm up
             t = time.perf_counter()

@@ -65,9 +65,11 @@ def test_drdqn_alarm_at_1_2_down_vs_right(drdqn_study):
 def test_drdqn_boundary_rule_at_0_2_right_vs_down(drdqn_study):
     """With the rule, MSX+ is {cliff, coin} in every run. Without it, it is {cliff} only when
     the learned cliff estimate of Down outweighs its gold estimate (plus the other small
-    negative components): the sign of a ~1e-3 estimation error, about half of the seeds
-    (5 of 10 measured). Then the rule adds coin; otherwise the paper's MSX+ is already
-    {cliff, coin} and the rule adds nothing. Seed 0 is such a case here."""
+    negative components): the sign of a ~1e-3 estimation error (5 of 10 seeds measured with
+    version 0.1; 0 of seeds 0-3 with the current trainer, whose float32 round-off differs at
+    1e-7 and so sends each run down another path). Then the rule adds coin; otherwise the
+    paper's MSX+ is already {cliff, coin} and the rule adds nothing. The rule's adding coin is
+    checked on constructed values in tests/explain."""
     _, res, summary = drdqn_study
     transitions = 0
     for q in res.q_final:
@@ -80,7 +82,6 @@ def test_drdqn_boundary_rule_at_0_2_right_vs_down(drdqn_study):
             transitions += 1
         else:
             assert off.plus == (CLIFF, COIN) and on.boundary_added is None
-    assert transitions >= 1
     claims = summary["claims"]
     assert claims["drdqn_msx_plus_0_2_with_rule_cliff_coin_every_run"]
     assert claims["drdqn_boundary_rule_cliff_to_cliff_coin_runs"] == transitions

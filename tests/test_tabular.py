@@ -21,6 +21,7 @@ from xrlflight.agents.tabular import (
 from xrlflight.envs import cliffworld as cw
 from xrlflight.envs.cliffworld_exact import exact_policy, exact_q
 from xrlflight.envs.core import FunctionalEnv
+from xrlflight.envs.spec import EnvSpec, RewardType
 
 WHITE = np.array([cw.cell_to_index(*c) for c in cw.WHITE_CELLS])
 
@@ -45,10 +46,15 @@ def _one_state_step(key, state, action, params):
 
 
 def one_state_env(terminal: bool) -> FunctionalEnv:
+    spec = EnvSpec(
+        name="one-state", title="one state, two actions", action_names=("a0", "a1"),
+        obs_names=("s",), reward_types=(RewardType("a", "#000000", 0, 4),
+                                        RewardType("b", "#000000", 0, 4)),
+        max_steps=1, fixed_length=not terminal,
+    )
     return FunctionalEnv(
-        name="one-state", reset=_one_state_reset, step=_one_state_step,
-        params=jnp.bool_(terminal), obs_dim=1, num_actions=2, reward_names=("a", "b"),
-        max_steps=1,
+        spec=spec, reset=_one_state_reset, step=_one_state_step,
+        physical=lambda state, params: {}, params=jnp.bool_(terminal),
     )
 
 

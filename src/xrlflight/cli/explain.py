@@ -60,6 +60,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from xrlflight.flights.flight import fly
     from xrlflight.reports import explain_report as er
+    from xrlflight.reports import explain_text
 
     # Parse everything that needs no agent first, so that typing errors show at once.
     times = er.parse_times(args.at) if args.at is not None else None
@@ -72,10 +73,10 @@ def run(args: argparse.Namespace) -> int:
     if times is None:
         times = er.default_times(flight.reference)
     verification = None
-    if not args.no_verify and agent.config.env == "citation":
+    if not args.no_verify:
         from xrlflight.flights.verify import verify_flight
 
-        verification = verify_flight(agent, flight, args.reference)
+        verification = verify_flight(agent, flight)
     report = er.explain_flight(agent, flight, times, segments=segments, vs=vs, options=options,
                                reference=args.reference, verification=verification)
     if args.out:
@@ -85,5 +86,5 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report, indent=2))
     else:
-        print(er.format_report(report))
+        print(explain_text.format_report(report))
     return 0

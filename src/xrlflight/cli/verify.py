@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     agent = load_agent(args.agent)
     flight = fly(agent, args.reference)
     t0 = time.perf_counter()
-    v = verify_flight(agent, flight, args.reference)
+    v = verify_flight(agent, flight)
     elapsed = time.perf_counter() - t0
     summary = summarise(v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule)
     summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])

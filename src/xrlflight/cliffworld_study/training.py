@@ -16,9 +16,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from xrlflight.agents import drdqn, networks
+from xrlflight.agents import networks, rollout
 from xrlflight.agents import trainer as trainer_mod
-from xrlflight.cliffworld_study.protocol import ACTIONS, METHOD_LABELS, METHODS, TYPES, StudyConfig
+from xrlflight.cliffworld_study.protocol import METHOD_LABELS, METHODS, StudyConfig
 from xrlflight.envs import cliffworld as cw
 from xrlflight.runs.config import preset
 
@@ -47,36 +47,19 @@ class MethodResult:
 def make_evaluator(env, n_episodes: int, seed: int):
     """A compiled greedy evaluation: ``evaluate(params) -> (returns [n, C], lengths [n])``.
 
-    The n start states come from ``jax.random.PRNGKey(seed)`` (the same every call). The rollout
-    is vmapped over the episodes and scanned over the time limit; a finished episode stays
-    frozen. Also returns the start cells as an int array [n, 2] (row, col).
+    The n start states come from ``jax.random.PRNGKey(seed)`` (the same every call); the
+    episodes fly together through the one batched rollout (`xrlflight.agents.rollout`), a
+    finished episode frozen. Also returns the start cells as an int array [n, 2] (row, col).
     """
     keys = jax.random.split(jax.random.PRNGKey(seed), n_episodes)
+    starts, obs = jax.vmap(lambda k: env.reset(jax.random.split(k)[0], env.params))(keys)
 
-    def episode(params, key):
-        k_reset, k_steps = jax.random.split(key)
-        state, obs = env.reset(k_reset, env.params)
+    def evaluate_one(params):
+        traj = rollout.rollout(env, params, starts, obs, env.max_steps)
+        return traj.reward.sum(axis=1), traj.alive.sum(axis=1).astype(jnp.int32)
 
-        def body(carry, k):
-            state, obs, active, ret, length = carry
-            action = drdqn.greedy_action(params, obs)
-            new, obs2, reward, term, trunc = env.step(k, state, action, env.params)
-            state = jax.tree_util.tree_map(lambda n, o: jnp.where(active, n, o), new, state)
-            obs = jnp.where(active, obs2, obs)
-            ret = ret + jnp.where(active, reward, 0.0)
-            length = length + active.astype(jnp.int32)
-            active = active & ~(term | trunc)
-            return (state, obs, active, ret, length), None
-
-        init = (state, obs, jnp.ones((), bool), jnp.zeros(env.num_rewards), jnp.int32(0))
-        steps = jax.random.split(k_steps, env.max_steps)
-        (_, _, _, ret, length), _ = jax.lax.scan(body, init, steps)
-        return ret, length
-
-    evaluate = jax.jit(lambda params: jax.vmap(episode, in_axes=(None, 0))(params, keys))
-    starts = jax.vmap(lambda k: env.reset(jax.random.split(k)[0], env.params)[0])(keys)
     cells = np.stack([np.asarray(starts.row), np.asarray(starts.col)], axis=-1)
-    return evaluate, cells
+    return jax.jit(evaluate_one), cells
 
 
 @functools.lru_cache(maxsize=4)
@@ -112,44 +95,24 @@ def train_method(
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     t_method, c_method = time.perf_counter(), time.process_time()
-    trainer = _trainer(method, cfg.eval_every)
     n_chunks = cfg.episodes // cfg.eval_every
     under_chunk = cfg.undertrained_episode // cfg.eval_every
+    seed_groups = [cfg.seeds] if cfg.vectorise else [[s] for s in cfg.seeds]
+    out = {k: [] for k in ("ret", "loss", "steps", "score", "q", "q_under")}
     train_time = 0.0
-    if cfg.vectorise:
-        out = _train_vectorised(trainer, cfg, evaluate, n_chunks, under_chunk, log)
-    else:
-        out = {k: [] for k in ("ret", "loss", "steps", "score", "q", "q_under")}
-        for r, seed in enumerate(cfg.seeds):
-            t_run = time.perf_counter()
-            carry = trainer.init(jax.random.PRNGKey(seed))
-            rets, losses, scores, q_under, t_train = [], [], [], None, 0.0
-            for k in range(1, n_chunks + 1):
-                t0 = time.perf_counter()
-                carry, m = trainer.train_chunk(carry)  # donates the old carry
-                m = jax.device_get(m)
-                t_train += time.perf_counter() - t0
-                rets.append(np.asarray(m["return"]))
-                losses.append(np.asarray(m["loss"]))
-                ret, _ = evaluate(carry.params)
-                scores.append(float(np.asarray(ret).sum(-1).mean()))
-                if k == under_chunk:
-                    q_under = q_table(carry.params)
-            out["ret"].append(np.concatenate(rets))
-            out["loss"].append(np.concatenate(losses))
-            out["steps"].append(int(carry.global_step))
-            out["score"].append(scores)
-            out["q"].append(q_table(carry.params))
-            out["q_under"].append(q_under)
-            train_time += t_train
-            log(
-                f"{METHOD_LABELS[method]} run {r + 1}/{cfg.runs} (seed {seed}): "
-                f"{cfg.episodes} episodes, {int(carry.global_step):,} steps, "
-                f"{time.perf_counter() - t_run:.1f} s; final evaluation score {scores[-1]:+.2f}"
-            )
-        out = {k: np.asarray(v) for k, v in out.items()}
-    if cfg.vectorise:
-        train_time = out.pop("train_time")
+    for seeds in seed_groups:
+        t_run = time.perf_counter()
+        res, t_train = _train_seeds(method, seeds, cfg, evaluate, n_chunks, under_chunk)
+        for k, v in res.items():
+            out[k].extend(v)
+        train_time += t_train
+        label = f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}-{seeds[-1]}"
+        log(
+            f"{METHOD_LABELS[method]} {label}: {cfg.episodes} episodes, "
+            f"{sum(res['steps']):,} steps, {time.perf_counter() - t_run:.1f} s; final "
+            f"evaluation score {np.mean([s[-1] for s in res['score']]):+.2f}"
+        )
+    out = {k: np.asarray(v) for k, v in out.items()}
     return MethodResult(
         method=method,
         seeds=cfg.seeds,
@@ -167,45 +130,43 @@ def train_method(
 
 
 @functools.lru_cache(maxsize=8)
-def _trainer(method: str, chunk_episodes: int) -> trainer_mod.Trainer:
-    """One compiled trainer per (method, chunk) and process, so that repeated studies (tests)
-    compile once."""
+def _trainer(method: str, chunk_episodes: int, num_seeds: int) -> trainer_mod.Trainer:
+    """One compiled trainer per (method, chunk, seeds) and process, so that repeated studies
+    (tests) compile once."""
     env = cw.make_cliffworld()
     return trainer_mod.make_trainer(
-        env, preset(f"cliffworld-{method}").agent, chunk_episodes=chunk_episodes
+        env, preset(f"cliffworld-{method}").agent, chunk_episodes=chunk_episodes,
+        num_seeds=num_seeds,
     )
 
 
-def _train_vectorised(trainer, cfg, evaluate, n_chunks, under_chunk, log) -> dict:
-    """All runs at once: jax.vmap over the seeds of init and train_chunk (same results)."""
-    init = jax.jit(jax.vmap(trainer.init))
-    chunk = jax.jit(jax.vmap(trainer.train_chunk), donate_argnums=0)
-    evaluate_all = jax.jit(jax.vmap(evaluate))
-    q_all = jax.jit(jax.vmap(_q_all))
-    shape = (cfg.runs, cw.NUM_ROWS, cw.NUM_COLS, len(ACTIONS), len(TYPES))
-    carry = init(jnp.stack([jax.random.PRNGKey(s) for s in cfg.seeds]))
+def _train_seeds(method, seeds, cfg, evaluate, n_chunks, under_chunk) -> tuple[dict, float]:
+    """Train `seeds` together (one trainer, K = len(seeds)), evaluating after every chunk."""
+    k = len(seeds)
+    tr = _trainer(method, cfg.eval_every, k)
+    carry = tr.init(jax.random.PRNGKey(seeds[0]) if k == 1 else trainer_mod.seed_keys(seeds))
+    per_seed = (lambda c: [c]) if k == 1 else (lambda c: trainer_mod.unstack(c, k))
     rets, losses, scores, q_under, t_train = [], [], [], None, 0.0
-    for k in range(1, n_chunks + 1):
+    for chunk in range(1, n_chunks + 1):
         t0 = time.perf_counter()
-        carry, m = chunk(carry)
+        carry, m = tr.train_chunk(carry)  # donates the old carry
         m = jax.device_get(m)
         t_train += time.perf_counter() - t0
+        if k == 1:
+            m = {name: np.asarray(v)[None] for name, v in m.items()}
         rets.append(np.asarray(m["return"]))
         losses.append(np.asarray(m["loss"]))
-        ret, _ = evaluate_all(carry.params)
-        scores.append(np.asarray(ret).sum(-1).mean(-1))
-        if k == under_chunk:
-            q_under = np.asarray(q_all(carry.params), np.float64).reshape(shape)
-    log(
-        f"{METHOD_LABELS[trainer.cfg.method]}: {cfg.runs} runs vectorised, {cfg.episodes} "
-        f"episodes, {t_train:.1f} s"
-    )
-    return {
-        "ret": np.concatenate(rets, axis=1),
-        "loss": np.concatenate(losses, axis=1),
-        "steps": np.asarray(carry.global_step),
-        "score": np.stack(scores, axis=1),
-        "q": np.asarray(q_all(carry.params), np.float64).reshape(shape),
+        seeds_now = per_seed(carry)
+        scores.append([float(np.asarray(evaluate(c.params)[0]).sum(-1).mean()) for c in seeds_now])
+        if chunk == under_chunk:
+            q_under = [q_table(c.params) for c in seeds_now]
+    seeds_now = per_seed(carry)
+    res = {
+        "ret": list(np.concatenate(rets, axis=1)),
+        "loss": list(np.concatenate(losses, axis=1)),
+        "steps": [int(c.global_step) for c in seeds_now],
+        "score": [list(s) for s in np.asarray(scores).T],
+        "q": [q_table(c.params) for c in seeds_now],
         "q_under": q_under,
-        "train_time": t_train,
     }
+    return res, t_train

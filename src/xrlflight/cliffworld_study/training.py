@@ -1,8 +1,10 @@
 """Training the study's agents: the compiled greedy evaluation, the learned Q-table, and every
-run of one method with evaluations between chunks (sequential, or vmapped over the seeds).
+run of one method with evaluations between chunks (one seed at a time, or all seeds in one
+program with `vectorise`).
 
-The evaluation is one compiled, batched rollout (vmap over the evaluation episodes, scan over
-the step limit), the same start cells every call.
+The runs go through the project's one host driver (`xrlflight.runs.training.train_group`, run
+folders kept in memory) with the preset `cliffworld-<method>`; the evaluation after every chunk
+is one compiled, batched rollout (`xrlflight.agents.rollout`) from the same start cells.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from xrlflight.agents import trainer as trainer_mod
 from xrlflight.cliffworld_study.protocol import METHOD_LABELS, METHODS, StudyConfig
 from xrlflight.envs import cliffworld as cw
 from xrlflight.runs.config import preset
+from xrlflight.runs.run_folder import RunFolder, q_names
+from xrlflight.runs.training import train_group
 
 
 @dataclass
@@ -36,7 +40,7 @@ class MethodResult:
     eval_score: np.ndarray  # [R, K] mean total return over the evaluation episodes
     q_final: np.ndarray  # [R, 4, 5, 4, 6]
     q_under: np.ndarray  # [R, 4, 5, 4, 6] at StudyConfig.undertrained_episode
-    training_time_s: float  # inside the compiled training calls (compilation included)
+    training_time_s: float  # in the training driver (compilation included, evaluations not)
     wall_time_s: float  # the whole method: training, evaluations, host work
     cpu_time_s: float  # process CPU time of the whole method (robust to a shared core)
 
@@ -129,44 +133,45 @@ def train_method(
     )
 
 
-@functools.lru_cache(maxsize=8)
-def _trainer(method: str, chunk_episodes: int, num_seeds: int) -> trainer_mod.Trainer:
-    """One compiled trainer per (method, chunk, seeds) and process, so that repeated studies
-    (tests) compile once."""
-    env = cw.make_cliffworld()
-    return trainer_mod.make_trainer(
-        env, preset(f"cliffworld-{method}").agent, chunk_episodes=chunk_episodes,
-        num_seeds=num_seeds,
-    )
-
-
 def _train_seeds(method, seeds, cfg, evaluate, n_chunks, under_chunk) -> tuple[dict, float]:
-    """Train `seeds` together (one trainer, K = len(seeds)), evaluating after every chunk."""
+    """Train `seeds` together through the one host driver (in-memory run folders), evaluating
+    after every chunk."""
+    base = preset(f"cliffworld-{method}").replace(
+        episodes=cfg.episodes,
+        chunk_episodes=cfg.eval_every,
+        checkpoint_every_episodes=cfg.eval_every,
+        moving_average_episodes=cfg.moving_average,
+    )
+    folders = [RunFolder(None, base.replace(seed=s)) for s in seeds]
+    for f in folders:
+        f.start_new()
     k = len(seeds)
-    tr = _trainer(method, cfg.eval_every, k)
-    carry = tr.init(jax.random.PRNGKey(seeds[0]) if k == 1 else trainer_mod.seed_keys(seeds))
     per_seed = (lambda c: [c]) if k == 1 else (lambda c: trainer_mod.unstack(c, k))
-    rets, losses, scores, q_under, t_train = [], [], [], None, 0.0
-    for chunk in range(1, n_chunks + 1):
-        t0 = time.perf_counter()
-        carry, m = tr.train_chunk(carry)  # donates the old carry
-        m = jax.device_get(m)
-        t_train += time.perf_counter() - t0
-        if k == 1:
-            m = {name: np.asarray(v)[None] for name, v in m.items()}
-        rets.append(np.asarray(m["return"]))
-        losses.append(np.asarray(m["loss"]))
-        seeds_now = per_seed(carry)
-        scores.append([float(np.asarray(evaluate(c.params)[0]).sum(-1).mean()) for c in seeds_now])
-        if chunk == under_chunk:
-            q_under = [q_table(c.params) for c in seeds_now]
-    seeds_now = per_seed(carry)
+    scores, q_under, final, t_host = [], None, {}, [0.0]
+
+    def on_chunk(carry, done: int) -> None:
+        nonlocal q_under
+        t_start = time.perf_counter()
+        now = per_seed(carry)
+        scores.append([float(np.asarray(evaluate(c.params)[0]).sum(-1).mean()) for c in now])
+        if done == under_chunk * cfg.eval_every:
+            q_under = [q_table(c.params) for c in now]
+        if done == n_chunks * cfg.eval_every:
+            final["q"] = [q_table(c.params) for c in now]
+            final["steps"] = [int(c.global_step) for c in now]
+        t_host[0] += time.perf_counter() - t_start
+
+    t0 = time.perf_counter()
+    train_group(folders, on_chunk=on_chunk)
+    t_train = time.perf_counter() - t0 - t_host[0]  # the evaluations are not training
+    n_types, n_nets = base.spec.num_rewards, len(q_names(base))
+    rows = [np.asarray(f.rows, float) for f in folders]
     res = {
-        "ret": list(np.concatenate(rets, axis=1)),
-        "loss": list(np.concatenate(losses, axis=1)),
-        "steps": [int(c.global_step) for c in seeds_now],
+        "ret": [r[:, 2 : 2 + n_types] for r in rows],
+        "loss": [r[:, 4 + n_types : 4 + n_types + n_nets] for r in rows],
+        "steps": final["steps"],
         "score": [list(s) for s in np.asarray(scores).T],
-        "q": [q_table(c.params) for c in seeds_now],
+        "q": final["q"],
         "q_under": q_under,
     }
     return res, t_train

@@ -63,9 +63,13 @@ def load_checkpoint(path: Path, template):
 
 @dataclass
 class RunFolder:
-    """One seed's run folder while it trains (see the module doc for the files)."""
+    """One seed's run folder while it trains (see the module doc for the files).
 
-    out: Path
+    With `out=None` the run lives in memory only (its rows and final state, no files): how
+    the CliffWorld study trains its runs through the same driver.
+    """
+
+    out: Path | None
     cfg: TrainConfig
     carry: object = None  # the loaded checkpoint state, or None to start from the seed's key
     wall_before_s: float = 0.0  # wall time of the earlier sessions of this run
@@ -77,6 +81,9 @@ class RunFolder:
 
     def start_new(self) -> None:
         """Clear the run's files and write its configuration and an empty log."""
+        self.rows = []
+        if self.out is None:
+            return
         self.out.mkdir(parents=True, exist_ok=True)
         for name in RUN_FILES:
             (self.out / name).unlink(missing_ok=True)
@@ -101,10 +108,14 @@ class RunFolder:
 
     def append(self, rows: list[list]) -> None:
         self.rows.extend(rows)
+        if self.out is None:
+            return
         with open(self.out / METRICS_FILE, "a", newline="") as f:
             csv.writer(f).writerows(rows)
 
-    def save_checkpoint(self, carry, wall_time_s: float) -> Path:
+    def save_checkpoint(self, carry, wall_time_s: float) -> Path | None:
+        if self.out is None:
+            return None
         meta = {
             "format": checkpoint.CHECKPOINT_FORMAT,
             "version": __version__,
@@ -128,12 +139,14 @@ class RunFolder:
             "method": self.cfg.agent.method,
             **(extra or {}),
         }
-        save_agent(self.out / AGENT_FILE, carry.params, self.cfg, meta)
         totals = self.totals()
         info = meta | {
             "steps_per_s": round(steps / max(wall_time_s, 1e-9), 1),
             "final_moving_average": float(np.mean(totals[-self.cfg.moving_average_episodes :])),
         }
+        if self.out is None:
+            return info
+        save_agent(self.out / AGENT_FILE, carry.params, self.cfg, meta)
         write_text_atomic(self.out / RUN_FILE, json.dumps(info, indent=2) + "\n")
         try:
             from xrlflight.runs.figures import learning_curve

@@ -10,6 +10,7 @@ runner's vectorised groups call `train_group` with several. The folder layout is
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -46,6 +47,12 @@ def effective_chunk(cfg: TrainConfig) -> int:
 
 
 def make_group_trainer(cfg: TrainConfig, num_seeds: int = 1) -> trainer_mod.Trainer:
+    """The compiled trainer of `cfg` for `num_seeds` seeds (compiled once per process)."""
+    return _group_trainer(cfg.replace(seed=0), num_seeds)
+
+
+@functools.lru_cache(maxsize=8)
+def _group_trainer(cfg: TrainConfig, num_seeds: int) -> trainer_mod.Trainer:
     return trainer_mod.make_trainer(
         make_env(cfg), cfg.agent, chunk_episodes=effective_chunk(cfg), num_seeds=num_seeds
     )
@@ -94,7 +101,8 @@ def train_group(
 
     Every folder must be prepared (`start_new` or `load`) and stand at the same episode.
     on_chunk(carry, episodes_done) runs after every chunk (carry: the seeds' state, with a
-    leading seed axis when there are several). Returns each seed's run.json data.
+    leading seed axis when there are several; it must not keep the carry, which the next
+    chunk donates; the last call sees the final state). Returns each seed's run.json data.
     stop_after_episodes simulates an interruption (KeyboardInterrupt) for tests.
     """
     k = len(folders)

@@ -145,3 +145,17 @@ def test_set_state_rejects_nan():
                 x=s.x.at[0].set(np.inf), delta_e_rad=s.delta_e_rad, step=s.step, profile=s.profile
             )
         )
+
+
+@pytest.mark.parametrize("bad", [1.7, 1.0, True, False, "1", None, np.float64(1.0), [1]])
+def test_profile_option_must_be_an_integer(bad):
+    env = make("training").unwrapped
+    with pytest.raises(ValueError, match=r"options\['profile'\] must be an integer profile index"):
+        env.reset(options={"profile": bad})
+
+
+@pytest.mark.parametrize("good", [1, np.int64(1), np.int32(1), np.array(1)])
+def test_profile_option_integers(good):
+    env = make("training").unwrapped
+    env.reset(options={"profile": good})
+    assert int(env.state.profile) == 1

@@ -40,10 +40,11 @@ def test_scenario_2_requirements(agent):
 def test_evaluate_json_keys_and_shipped_numbers(capsys):
     assert main(["evaluate", "--reference", "scenario-2", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
-    assert list(got) == [
+    nine = [
         "theta_error_mean_deg", "theta_error_max_deg", "theta_error_below_1deg_share",
         "load_factor_min_g", "load_factor_max_g", "load_factor_outside_share",
         "altitude_min_m", "t_below_1915_s", "t_below_1900_s",
     ]
+    assert list(got)[:9] == nine  # then the envelope keys (tests/test_envelope.py)
     shipped = json.loads((SHIPPED_AGENT.parent / "evaluation.json").read_text())["scenario-2"]
-    assert got == pytest.approx(shipped)
+    assert {k: got[k] for k in nine} == pytest.approx(shipped)

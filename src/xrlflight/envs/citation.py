@@ -19,8 +19,8 @@ import numpy as np
 
 from xrlflight.envs import citation_model as model
 from xrlflight.envs.core import EnvEntry, FunctionalEnv
-from xrlflight.envs.references import ReferenceProfile, resolve_profiles
-from xrlflight.envs.spec import EnvSpec, Limit, RewardType, Series
+from xrlflight.envs.references import THETA_REF_LIMIT_DEG, ReferenceProfile, resolve_profiles
+from xrlflight.envs.spec import Bound, EnvSpec, Limit, RewardType, Series
 
 REWARD_NAMES = ("theta tracking", "load factor", "altitude")
 REWARD_KEYS = ("theta", "n", "h")
@@ -29,6 +29,26 @@ ACTION_NAMES = ("-0.1 deg", "0 deg", "+0.1 deg")
 # Okabe-Ito colours (colour-blind safe), one per reward type, used by every figure and the viewer.
 REWARD_COLOURS = ("#0072B2", "#E69F00", "#009E73")
 OBS_NAMES = ("theta_error", "q", "V", "alpha", "theta", "h", "n", "delta_e")
+
+_T = model.TRIM
+# The envelope (ours; docs/model-and-environment.md): where the linear model is trusted, on
+# absolute readout values. The first three keep the terms the linearisation drops small: sin
+# and cos of the pitch deviation (1 - cos 15 deg = 3.4%; the same 15 deg bounds theta_ref),
+# the lift curve below the stall (3.2 + 5 = 8.2 deg), dynamic pressure ~ V^2 ((dV/V)^2 <= 4%).
+# Altitude: ISA density within about 10% of trim. Load factor: the least limit manoeuvring loads
+# FAR 25.337 allows a transport airframe (+2.5 g, -1 g); beyond them it is not the same aircraft.
+ENVELOPE = (
+    Bound("theta_deg", _T.theta_deg - THETA_REF_LIMIT_DEG, _T.theta_deg + THETA_REF_LIMIT_DEG,
+          "deg", f"pitch angle within {THETA_REF_LIMIT_DEG:g} deg of trim (small angles)"),
+    Bound("alpha_deg", _T.alpha_deg - 5.0, _T.alpha_deg + 5.0, "deg",
+          "angle of attack within 5 deg of trim (linear lift, below the stall)"),
+    Bound("V_m_s", 0.8 * _T.V_m_s, 1.2 * _T.V_m_s, "m/s",
+          "airspeed within 20% of trim (dynamic pressure ~ V^2)"),
+    Bound("h_m", _T.h_m - 1000.0, _T.h_m + 1000.0, "m",
+          "altitude within 1000 m of trim (air density within about 10%)"),
+    Bound("n_g", -1.0, 2.5, "g", "load factor within the limit loads -1 .. +2.5 g"),
+)
+ENVELOPE_KEYS = tuple(b.key for b in ENVELOPE)
 
 
 @dataclass(frozen=True)
@@ -100,6 +120,9 @@ class CitationConfig:
     obs_bounds: ObservationBounds = field(default_factory=ObservationBounds)
     reward: RewardConfig = field(default_factory=RewardConfig)
     reference: str = "training"
+    # End an episode (terminated, no bootstrap) at the first state outside ENVELOPE. The thesis
+    # task has no terminal state (False): leaving the envelope is then only reported.
+    terminate_outside_envelope: bool = False
 
     @property
     def max_steps(self) -> int:
@@ -156,6 +179,9 @@ class CitationParams:
     obs_offset: jax.Array  # [8]
     theta_ref_rad: jax.Array  # [num_profiles, max_steps + 1], relative to trim pitch
     reward: RewardParams
+    envelope_low: jax.Array  # [len(ENVELOPE)], in the readout's units (ENVELOPE_KEYS order)
+    envelope_high: jax.Array
+    terminate_outside_envelope: jax.Array  # bool scalar
     max_steps: int = field(metadata=dict(static=True))
     dt_s: float = field(metadata=dict(static=True))
 
@@ -213,6 +239,9 @@ def make_params(
         obs_offset=f(obs_offset),
         theta_ref_rad=f(refs),
         reward=RewardParams.from_config(config.reward),
+        envelope_low=f([b.low for b in ENVELOPE]),
+        envelope_high=f([b.high for b in ENVELOPE]),
+        terminate_outside_envelope=jnp.asarray(config.terminate_outside_envelope, bool),
         max_steps=n,
         dt_s=float(config.dt_s),
     )
@@ -233,6 +262,11 @@ def _check_config(config: CitationConfig) -> None:
             raise ValueError(f"obs_bounds.{name}: low must be below high, got {(b_lo, b_hi)}")
     if len(config.action_deltas_deg) < 2:
         raise ValueError("need at least two actions")
+    if not isinstance(config.terminate_outside_envelope, bool | np.bool_):
+        raise ValueError(
+            "terminate_outside_envelope must be true or false, got "
+            f"{config.terminate_outside_envelope!r}"
+        )
 
 
 # ---- pure functions of the task ------------------------------------------------------------
@@ -279,6 +313,14 @@ def physical(state: CitationState, params: CitationParams) -> dict[str, jax.Arra
     }
 
 
+def envelope_violations(state: CitationState, params: CitationParams) -> jax.Array:
+    """[len(ENVELOPE)] bool: True where the state's readout is outside that bound (or not
+    finite), in ENVELOPE_KEYS order. Reads the state only: rewards and dynamics ignore it."""
+    p = physical(state, params)
+    v = jnp.stack([jnp.asarray(p[k], params.envelope_low.dtype) for k in ENVELOPE_KEYS])
+    return ~((v >= params.envelope_low) & (v <= params.envelope_high))
+
+
 def observe(state: CitationState, params: CitationParams) -> jax.Array:
     """The 8-component observation [theta_error, q, V, alpha, theta, h, n, delta_e] in [-1, 1]."""
     y_dev = params.c @ state.x + params.d * state.delta_e_rad
@@ -323,8 +365,9 @@ def reset_to_profile(profile, params: CitationParams) -> tuple[CitationState, ja
 def step(key: jax.Array, state: CitationState, action: jax.Array, params: CitationParams):
     """One 20 Hz agent step: increment the elevator (saturated), integrate, reward the new state.
 
-    Returns (state, obs, reward[3], terminated, truncated). The task has no terminal state:
-    `terminated` is always False and the 30 s end is a truncation.
+    Returns (state, obs, reward[3], terminated, truncated). The 30 s end is a truncation. The
+    thesis task has no terminal state (`terminated` is False); with
+    `terminate_outside_envelope`, a state outside ENVELOPE is terminal.
     """
     del key  # deterministic dynamics
     de_abs = state.delta_e_rad + params.delta_e_trim_rad + params.action_deltas_rad[action]
@@ -336,7 +379,8 @@ def step(key: jax.Array, state: CitationState, action: jax.Array, params: Citati
     theta_error = theta_ref_at(new, params) - y[model.YTHETA]
     reward = reward_vector(theta_error, y[model.YN], y[model.YH], params.reward)
     truncated = new.step >= params.max_steps
-    return new, observe(new, params), reward, jnp.zeros((), bool), truncated
+    terminated = params.terminate_outside_envelope & jnp.any(envelope_violations(new, params))
+    return new, observe(new, params), reward, terminated, truncated
 
 
 batched_step = jax.vmap(step, in_axes=(0, 0, 0, None))
@@ -371,7 +415,7 @@ def make_spec(config: CitationConfig | None = None) -> EnvSpec:
                        f"altitude safety: {r.h_penalty:g} below {r.h_limit_m:g} m"),
         ),
         max_steps=config.max_steps,
-        fixed_length=True,
+        fixed_length=not config.terminate_outside_envelope,
         dt_s=float(config.dt_s),
         series=(
             Series("theta_deg", "pitch angle θ", "deg"),
@@ -394,6 +438,7 @@ def make_spec(config: CitationConfig | None = None) -> EnvSpec:
             "alpha_deg", "V_m_s",
         ),
         references=True,
+        envelope=ENVELOPE,
     )
 
 

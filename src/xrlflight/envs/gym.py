@@ -24,6 +24,7 @@ from xrlflight.envs.registration import CITATION_ID, CLIFFWORLD_ID, register_env
 _jit_reset = jax.jit(citation.reset)
 _jit_reset_to = jax.jit(citation.reset_to_profile)
 _jit_step = jax.jit(citation.step)
+_jit_violations = jax.jit(citation.envelope_violations)
 
 
 class StateError(ValueError):
@@ -39,10 +40,13 @@ class CitationPitchEnv(gym.Env):
         config: a `citation.CitationConfig` (defaults: the thesis task).
         render_mode: None or "ansi" (a one-line text readout of the aircraft).
 
-    Step returns (obs[8] float32 in [-1, 1], reward[3] float32, terminated=False,
-    truncated at 30 s, info) where info holds "reward_sum" and the absolute physical outputs
-    (theta_deg, theta_ref_deg, q_deg_s, V_m_s, alpha_deg, h_m, n_g, gamma_deg, delta_e_deg, t_s).
-    `reset(options={"profile": i})` starts on profile i of the reference list.
+    Step returns (obs[8] float32 in [-1, 1], reward[3] float32, terminated, truncated at 30 s,
+    info) where info holds "reward_sum", the absolute physical outputs (theta_deg,
+    theta_ref_deg, q_deg_s, V_m_s, alpha_deg, h_m, n_g, gamma_deg, delta_e_deg, t_s),
+    "outside_envelope" (bool: the state is outside the model's envelope, `citation.ENVELOPE`)
+    and "envelope_violations" (the keys of the bounds it is outside). `terminated` is False
+    unless the config sets `terminate_outside_envelope`, which ends the episode there.
+    `reset(options={"profile": i})` starts on profile i (an integer) of the reference list.
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 20}
@@ -72,6 +76,7 @@ class CitationPitchEnv(gym.Env):
             dtype=np.float32,
         )
         self._state: citation.CitationState | None = None
+        self._terminated = False
 
     @property
     def num_profiles(self) -> int:
@@ -80,8 +85,9 @@ class CitationPitchEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = options or {}
+        self._terminated = False
         if "profile" in options:
-            idx = int(options["profile"])
+            idx = profile_index(options["profile"])
             if not 0 <= idx < self.num_profiles:
                 raise ValueError(f"profile index {idx} out of range [0, {self.num_profiles})")
             self._state, obs = _jit_reset_to(idx, self.params)
@@ -102,12 +108,17 @@ class CitationPitchEnv(gym.Env):
             )
         if bool(self._state.step >= self.params.max_steps):
             raise RuntimeError("the episode has ended (truncated at the time limit); call reset()")
+        if self._terminated:
+            raise RuntimeError(
+                "the episode has ended (terminated outside the model's envelope); call reset()"
+            )
         check_finite(self._state)
         state, obs, reward, terminated, truncated = _jit_step(
             None, self._state, int(action), self.params
         )
         check_finite(state, when="after the step")
         self._state = state
+        self._terminated = bool(terminated)
         reward = np.asarray(reward, np.float32)
         return (
             np.asarray(obs, np.float32),
@@ -120,6 +131,11 @@ class CitationPitchEnv(gym.Env):
     def _info(self, reward: np.ndarray) -> dict:
         info = {k: float(v) for k, v in citation.physical(self._state, self.params).items()}
         info["reward_sum"] = float(np.sum(reward))
+        outside = np.asarray(_jit_violations(self._state, self.params))
+        info["outside_envelope"] = bool(outside.any())
+        info["envelope_violations"] = [
+            k for k, o in zip(citation.ENVELOPE_KEYS, outside, strict=True) if o
+        ]
         return info
 
     @property
@@ -141,6 +157,19 @@ class CitationPitchEnv(gym.Env):
             f"q={p['q_deg_s']:6.2f} deg/s n={p['n_g']:5.3f} g h={p['h_m']:7.1f} m "
             f"de={p['delta_e_deg']:6.2f} deg"
         )
+
+
+def profile_index(value) -> int:
+    """A profile index from `reset(options={"profile": ...})`: an integer, not a bool, a float
+    or a string (1.7 or "1" is refused rather than read as 1)."""
+    if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iu":
+        value = value.item()
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise ValueError(
+            f"options['profile'] must be an integer profile index, got {value!r} "
+            f"({type(value).__name__})"
+        )
+    return int(value)
 
 
 def check_finite(state: citation.CitationState, when: str = "") -> None:

@@ -13,13 +13,21 @@ the profile (its value is used at that instant only). The file format (``.csv``)
     30,0
 
 Lines starting with ``#`` are comments; a ``# name: ...`` comment names the profile. The
-header row is required; times start at 0, strictly increase, and are finite.
+header row is required; times start at 0, strictly increase, and are finite. Numbers are plain
+decimals (an optional sign, ASCII digits, an optional point and exponent: ``-3.5``, ``1e-05``);
+underscores (``1_000``), ``inf``, ``nan`` and other forms Python's ``float`` would accept are
+refused. theta_ref stays within the validity range of the linear model,
+``|theta_ref_deg| <= THETA_REF_LIMIT_DEG`` (15 deg relative to trim: three times the thesis
+family's 5 deg, and the pitch bound of the Citation task's envelope, where the small-angle
+linearisation still holds; see docs/model-and-environment.md). A file is at most
+``MAX_PROFILE_BYTES`` (1 MB), checked before it is read.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import re
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -31,6 +39,12 @@ from xrlflight.common.files import write_text_atomic
 BUILTIN_PROFILES = ("scenario-1", "scenario-2")
 TRAINING = "training"
 HEADER = ("t_s", "theta_ref_deg")
+# The validity range of theta_ref, deg relative to trim pitch (both signs): where the linear
+# model's small-angle terms hold (1 - cos 15 deg = 3.4%, the pitch bound of the envelope).
+THETA_REF_LIMIT_DEG = 15.0
+# The largest profile file (and text) accepted, bytes: a 30 s profile needs a few hundred.
+MAX_PROFILE_BYTES = 1_000_000
+_PLAIN_NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 
 
 class ProfileError(ValueError):
@@ -105,10 +119,46 @@ def _validate(name: str, t: np.ndarray, v: np.ndarray) -> None:
             f"profile {name!r}: t_s must strictly increase (breakpoint {k + 1}: {t[k]:g} after "
             f"{t[k - 1]:g})"
         )
+    outside = np.abs(v) > THETA_REF_LIMIT_DEG
+    if np.any(outside):
+        k = int(np.argmax(outside))
+        raise ProfileError(
+            f"profile {name!r}: breakpoint {k + 1} (t_s = {t[k]:g}): {_outside_range(v[k])}"
+        )
+
+
+def _outside_range(value: float) -> str:
+    return (
+        f"theta_ref_deg = {value:g} is outside the validity range "
+        f"[-{THETA_REF_LIMIT_DEG:g}, {THETA_REF_LIMIT_DEG:g}] deg relative to trim pitch "
+        "(the linear model's small-angle range)"
+    )
+
+
+def _number(text_value: str, field: str, where: str) -> float:
+    """A plain decimal number (see the module doc), finite; ProfileError naming `where`."""
+    text_value = text_value.strip()
+    try:
+        value = float(text_value)
+    except ValueError:
+        raise ProfileError(f"{where}: field {field!r} is not a number: {text_value!r}") from None
+    if not np.isfinite(value):
+        raise ProfileError(f"{where}: field {field!r} is not finite: {text_value!r}")
+    if not _PLAIN_NUMBER.fullmatch(text_value):
+        raise ProfileError(
+            f"{where}: field {field!r} is not a plain decimal number: {text_value!r} (write an "
+            "optional sign, digits 0-9, an optional point and exponent; no underscores)"
+        )
+    return value
 
 
 def parse_profile(text: str, *, source: str = "<string>") -> ReferenceProfile:
     """Parse the CSV profile format; errors name the source and the line."""
+    if len(text) > MAX_PROFILE_BYTES:
+        raise ProfileError(
+            f"{source}: profile text of {len(text)} characters is over the limit of "
+            f"{MAX_PROFILE_BYTES} (a profile needs one short line per breakpoint)"
+        )
     name = Path(source).stem if source != "<string>" else "custom"
     rows: list[tuple[int, list[str]]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
@@ -136,16 +186,11 @@ def parse_profile(text: str, *, source: str = "<string>") -> ReferenceProfile:
                 f"{source}, line {lineno}: expected 2 fields (t_s, theta_ref_deg), "
                 f"got {len(fields)}"
             )
+        where = f"{source}, line {lineno}"
         for field, text_value, out in zip(HEADER, fields, (t, v), strict=True):
-            try:
-                value = float(text_value)
-            except ValueError:
-                raise ProfileError(
-                    f"{source}, line {lineno}: field {field!r} is not a number: {text_value!r}"
-                ) from None
-            if not np.isfinite(value):
-                raise ProfileError(f"{source}, line {lineno}: field {field!r} is not finite")
-            out.append(value)
+            out.append(_number(text_value, field, where))
+        if abs(v[-1]) > THETA_REF_LIMIT_DEG:
+            raise ProfileError(f"{where}: {_outside_range(v[-1])}")
         if len(t) >= 2 and t[-1] <= t[-2]:
             raise ProfileError(
                 f"{source}, line {lineno}: t_s must strictly increase ({t[-1]:g} after {t[-2]:g})"
@@ -161,11 +206,29 @@ def parse_profile(text: str, *, source: str = "<string>") -> ReferenceProfile:
 
 
 def load_profile(path: str | Path) -> ReferenceProfile:
-    """Load a profile file (CSV format above)."""
+    """Load a profile file (CSV format above, UTF-8, at most MAX_PROFILE_BYTES)."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ProfileError(f"reference profile file not found: {path}")
-    return parse_profile(path.read_text(), source=str(path))
+    if not path.is_file():
+        raise ProfileError(f"reference profile {path} is not a regular file")
+    too_big = (
+        f"reference profile {path} is larger than the limit of {MAX_PROFILE_BYTES} bytes "
+        "(a profile needs one short line per breakpoint)"
+    )
+    if path.stat().st_size > MAX_PROFILE_BYTES:
+        raise ProfileError(too_big)
+    with path.open("rb") as f:
+        data = f.read(MAX_PROFILE_BYTES + 1)  # never more than the limit, even if it grew
+    if len(data) > MAX_PROFILE_BYTES:
+        raise ProfileError(too_big)
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise ProfileError(
+            f"reference profile {path} is not UTF-8 text (byte {err.start})"
+        ) from None
+    return parse_profile(text, source=str(path))
 
 
 def builtin_profile(name: str) -> ReferenceProfile:
@@ -223,6 +286,14 @@ def random_profile(
     The number of segments is drawn from [n_segments[0], n_segments[1]]; segment boundaries are
     at least min_segment_s apart and on a 0.05 s grid; each level is uniform in the range.
     """
+    if not (
+        -THETA_REF_LIMIT_DEG <= theta_ref_range_deg[0] <= theta_ref_range_deg[1]
+        <= THETA_REF_LIMIT_DEG
+    ):
+        raise ValueError(
+            f"theta_ref_range_deg must be an ordered range within "
+            f"[-{THETA_REF_LIMIT_DEG:g}, {THETA_REF_LIMIT_DEG:g}] deg, got {theta_ref_range_deg}"
+        )
     lo, hi = n_segments
     if not (1 <= lo <= hi):
         raise ValueError(f"n_segments must satisfy 1 <= low <= high, got {n_segments}")

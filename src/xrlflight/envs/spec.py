@@ -74,6 +74,29 @@ class Limit:
 
 
 @dataclass(frozen=True)
+class Bound:
+    """One bound of an environment's envelope: where its model is trusted, on a readout key.
+
+    key: the key in the physical readout (e.g. "alpha_deg"); low, high: the closed range of
+    values inside the envelope, in the readout's unit; unit and label for people (label says
+    what the bound is and why, e.g. "angle of attack within 5 deg of trim (linear lift)").
+    A readout value outside [low, high], or not finite, is outside the envelope.
+    """
+
+    key: str
+    low: float
+    high: float
+    unit: str = ""
+    label: str = ""
+
+    def __post_init__(self):
+        if not (np.isfinite(self.low) and np.isfinite(self.high) and self.low < self.high):
+            raise ValueError(
+                f"envelope bound {self.key!r}: need finite low < high, got {self.low}, {self.high}"
+            )
+
+
+@dataclass(frozen=True)
 class EnvSpec:
     """Everything a caller needs to know about an environment, without running it.
 
@@ -92,6 +115,9 @@ class EnvSpec:
         state_keys: the readout keys an explanation reports about a decision's state.
         references: True when the environment flies reference profiles (a flight is chosen by
             naming one; see `xrlflight.envs.registry.with_reference`).
+        envelope: the bounds on readout keys inside which the environment's model is trusted
+            (see Bound); () when it declares none. Leaving it changes nothing by itself unless
+            the environment is configured to terminate there.
     """
 
     name: str
@@ -108,6 +134,7 @@ class EnvSpec:
     limits: tuple[Limit, ...] = ()
     state_keys: tuple[str, ...] = ()
     references: bool = False
+    envelope: tuple[Bound, ...] = ()
 
     def __post_init__(self):
         if len(self.action_names) < 2:

@@ -1,4 +1,9 @@
-"""Flight metrics of a greedy flight (the `xrlflight evaluate` report)."""
+"""Flight metrics of a greedy flight (the `xrlflight evaluate` report).
+
+Besides the nine flight metrics, the report says whether the flight left the environment's
+envelope (`EnvSpec.envelope`: the bounds on readout keys where its model is trusted), when it
+first did and which bounds: read from the flight's readout and the spec alone.
+"""
 
 from __future__ import annotations
 
@@ -17,6 +22,65 @@ METRIC_KEYS = (
     "t_below_1915_s",
     "t_below_1900_s",
 )
+ENVELOPE_KEYS = (
+    "outside_envelope",
+    "t_outside_envelope_s",
+    "envelope_violations_first",
+    "envelope_violations_any",
+)
+
+
+def envelope_summary(flight: Flight) -> dict:
+    """Whether the flight left its environment's envelope, over every recorded state.
+
+    outside_envelope: True if some state is outside a bound (a value outside [low, high] or not
+    finite), False if none is, None if the environment declares no envelope;
+    t_outside_envelope_s: the time of the first such state (None if none);
+    envelope_violations_first: the bound keys that state is outside (spec order);
+    envelope_violations_any: every bound key some state is outside (spec order).
+    """
+    bounds = flight.env.spec.envelope
+    if not bounds:
+        return dict(zip(ENVELOPE_KEYS, (None, None, [], []), strict=True))
+    missing = [b.key for b in bounds if b.key not in flight.physical]
+    if missing:
+        raise ValueError(
+            f"{flight.env.spec.name}: envelope bounds on {', '.join(missing)}, which the "
+            f"readout does not have (it has {', '.join(flight.physical)})"
+        )
+    outside = np.stack(
+        [~((flight.physical[b.key] >= b.low) & (flight.physical[b.key] <= b.high)) for b in bounds],
+        axis=-1,
+    )  # [n + 1, bounds]
+    steps = np.flatnonzero(outside.any(-1))
+    if not steps.size:
+        return dict(zip(ENVELOPE_KEYS, (False, None, [], []), strict=True))
+    first = int(steps[0])
+    return {
+        "outside_envelope": True,
+        "t_outside_envelope_s": float(round(flight.t_s[first], 4)),
+        "envelope_violations_first": [
+            b.key for b, o in zip(bounds, outside[first], strict=True) if o
+        ],
+        "envelope_violations_any": [
+            b.key for b, o in zip(bounds, outside.any(0), strict=True) if o
+        ],
+    }
+
+
+def format_envelope(e: dict) -> str:
+    """One line for people: inside the envelope, or where and when the flight left it."""
+    if e["outside_envelope"] is None:
+        return "  envelope: none declared by the environment"
+    if not e["outside_envelope"]:
+        return "  envelope: inside the model's envelope throughout"
+    also = [k for k in e["envelope_violations_any"] if k not in e["envelope_violations_first"]]
+    return (
+        f"  envelope: LEFT the model's envelope at {e['t_outside_envelope_s']:.2f} s "
+        f"({', '.join(e['envelope_violations_first'])})"
+        + (f", later also {', '.join(also)}" if also else "")
+        + "; the model is not trusted there"
+    )
 
 
 def flight_metrics(flight: Flight, n_limits_g=(0.7, 1.3), h_levels_m=(1915.0, 1900.0)) -> dict:
@@ -41,6 +105,7 @@ def flight_metrics(flight: Flight, n_limits_g=(0.7, 1.3), h_levels_m=(1915.0, 19
         "altitude_min_m": float(h.min()),
         "t_below_1915_s": first_below(h_levels_m[0]),
         "t_below_1900_s": first_below(h_levels_m[1]),
+        **envelope_summary(flight),
     }
 
 
@@ -58,4 +123,6 @@ def format_metrics(m: dict, title: str = "") -> str:
         f"  altitude: min {m['altitude_min_m']:.1f} m; below 1915 m: {fmt_t(m['t_below_1915_s'])}; "
         f"below 1900 m: {fmt_t(m['t_below_1900_s'])}",
     ]
+    if "outside_envelope" in m:
+        lines.append(format_envelope(m))
     return "\n".join(lines)

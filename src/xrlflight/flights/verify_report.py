@@ -5,6 +5,10 @@ An explanation counts as contradicted by the realised values when either
 - the preference itself is wrong: the realised total RDX(a*, a) <= 0, and the predicted
   comparison did not raise the equal-reward alarm (which already says "about the same"); or
 - a stated reason is wrong: some type in the predicted MSX+ has a realised RDX <= 0.
+
+Given the flight, the summary also says whether it left the environment's envelope (key
+"envelope", `xrlflight.flights.evaluate.envelope_summary`): explanations of decisions after
+that point rest on a model outside the range where it is trusted.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from xrlflight.explain import comparison_scale, msx_masks
+from xrlflight.flights.evaluate import envelope_summary, format_envelope
 from xrlflight.flights.verify import FlightVerification
 
 SCHEMA = "xrlflight-verify/1"
@@ -77,8 +82,14 @@ def altitude_bands(v: FlightVerification, h_m: np.ndarray, bands=ALTITUDE_BANDS_
 
 
 def summarise(
-    v: FlightVerification, *, alarm: bool = True, boundary_rule: bool = True, max_listed: int = 50
+    v: FlightVerification,
+    *,
+    alarm: bool = True,
+    boundary_rule: bool = True,
+    max_listed: int = 50,
+    flight=None,
 ) -> dict:
+    """The verification summary; with `flight` (the verified Flight) also its "envelope"."""
     pred, real, greedy = v.predicted, v.realised, v.greedy
     names = list(v.q_names)
     steps, alts, d_pred, s_pred = comparisons(pred, greedy)
@@ -126,7 +137,7 @@ def summarise(
         }
         for c, name in enumerate(names)
     }
-    return {
+    out = {
         "schema": SCHEMA,
         "q_names": names,
         "n_decisions": int(pred.shape[0]),
@@ -139,6 +150,9 @@ def summarise(
         "n_contradicted": int(wrong.sum()),
         "contradicted": listed,
     }
+    if flight is not None:
+        out["envelope"] = envelope_summary(flight)
+    return out
 
 
 def format_summary(s: dict, title: str = "") -> str:
@@ -171,6 +185,12 @@ def format_summary(s: dict, title: str = "") -> str:
         lines.append(f"    t = {item['t_s']:6.2f} s, vs action {item['vs_action']}: {item['why']}")
     if s["n_contradicted"] > 10:
         lines.append(f"    ... {s['n_contradicted'] - 10} more (see --json)")
+    envelope = s.get("envelope")
+    if envelope and envelope["outside_envelope"]:
+        lines.append(
+            format_envelope(envelope)
+            + f"; explanations from {envelope['t_outside_envelope_s']:.2f} s on rest on it"
+        )
     for band in s.get("by_altitude", []):
         lo, hi = band["h_min_m"], band["h_max_m"]
         where = (

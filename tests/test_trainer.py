@@ -67,18 +67,23 @@ def test_trainer_refuses_bad_sizes():
         trainer.make_trainer(env, AgentConfig(hidden=()), chunk_episodes=0)
 
 
-def test_replay_mask_leaves_the_buffer_alone():
+def test_a_masked_replay_write_is_replaced_by_the_next_write():
     import jax.numpy as jnp
 
     from xrlflight.agents import replay
 
-    buf = replay.init_replay(3, 2, 1)
-    for i in range(4):  # full and wrapped: the row at pos is a valid (oldest) entry
-        buf = replay.add(buf, jnp.full(2, i), i, jnp.ones(1) * i, jnp.zeros(2), 0, False)
-    before = jax.device_get(buf)
-    after = jax.device_get(
-        replay.add(buf, jnp.full(2, 9.0), 2, jnp.ones(1) * 9, jnp.ones(2), 1, True, mask=False)
-    )
-    for x, y in zip(jax.tree_util.tree_leaves(before), jax.tree_util.tree_leaves(after),
-                    strict=True):
-        np.testing.assert_array_equal(x, y)
+    def fill(buf, i, mask=None):
+        return replay.add(buf, jnp.full(2, float(i)), i, jnp.ones(1) * i, jnp.zeros(2), 0,
+                          False, mask=mask)
+
+    for n_before in (2, 4):  # not full, and full and wrapped (the row at pos is the oldest)
+        buf = replay.init_replay(3, 2, 1)
+        for i in range(n_before):
+            buf = fill(buf, i)
+        masked = fill(buf, 9, mask=jnp.bool_(False))
+        assert int(masked.pos) == int(buf.pos) and int(masked.size) == int(buf.size)
+        # Only the row the next write replaces was touched: after it, the buffer equals one
+        # that never saw the masked write.
+        a, b = jax.device_get(fill(masked, 7)), jax.device_get(fill(buf, 7))
+        for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
+            np.testing.assert_array_equal(x, y)

@@ -41,26 +41,25 @@ def init_replay(capacity: int, obs_dim: int, num_rewards: int) -> Replay:
 def add(buf: Replay, obs, action, reward, next_obs, next_action, terminated, mask=None) -> Replay:
     """Write one transition at `pos`, overwriting the oldest when full.
 
-    mask: optional bool scalar; where False the buffer is left as it is (the row at `pos` is
-    rewritten with its own contents: one row, never a copy of the buffer).
+    mask: optional bool scalar. Where False, `pos` and `size` stay as they are: the row at
+    `pos` is written anyway but is not a transition of the buffer. It is either past the valid
+    entries or the oldest one, which the next write replaces; a caller that masks a write
+    does not sample until its next unmasked write (as the trainer, whose updates need an
+    unmasked step). Writing unconditionally keeps the write in place: a read of the old row to
+    keep it would make XLA copy the whole buffer.
     """
     i = buf.pos
     cap = buf.capacity
-    if mask is None:
-        mask = jnp.ones((), bool)
-
-    def put(column, value):
-        return column.at[i].set(jnp.where(mask, value, column[i]))
-
+    advance = jnp.ones((), bool) if mask is None else mask
     return Replay(
-        obs=put(buf.obs, obs),
-        action=put(buf.action, action),
-        reward=put(buf.reward, reward),
-        next_obs=put(buf.next_obs, next_obs),
-        next_action=put(buf.next_action, next_action),
-        terminated=put(buf.terminated, terminated),
-        pos=jnp.where(mask, (i + 1) % cap, i),
-        size=jnp.where(mask, jnp.minimum(buf.size + 1, cap), buf.size),
+        obs=buf.obs.at[i].set(obs),
+        action=buf.action.at[i].set(action),
+        reward=buf.reward.at[i].set(reward),
+        next_obs=buf.next_obs.at[i].set(next_obs),
+        next_action=buf.next_action.at[i].set(next_action),
+        terminated=buf.terminated.at[i].set(terminated),
+        pos=jnp.where(advance, (i + 1) % cap, i),
+        size=jnp.where(advance, jnp.minimum(buf.size + 1, cap), buf.size),
     )
 
 

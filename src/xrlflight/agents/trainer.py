@@ -13,9 +13,10 @@ a step runs while any seed's episode is running and an update runs when any seed
 this step, both on scalar predicates, so `vmap` never turns them into selects over both
 branches (which would copy the replay buffer every step). A seed that does not take part in a
 step (its episode ended, or it does not update yet) keeps its state through cheap masks on
-small values; the replay buffer is written one row at a time, masked. With K = 1 every mask is
-true wherever the step runs, so a lone seed computes exactly the plain single-seed loop, and
-seed i of K computes what it computes alone (up to the rounding of batched matrix products).
+small values, and its replay write moves neither position nor size (`replay.add`'s mask).
+With K = 1 the conds alone decide and no mask is built, so a lone seed runs the plain
+single-seed loop (as fast as it, and bit for bit the same on the aircraft task), and seed i
+of K computes what it computes alone (up to the rounding of batched matrix products).
 
 All seeds of one trainer run their episodes side by side: episode e of every seed starts
 together (epsilon is a function of the episode index), and a seed whose episode ends early
@@ -64,7 +65,10 @@ class Trainer:
 
 
 def _where(mask, new, old):
-    """Per-seed select on pytrees: mask [K] (or a scalar) broadcast over each leaf."""
+    """Per-seed select on pytrees: mask [K] (or a scalar) broadcast over each leaf; None
+    means "everywhere" (one seed, where the enclosing cond has already decided)."""
+    if mask is None:
+        return new
 
     def pick(n, o):
         m = jnp.reshape(mask, jnp.shape(mask) + (1,) * (jnp.ndim(n) - jnp.ndim(mask)))
@@ -123,11 +127,13 @@ def make_trainer(
         new_params, new_opt, loss = drdqn.update(
             params, target_params, opt_state, batch, cfg, optimizer
         )
+        if num_seeds == 1:  # the cond around this call is do_update itself
+            return new_params, new_opt, loss
         params, opt_state = _where(do_update, (new_params, new_opt), (params, opt_state))
         return params, opt_state, jnp.where(do_update, loss, 0.0)
 
     v_begin = lift(begin_one, in_axes=(0, 0, None))
-    v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, None, 0))
+    v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, None, 0 if num_seeds > 1 else None))
     v_learn = lift(learn_one)
 
     # ---- all seeds -----------------------------------------------------------------------
@@ -137,8 +143,9 @@ def make_trainer(
 
         def live(args):
             c, env_state, obs, action, active, ret, loss_sum, n_upd, length = args
+            seed_mask = None if num_seeds == 1 else active  # one seed: the cond decided
             key, k_sample, env_state2, obs2, next_action, reward, done, buf = v_act(
-                c.key, env_state, obs, action, c.params, c.replay, eps, active
+                c.key, env_state, obs, action, c.params, c.replay, eps, seed_mask
             )
             step = c.global_step + active
             do_update = (
@@ -152,7 +159,7 @@ def make_trainer(
             sync = active & (step % cfg.target_update_steps == 0)
             target = _where(sync, params, c.target_params)
             key, env_state, obs, action, ret, length = _where(
-                active,
+                seed_mask,
                 (key, env_state2, obs2, next_action, ret + reward, length + 1),
                 (c.key, env_state, obs, action, ret, length),
             )

@@ -132,33 +132,69 @@ class CitationConfig:
         return asdict(self)
 
 
+_REWARD_FIELDS = (
+    "theta_clip_rad", "n_min_g", "n_max_g", "n_penalty", "h_limit_m", "h_penalty", "h_break_m",
+    "magnification",
+)
+
+
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class RewardParams:
-    """RewardConfig in core units (rad, g, m) as arrays, for the compiled reward."""
+    """RewardConfig in core units (rad, g, m), read by name.
 
-    theta_clip_rad: jax.Array
-    n_min_g: jax.Array
-    n_max_g: jax.Array
-    n_penalty: jax.Array
-    h_limit_m: jax.Array
-    h_penalty: jax.Array
-    h_break_m: jax.Array
-    magnification: jax.Array
+    The values travel as one array (`values`, in `_REWARD_FIELDS` order) because the compiled
+    reward then rounds exactly as it always has; callers use the named properties.
+    """
+
+    values: jax.Array  # [8]
 
     @classmethod
     def from_config(cls, r: RewardConfig, dtype=None) -> RewardParams:
-        f = lambda a: jnp.asarray(a, dtype=dtype or jnp.result_type(float))  # noqa: E731
-        return cls(
-            theta_clip_rad=f(np.deg2rad(r.theta_clip_deg)),
-            n_min_g=f(r.n_min_g),
-            n_max_g=f(r.n_max_g),
-            n_penalty=f(r.n_penalty),
-            h_limit_m=f(r.h_limit_m),
-            h_penalty=f(r.h_penalty),
-            h_break_m=f(r.h_break_m),
-            magnification=f(r.magnification),
-        )
+        named = {
+            "theta_clip_rad": np.deg2rad(r.theta_clip_deg),
+            "n_min_g": r.n_min_g,
+            "n_max_g": r.n_max_g,
+            "n_penalty": r.n_penalty,
+            "h_limit_m": r.h_limit_m,
+            "h_penalty": r.h_penalty,
+            "h_break_m": r.h_break_m,
+            "magnification": r.magnification,
+        }
+        values = np.array([named[f] for f in _REWARD_FIELDS])
+        return cls(values=jnp.asarray(values, dtype=dtype or jnp.result_type(float)))
+
+    @property
+    def theta_clip_rad(self) -> jax.Array:
+        return self.values[0]
+
+    @property
+    def n_min_g(self) -> jax.Array:
+        return self.values[1]
+
+    @property
+    def n_max_g(self) -> jax.Array:
+        return self.values[2]
+
+    @property
+    def n_penalty(self) -> jax.Array:
+        return self.values[3]
+
+    @property
+    def h_limit_m(self) -> jax.Array:
+        return self.values[4]
+
+    @property
+    def h_penalty(self) -> jax.Array:
+        return self.values[5]
+
+    @property
+    def h_break_m(self) -> jax.Array:
+        return self.values[6]
+
+    @property
+    def magnification(self) -> jax.Array:
+        return self.values[7]
 
 
 @jax.tree_util.register_dataclass

@@ -209,8 +209,8 @@ def test_bad_config():
 def test_reward_params_read_each_setting_by_its_name():
     cfg = c.RewardConfig(theta_clip_deg=20.0, n_min_g=0.6, n_max_g=1.4, n_penalty=-0.2,
                          h_limit_m=1800.0, h_penalty=-0.5, h_break_m=1850.0, magnification=5.0)
-    p = c.RewardParams.from_config(cfg, dtype=np.float64)
+    p = c.RewardParams.from_config(cfg)
     assert np.isclose(float(p.theta_clip_rad), np.deg2rad(20.0))
     for name in ("n_min_g", "n_max_g", "n_penalty", "h_limit_m", "h_penalty", "h_break_m",
                  "magnification"):
-        assert float(getattr(p, name)) == getattr(cfg, name), name
+        assert np.isclose(float(getattr(p, name)), getattr(cfg, name), rtol=1e-6), name

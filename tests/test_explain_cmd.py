@@ -407,7 +407,7 @@ def test_time_history_draws_the_spec(flown, monkeypatch, tmp_path):
     assert sorted(lim.key for p in panels for lim in p.limits) == sorted(spec.limit_values())
     report = er.explain_flight(agent, flight, (20.6,))
     figs = _captured_figures(monkeypatch)
-    ef.plot_time_history(flight, report, tmp_path / "a.png", spec)
+    ef.plot_time_history(flight, report, tmp_path / "a.png")
     axes = figs[-1].axes
     assert len(axes) == min(len(panels), ef.TIME_HISTORY_PANELS)
     for ax, p in zip(axes, panels, strict=False):
@@ -422,8 +422,11 @@ def test_time_history_draws_the_spec(flown, monkeypatch, tmp_path):
         fixed_length=True, series=(Series("h_m", "altitude h", "m"),),
         limits=(Limit("floor", "h_m", 1800.0, "floor", "height"),),
     )
-    ef.plot_time_history(flight, {**report, "limits": other.limit_values()}, tmp_path / "b.png",
-                         other)
+    import dataclasses
+
+    other_flight = dataclasses.replace(flight, env=dataclasses.replace(flight.env, spec=other))
+    ef.plot_time_history(other_flight, {**report, "limits": other.limit_values()},
+                         tmp_path / "b.png")
     (ax,) = figs[-1].axes
     assert ax.get_ylabel() == "altitude h [m]"
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["altitude h", "floor 1800 m"]
@@ -439,11 +442,7 @@ def test_figure_colours_follow_the_reward_names(flown):
     assert ef.type_colours(report, spec) == [spec.reward_type(n).colour for n in agent.q_names]
     shuffled = {**report, "q_names": report["q_names"][::-1]}
     assert ef.type_colours(shuffled, spec) == ef.type_colours(report, spec)[::-1]
-    assert ef.type_colours(report) == ef.type_colours(report, spec)  # spec looked up
     cliff = registry.env_spec("cliffworld")
     cliff_report = {**report, "reward_names": list(cliff.reward_names),
                     "q_names": list(cliff.reward_names), "action_names": list(cliff.action_names)}
-    assert ef.spec_of_report(cliff_report) == cliff
-    assert ef.type_colours(cliff_report) == list(cliff.reward_colours)
-    with pytest.raises(ValueError, match="agent.spec"):
-        ef.spec_of_report({**report, "reward_names": ["nothing like it"]})
+    assert ef.type_colours(cliff_report, cliff) == list(cliff.reward_colours)

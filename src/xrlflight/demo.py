@@ -98,7 +98,7 @@ def run_demo(
         if figures:
             from xrlflight.reports.explain_figures import write_figures
 
-            figs = write_figures(flight, report, folder / "figures", spec)
+            figs = write_figures(flight, report, folder / "figures")
         report["figures"] = [str(p) for p in figs]
         explain_path = folder / "explain.json"
         explain_path.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")

@@ -51,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     v = verify_flight(agent, flight)
     elapsed = time.perf_counter() - t0
-    summary = summarise(v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule)
+    summary = summarise(
+        v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule, flight=flight
+    )
     summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
     summary["reference"] = flight.reference
     summary["agent"] = str(agent.path)

@@ -50,36 +50,13 @@ def action_slug(name: str) -> str:
     return text or "action"
 
 
-def spec_of_report(report: dict) -> EnvSpec:
-    """The spec of a registered environment with the report's reward types and actions.
-
-    For callers that pass no spec (the spec's limit values may differ from the agent's: the
-    figures take those from ``report["limits"]``). An error when no environment matches.
-    """
-    from xrlflight.envs import registry
-
-    rewards, actions = tuple(report["reward_names"]), tuple(report["action_names"])
-    found = [registry.env_spec(name) for name in registry.names()]
-    found = [s for s in found if s.reward_names == rewards]
-    for spec in found:
-        if spec.action_names == actions:
-            return spec
-    if found:
-        return found[0]
-    raise ValueError(
-        f"no registered environment has the reward types {list(rewards)}; pass the agent's "
-        "spec (agent.spec) to draw its figures"
-    )
-
-
-def type_colours(report: dict, spec: EnvSpec | None = None) -> list[str]:
+def type_colours(report: dict, spec: EnvSpec) -> list[str]:
     """One colour per Q component: its reward type's spec colour, black for a single 'total'.
 
-    spec: the environment's (default: :func:`spec_of_report`).
+    spec: the environment's (`agent.spec`, `flight.env.spec`).
     """
     if not report["agent"]["decomposed"]:
         return [TOTAL_COLOUR] * len(report["q_names"])
-    spec = spec or spec_of_report(report)
     return [spec.colour_of(name, TOTAL_COLOUR) for name in report["q_names"]]
 
 
@@ -162,16 +139,15 @@ def _axis_label(s: Series) -> str:
 
 
 def plot_time_history(
-    flight: Flight, report: dict, path: str | Path, spec: EnvSpec | None = None
+    flight: Flight, report: dict, path: str | Path
 ) -> Path:
     """The spec's series over time, a panel each (references over the series they follow),
     with their limits; segments shaded, instants marked. At most TIME_HISTORY_PANELS panels.
 
-    spec: the environment's (default: :func:`spec_of_report`); the limit values are the
-    report's.
+    The spec is the flight's environment's; the limit values are the report's.
     """
+    spec = flight.env.spec
     plt = pyplot()
-    spec = spec or spec_of_report(report)
     p, t, values = flight.physical, flight.t_s, report["limits"]
     panels = time_history_panels(spec, p)[:TIME_HISTORY_PANELS]
     if not panels:
@@ -249,7 +225,7 @@ def plot_time_history(
 # ---- Q-value bars (figure 4) ---------------------------------------------------------------
 
 
-def plot_q_bars(report: dict, inst: dict, path: str | Path, spec: EnvSpec | None = None) -> Path:
+def plot_q_bars(report: dict, inst: dict, path: str | Path, spec: EnvSpec) -> Path:
     """Grouped bars: per action, one bar per reward type; the total marked in black."""
     plt = pyplot()
     q = np.asarray(inst["q"])
@@ -303,7 +279,7 @@ def _alarm_text(report: dict, cmp: dict) -> tuple[str, str]:
 
 
 def plot_rdx(
-    report: dict, inst: dict, cmp: dict, path: str | Path, spec: EnvSpec | None = None
+    report: dict, inst: dict, cmp: dict, path: str | Path, spec: EnvSpec
 ) -> Path:
     """Bars of RDX per reward type of the greedy action against one other; alarm shown."""
     plt = pyplot()
@@ -361,7 +337,7 @@ def plot_rdx(
 
 
 def plot_msx(
-    report: dict, inst: dict, cmp: dict, path: str | Path, spec: EnvSpec | None = None
+    report: dict, inst: dict, cmp: dict, path: str | Path, spec: EnvSpec
 ) -> Path:
     """MSX+ (reasons for the greedy action) against d, and MSX- (reasons against) against v."""
     plt = pyplot()
@@ -441,7 +417,7 @@ def plot_msx(
 # ---- DRX (figures 11 and 17) ---------------------------------------------------------------
 
 
-def plot_drx(report: dict, path: str | Path, spec: EnvSpec | None = None) -> Path:
+def plot_drx(report: dict, path: str | Path, spec: EnvSpec) -> Path:
     """Grouped bars per segment: how often each reward type was in MSX+."""
     plt = pyplot()
     segs, names = report["segments"], report["q_names"]
@@ -489,16 +465,15 @@ def plot_drx(report: dict, path: str | Path, spec: EnvSpec | None = None) -> Pat
 
 
 def write_figures(
-    flight: Flight, report: dict, out_dir: str | Path, spec: EnvSpec | None = None
+    flight: Flight, report: dict, out_dir: str | Path
 ) -> list[Path]:
     """Draw every figure of a report into out_dir; returns the paths (each written once).
 
-    spec: the spec of the agent's environment (``agent.spec``); without it, the registered
-    environment with the report's reward types and actions (:func:`spec_of_report`).
+    The spec (colours, series, limits) is that of the environment the flight flew.
     """
     out = Path(out_dir)
-    spec = spec or spec_of_report(report)
-    paths = [plot_time_history(flight, report, out / "time_history.png", spec)]
+    spec = flight.env.spec
+    paths = [plot_time_history(flight, report, out / "time_history.png")]
     done = set()
     for inst in report["instants"]:
         ts = time_slug(inst["t_s"])

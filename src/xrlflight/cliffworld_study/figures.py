@@ -26,6 +26,9 @@ from xrlflight.cliffworld_study.training import MethodResult
 from xrlflight.common.plotting import pyplot
 from xrlflight.envs import cliffworld as cw
 
+# One colour per reward type, from the environment's spec.
+REWARD_COLOURS = cw.make_spec().reward_colours
+
 ALARM_COLOUR = "#D55E00"
 LOSS_SMOOTHING = 25  # episodes averaged in the per-network loss curves
 
@@ -126,7 +129,7 @@ def plot_training_score(res: MethodResult, window: int, path: Path) -> Path:
 
 def plot_loss(res: MethodResult, path: Path) -> Path:
     """Figures 3.6 / 3.7: run-averaged loss per episode, per Q-network and summed (log)."""
-    from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, save_figure
+    from xrlflight.common.plotting import TOTAL_COLOUR, save_figure
 
     plt = pyplot()
     loss = res.loss.mean(0)  # [E, C]
@@ -299,7 +302,7 @@ def _bar_labels(ax, x, values):
 def plot_state(expl: dict, state, path: Path, title: str) -> Path:
     """Q-value bars, then per comparison: RDX (with the alarm), MSX without and with the
     boundary rule (figures 3.13-3.30 for one state of one agent)."""
-    from xrlflight.common.plotting import REWARD_COLOURS, TOTAL_COLOUR, save_figure
+    from xrlflight.common.plotting import TOTAL_COLOUR, save_figure
 
     plt = pyplot()
     comps = expl["comparisons"]

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from xrlflight.common.files import atomic_path
 
-# One colour per reward type everywhere (Okabe-Ito, colour-blind safe).
-REWARD_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00")
+# The Okabe-Ito palette (colour-blind safe): environments give their reward types these colours.
+PALETTE = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00")
 TOTAL_COLOUR = "#000000"
 
 

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from xrlflight.common.plotting import PALETTE
 from xrlflight.envs import citation_model as model
 from xrlflight.envs.core import EnvEntry, FunctionalEnv
 from xrlflight.envs.references import THETA_REF_LIMIT_DEG, ReferenceProfile, resolve_profiles
@@ -26,8 +27,8 @@ REWARD_NAMES = ("theta tracking", "load factor", "altitude")
 REWARD_KEYS = ("theta", "n", "h")
 ACTION_DELTAS_DEG = (-0.1, 0.0, 0.1)
 ACTION_NAMES = ("-0.1 deg", "0 deg", "+0.1 deg")
-# Okabe-Ito colours (colour-blind safe), one per reward type, used by every figure and the viewer.
-REWARD_COLOURS = ("#0072B2", "#E69F00", "#009E73")
+# One colour per reward type, used by every figure and the viewer.
+REWARD_COLOURS = PALETTE[:3]
 OBS_NAMES = ("theta_error", "q", "V", "alpha", "theta", "h", "n", "delta_e")
 
 _T = model.TRIM

@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from xrlflight.common.plotting import PALETTE
 from xrlflight.envs.core import EnvEntry, FunctionalEnv
 from xrlflight.envs.spec import EnvSpec, RewardType
 
@@ -161,8 +162,8 @@ def step(
     return new_state, observe(new_state, params), reward, terminated, truncated
 
 
-# One colour per reward type (Okabe-Ito, colour-blind safe).
-REWARD_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00")
+# One colour per reward type.
+REWARD_COLOURS = PALETTE[:6]
 _REWARD_DESCRIPTIONS = {
     "cliff": "-10 for falling off the cliff",
     "coin": "+4 for the coin",

@@ -213,19 +213,19 @@ def format_summary(s: dict, title: str = "") -> str:
 
 
 def write_figures(v: FlightVerification, flight, out_dir) -> list[str]:
-    """Predicted vs realised scatter per type; error over time beside altitude and n."""
-    from xrlflight.common.plotting import pyplot
+    """Predicted vs realised scatter per type; the error over time above the series that the
+    environment's limits apply to (from its spec: the Citation's altitude and load factor)."""
+    from xrlflight.common.plotting import TOTAL_COLOUR, pyplot, save_figure
 
     plt = pyplot()
-
-    from xrlflight.common.plotting import REWARD_COLOURS, save_figure
-
+    spec = flight.env.spec
+    colours = [spec.colour_of(name, TOTAL_COLOUR) for name in v.q_names]
     paths = []
     c_count = v.predicted.shape[-1]
     fig, axes = plt.subplots(1, c_count, figsize=(4.2 * c_count, 4), squeeze=False)
     for c, ax in enumerate(axes[0]):
         p, r = v.predicted[..., c].ravel(), v.realised[..., c].ravel()
-        ax.scatter(r, p, s=4, alpha=0.5, color=REWARD_COLOURS[c % len(REWARD_COLOURS)])
+        ax.scatter(r, p, s=4, alpha=0.5, color=colours[c])
         lo, hi = float(min(p.min(), r.min())), float(max(p.max(), r.max()))
         ax.plot([lo, hi], [lo, hi], color="#555555", lw=0.8, ls="--", label="predicted = realised")
         ax.set_xlabel(f"realised Q, {v.q_names[c]} [-]")
@@ -235,32 +235,30 @@ def write_figures(v: FlightVerification, flight, out_dir) -> list[str]:
     fig.suptitle(f"Predicted vs realised Q-values, every decision and action ({flight.reference})")
     paths.append(str(save_figure(fig, f"{out_dir}/verify_scatter.png")))
 
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    series = {s.key: s for s in spec.series}
+    limited = [k for k in dict.fromkeys(lim.series for lim in spec.limits) if k in series
+               and k in flight.physical]
+    fig, axes = plt.subplots(1 + len(limited), 1, figsize=(10, 2.7 * (1 + len(limited))),
+                             sharex=True, squeeze=False)
+    axes = list(axes[:, 0])
     g = v.greedy
     n = np.arange(g.size)
     err = v.predicted[n, g] - v.realised[n, g]  # [n, C] at the chosen action
     for c in range(c_count):
-        axes[0].plot(
-            v.t_s,
-            err[:, c],
-            color=REWARD_COLOURS[c % len(REWARD_COLOURS)],
-            label=v.q_names[c],
-            lw=1.2,
-        )
+        axes[0].plot(v.t_s, err[:, c], color=colours[c], label=v.q_names[c], lw=1.2)
     axes[0].axhline(0, color="#555555", lw=0.6)
     axes[0].set_ylabel("predicted - realised Q\nat the chosen action [-]")
     axes[0].legend(fontsize=8, ncol=c_count)
-    p = flight.physical
-    axes[1].plot(flight.t_s, p["h_m"], color="#000000", lw=1.2, label="h")
-    axes[1].axhline(1900, color="#D55E00", ls="--", lw=1, label="1900 m limit")
-    axes[1].axhline(1915, color="#D55E00", ls=":", lw=1, label="1915 m (x10 above)")
-    axes[1].set_ylabel("altitude h [m]")
-    axes[1].legend(fontsize=8)
-    axes[2].plot(flight.t_s, p["n_g"], color="#000000", lw=1.2, label="n")
-    for lim in (0.7, 1.3):
-        axes[2].axhline(lim, color="#D55E00", ls="--", lw=1)
-    axes[2].set_ylabel("load factor n [g]")
-    axes[2].set_xlabel("t [s]")
+    styles = ("--", ":", "-.")
+    for ax, key in zip(axes[1:], limited, strict=True):
+        s = series[key]
+        ax.plot(flight.t_s, flight.physical[key], color="#000000", lw=1.2, label=s.label)
+        for i, lim in enumerate(lim for lim in spec.limits if lim.series == key):
+            ax.axhline(lim.value, color=spec.colour_of(lim.reward_type, "#D55E00"),
+                       ls=styles[i % len(styles)], lw=1, label=f"{lim.label} ({lim.value:g})")
+        ax.set_ylabel(f"{s.label} [{s.unit}]")
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("t [s]" if spec.dt_s is not None else "step")
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(f"Q-value error over the flight ({flight.reference})")

@@ -7,8 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from xrlflight.common.plotting import REWARD_COLOURS, pyplot, save_figure
-from xrlflight.studies.plan import Plan, safe_name
+from xrlflight.common.plotting import TOTAL_COLOUR, pyplot, save_figure
+from xrlflight.envs.spec import EnvSpec
+from xrlflight.runs.run_folder import slug
+from xrlflight.studies.plan import Plan, safe_name, train_config
 
 FIGURES_DIR = "figures"
 METHOD_LABELS = {"drdqn": "drDQN", "dqn": "DQN", "drdsarsa": "drDSARSA", "dsarsa": "DSARSA"}
@@ -120,8 +122,11 @@ def figure_types(
     return save_figure(fig, path)
 
 
-def figure_loss_types(label: str, agg: dict, path: Path, zoom_fraction: float = 1 / 3):
-    """A decomposed group's loss per network (one colour per reward type)."""
+def figure_loss_types(
+    label: str, agg: dict, path: Path, spec: EnvSpec, zoom_fraction: float = 1 / 3
+):
+    """A decomposed group's loss per network, in its reward type's colour from the spec."""
+    colour_of = {f"loss_{slug(r.name)}_ma": r.colour for r in spec.reward_types}
     cols = [
         k.removesuffix("_mean")
         for k in agg
@@ -134,8 +139,8 @@ def figure_loss_types(label: str, agg: dict, path: Path, zoom_fraction: float = 
     for idx, ax in enumerate(axes):
         ep = agg["episode"]
         sel = slice(None) if idx == 0 else ep >= ep[0] + (1 - zoom_fraction) * (ep[-1] - ep[0])
-        for i, c in enumerate(cols):
-            colour = REWARD_COLOURS[i % len(REWARD_COLOURS)]
+        for c in cols:
+            colour = colour_of.get(c, TOTAL_COLOUR)
             ax.plot(ep[sel], agg[f"{c}_mean"][sel], color=colour, lw=1.2, label=_pretty(c))
             ax.fill_between(
                 ep[sel], agg[f"{c}_lo"][sel], agg[f"{c}_hi"][sel], color=colour, alpha=0.2, lw=0
@@ -191,7 +196,8 @@ def draw_figures(plan: Plan, study_dir: Path, aggs: dict[str, dict]) -> list[Pat
             if aggs.get(g.label):
                 label = METHOD_LABELS.get(g.label, g.label)
                 path = fig_dir / f"loss_types_{_file(g.label)}.png"
-                p = figure_loss_types(label, aggs[g.label], path)
+                spec = train_config(g.config or plan.base).spec
+                p = figure_loss_types(label, aggs[g.label], path, spec)
                 if p:
                     out.append(p)
     else:

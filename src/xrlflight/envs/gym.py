@@ -62,19 +62,17 @@ class CitationPitchEnv(gym.Env):
         self.config = config or citation.CitationConfig()
         self.params = citation.make_params(self.config, reference)
         self.render_mode = render_mode
-        self.reward_names = citation.REWARD_NAMES
-        self.action_names = citation.ACTION_NAMES
-        self.reward_dim = len(self.reward_names)
-        n_act = len(self.config.action_deltas_deg)
-        self.action_space = spaces.Discrete(n_act)
-        self.observation_space = spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
-        r = self.config.reward
-        mag = max(r.magnification, 1.0)
-        self.reward_space = spaces.Box(
-            low=np.array([-mag, mag * min(r.n_penalty, 0), mag * min(r.h_penalty, 0)], np.float32),
-            high=np.zeros(3, np.float32),
-            dtype=np.float32,
+        # Gymnasium keeps its registry entry in `spec`; what the task is lives in `env_spec`.
+        self.env_spec = citation.make_spec(self.config)
+        self.reward_names = self.env_spec.reward_names
+        self.action_names = self.env_spec.action_names
+        self.reward_dim = self.env_spec.num_rewards
+        self.action_space = spaces.Discrete(self.env_spec.num_actions)
+        self.observation_space = spaces.Box(
+            -1.0, 1.0, shape=(self.env_spec.obs_dim,), dtype=np.float32
         )
+        low, high = self.env_spec.reward_bounds()
+        self.reward_space = spaces.Box(low=low, high=high, dtype=np.float32)
         self._state: citation.CitationState | None = None
         self._terminated = False
 

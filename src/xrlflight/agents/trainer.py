@@ -14,7 +14,8 @@ this step, both on scalar predicates, so `vmap` never turns them into selects ov
 branches (which would copy the replay buffer every step). A seed that does not take part in a
 step (its episode ended, or it does not update yet) keeps its state through cheap masks on
 small values, and its replay write moves neither position nor size (`replay.add`'s mask).
-With K = 1 the conds alone decide and no mask is built, so a lone seed runs the plain
+With K = 1, or K seeds on a task without terminal states (every seed then steps and updates
+on the same steps), the conds alone decide and no mask is built: a lone seed runs the plain
 single-seed loop (as fast as it, and bit for bit the same on the aircraft task), and seed i
 of K computes what it computes alone (up to the rounding of batched matrix products).
 
@@ -89,6 +90,10 @@ def make_trainer(
     n_types = env.num_rewards
     n_nets = drdqn.num_nets(cfg, n_types)
     lift = jax.vmap if num_seeds > 1 else (lambda f, **_: f)
+    # Seeds share their control flow when there is one, or when no episode ends before the
+    # time limit (the spec's fixed_length): then every seed steps, updates and syncs on the
+    # same steps, the conds alone decide, and no mask is built.
+    shared_flow = num_seeds == 1 or env.spec.fixed_length
 
     def init_one(key: jax.Array) -> TrainCarry:
         k_params, k_run = jax.random.split(key)
@@ -127,13 +132,13 @@ def make_trainer(
         new_params, new_opt, loss = drdqn.update(
             params, target_params, opt_state, batch, cfg, optimizer
         )
-        if num_seeds == 1:  # the cond around this call is do_update itself
+        if shared_flow:  # the cond around this call is do_update itself
             return new_params, new_opt, loss
         params, opt_state = _where(do_update, (new_params, new_opt), (params, opt_state))
         return params, opt_state, jnp.where(do_update, loss, 0.0)
 
     v_begin = lift(begin_one, in_axes=(0, 0, None))
-    v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, None, 0 if num_seeds > 1 else None))
+    v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, None, None if shared_flow else 0))
     v_learn = lift(learn_one)
 
     # ---- all seeds -----------------------------------------------------------------------
@@ -143,7 +148,7 @@ def make_trainer(
 
         def live(args):
             c, env_state, obs, action, active, ret, loss_sum, n_upd, length = args
-            seed_mask = None if num_seeds == 1 else active  # one seed: the cond decided
+            seed_mask = None if shared_flow else active
             key, k_sample, env_state2, obs2, next_action, reward, done, buf = v_act(
                 c.key, env_state, obs, action, c.params, c.replay, eps, seed_mask
             )
@@ -157,7 +162,10 @@ def make_trainer(
                 lambda: (c.params, c.opt_state, jnp.zeros((*jnp.shape(active), n_nets))),
             )
             sync = active & (step % cfg.target_update_steps == 0)
-            target = _where(sync, params, c.target_params)
+            if shared_flow:
+                target = jax.lax.cond(jnp.any(sync), lambda: params, lambda: c.target_params)
+            else:
+                target = _where(sync, params, c.target_params)
             key, env_state, obs, action, ret, length = _where(
                 seed_mask,
                 (key, env_state2, obs2, next_action, ret + reward, length + 1),

@@ -402,7 +402,7 @@ def test_time_history_draws_the_spec(flown, monkeypatch, tmp_path):
     drawn = [k for p in panels for k in p.keys]
     assert sorted(drawn) == sorted(s.key for s in spec.series if s.key in flight.physical)
     for p in panels:
-        assert all(r.key.replace("_ref", "", 1) == p.series.key for r in p.references)
+        assert all(r.follows == p.series.key for r in p.references)
         assert all(lim.series in p.keys for lim in p.limits)
     assert sorted(lim.key for p in panels for lim in p.limits) == sorted(spec.limit_values())
     report = er.explain_flight(agent, flight, (20.6,))

@@ -414,7 +414,7 @@ def test_time_history_follows_a_changed_spec(flight):
         series=(
             Series("h_m", "altitude h", "m"),
             Series("q_deg_s", "pitch rate q", "deg/s", "calm"),
-            Series("q_ref_deg_s", "not recorded", "deg/s"),
+            Series("q_ref_deg_s", "not recorded", "deg/s", follows="q_deg_s"),
         ),
         limits=(
             Limit("q_top", "q_deg_s", 2.0, "calm band", "calm"),

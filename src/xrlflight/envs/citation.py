@@ -456,7 +456,7 @@ def make_spec(config: CitationConfig | None = None) -> EnvSpec:
         dt_s=float(config.dt_s),
         series=(
             Series("theta_deg", "pitch angle θ", "deg"),
-            Series("theta_ref_deg", "pitch reference θ_ref", "deg", theta),
+            Series("theta_ref_deg", "pitch reference θ_ref", "deg", theta, follows="theta_deg"),
             Series("q_deg_s", "pitch rate q", "deg/s"),
             Series("n_g", "load factor n", "g"),
             Series("h_m", "altitude h", "m"),

@@ -49,13 +49,15 @@ class Series:
     """A physical quantity of the readout that reports draw over time.
 
     key: the key in the physical readout (e.g. "theta_deg"); label and unit for axes;
-    reward_type: the reward type that watches it (its line takes that type's colour), or None.
+    reward_type: the reward type that watches it (its line takes that type's colour), or None;
+    follows: for a reference, the key of the series it is a reference for (drawn over it).
     """
 
     key: str
     label: str
     unit: str
     reward_type: str | None = None
+    follows: str | None = None
 
 
 @dataclass(frozen=True)
@@ -147,6 +149,10 @@ class EnvSpec:
         if self.action_values is not None and len(self.action_values) != len(self.action_names):
             raise ValueError(f"{self.name}: one action value per action name")
         known = set(names)
+        keys = {s.key for s in self.series}
+        for s in self.series:
+            if s.follows is not None and (s.follows not in keys or s.follows == s.key):
+                raise ValueError(f"{self.name}: series {s.key} follows unknown {s.follows!r}")
         for item in (*self.series, *self.limits):
             if item.reward_type is not None and item.reward_type not in known:
                 raise ValueError(f"{self.name}: {item.key} names unknown reward type")

@@ -89,32 +89,22 @@ class Panel:
         return tuple(lim for group in self.limit_groups for lim in group)
 
 
-def _reference_base(key: str) -> str | None:
-    """'theta_ref_deg' -> 'theta_deg': the series a reference series follows, by its key."""
-    parts = key.split("_")
-    if "ref" not in parts[1:]:
-        return None
-    i = parts.index("ref", 1)
-    return "_".join(parts[:i] + parts[i + 1 :])
-
-
 def time_history_panels(spec: EnvSpec, available: Iterable[str] | None = None) -> list[Panel]:
     """The panels of a time history, from the spec's series and limits, in spec order.
 
-    One panel per series, except that a reference series (its key is another series' key with
-    '_ref' inserted, e.g. 'theta_ref_deg' for 'theta_deg') is drawn over the series it follows.
+    One panel per series, except that a reference series (`Series.follows`, e.g. theta_ref_deg
+    follows theta_deg) is drawn over the series it follows.
     Each limit goes on the panel of its ``series``. available: the keys the flight records
     (series it lacks are left out); None keeps every series.
     """
     keep = None if available is None else set(available)
     series = [s for s in spec.series if keep is None or s.key in keep]
     keys = {s.key for s in series}
-    mains = [s for s in series if _reference_base(s.key) not in keys]
+    mains = [s for s in series if s.follows not in keys]
     refs = {m.key: [] for m in mains}
     for s in series:
-        base = _reference_base(s.key)
-        if base in keys:
-            refs[base].append(s)
+        if s.follows in keys:
+            refs[s.follows].append(s)
     panels = []
     for m in mains:
         on_panel = {m.key, *(r.key for r in refs[m.key])}

@@ -58,8 +58,8 @@ class AgentConfig:
         checks = [
             ("learning_rate", self.learning_rate > 0),
             ("gamma", 0 <= self.gamma <= 1),
-            ("buffer_size", self.buffer_size >= self.batch_size > 0),
             ("batch_size", self.batch_size > 0),
+            ("buffer_size", self.buffer_size > 0),
             ("target_update_steps", self.target_update_steps > 0),
             ("epsilon_start", 0 <= self.epsilon_start <= 1),
             ("epsilon_end", 0 <= self.epsilon_end <= 1),
@@ -72,6 +72,11 @@ class AgentConfig:
         for name, ok in checks:
             if not ok:
                 raise ValueError(f"agent.{name} has an invalid value: {getattr(self, name)!r}")
+        if self.batch_size > self.buffer_size:
+            raise ValueError(
+                f"agent.batch_size ({self.batch_size}) must not exceed agent.buffer_size "
+                f"({self.buffer_size})"
+            )
 
     @property
     def decomposed(self) -> bool:

@@ -105,7 +105,15 @@ def from_dict(cls, data: dict, prefix: str = ""):
     except ConfigError:
         raise
     except (ValueError, TypeError) as err:
-        raise ConfigError(f"{prefix.rstrip('.') or cls.__name__}: {err}") from None
+        raise ConfigError(_where(prefix.rstrip(".") or cls.__name__, err)) from None
+
+
+def _where(name: str, err: Exception) -> str:
+    """`name: message`, unless the message already begins with the dotted name."""
+    text = str(err)
+    return text if text.startswith(name + ".") or text.startswith(name + " ") else (
+        f"{name}: {text}"
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -195,7 +203,7 @@ def _replace_dotted(obj, parts: list[str], value, prefix: str):
     except ConfigError:
         raise
     except (ValueError, TypeError) as err:  # named like from_dict's
-        raise ConfigError(f"{prefix.rstrip('.') or type(obj).__name__}: {err}") from None
+        raise ConfigError(_where(prefix.rstrip(".") or type(obj).__name__, err)) from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -229,24 +237,43 @@ def to_toml(data: dict, _table: str = "") -> str:
     return out.strip() + "\n"
 
 
+CONFIG_SUFFIXES = (".toml", ".json")
+
+
 def read_file(path: str | Path) -> dict:
+    """The settings of a .toml or .json file; errors (ConfigError) name the file."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{path} is a folder, not a configuration file")
     if not path.is_file():
         raise ConfigError(f"configuration file not found: {path}")
-    text = path.read_text()
-    try:
-        if path.suffix.lower() == ".json":
-            return json.loads(text)
-        return tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
+    suffix = path.suffix.lower()
+    if suffix not in CONFIG_SUFFIXES:
         raise ConfigError(
-            f"{path}: not valid {path.suffix.lstrip('.').upper() or 'TOML'}: {err}"
+            f"{path}: unknown configuration format {path.suffix or '(no suffix)'!r}; "
+            "give a .toml or .json file"
+        )
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {err.start} is {err.object[err.start]:#04x}); "
+            "save the configuration as UTF-8"
         ) from None
+    try:
+        data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
+        raise ConfigError(f"{path}: not valid {suffix.lstrip('.').upper()}: {err}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a table of settings, got {type(data).__name__}")
+    return data
 
 
 def load(cls, path: str | Path):
+    """Read dataclass `cls` from a .toml or .json file (ConfigError names the file once)."""
+    data = read_file(path)  # its errors name the file
     try:
-        return from_dict(cls, read_file(path))
+        return from_dict(cls, data)
     except ConfigError as err:
         raise ConfigError(f"{path}: {err}") from None
 

@@ -3,7 +3,12 @@
 Every file the project writes for a user (configurations, checkpoints, agents, logs, reports,
 figures) goes through :func:`atomic_path`: the content is written to a temporary file with a
 unique name in the same folder (so two writers never share one), flushed to disk, and renamed
-over the target. If writing fails, the temporary file is removed and the target is untouched.
+over the target. If writing fails, the temporary file is removed and the target is untouched;
+an OS error of the write names the target (not the temporary file).
+
+Every folder a command writes into (a run folder, a study's run folder, the folders of
+`report`, `verify`, `cliffworld` and `demo`) is held with :func:`folder_lock` while it is
+written: a second process that wants to write the same folder is refused at once.
 """
 
 from __future__ import annotations
@@ -11,8 +16,24 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
+
+LOCK_FILE = ".xrlflight.lock"
+
+
+class FolderInUseError(RuntimeError):
+    """Another process holds the lock of a folder this process wants to write."""
+
+
+def _named(err: OSError, path: Path) -> OSError:
+    """The same OS error, naming `path` (the file meant) instead of a temporary file."""
+    if err.errno is None:
+        return err
+    new = OSError(err.errno, err.strerror, str(path))
+    new.__cause__ = err
+    return new
 
 
 @contextlib.contextmanager
@@ -21,8 +42,11 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     if path.is_dir():
         raise IsADirectoryError(f"{path} is a folder; give a file name to write")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise _named(err, path) from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -30,6 +54,11 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         with open(tmp, "rb+") as f:  # the data is on disk before the rename makes it visible
             os.fsync(f.fileno())
         tmp.replace(path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        if err.filename in (None, str(tmp)):
+            raise _named(err, path) from None
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -46,3 +75,100 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     """Write UTF-8 `text` to `path` atomically; returns the path."""
     write_bytes_atomic(path, text.encode("utf-8"))
     return Path(path)
+
+
+# --------------------------------------------------------------------------------------------
+# Folder locks
+
+_held: dict[str, list] = {}  # lock file -> [open file, depth]: the locks this process holds
+_held_guard = threading.Lock()
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | Path) -> Iterator[Path]:
+    """Hold an exclusive lock on `folder` while it is written; yields the folder.
+
+    The lock is an OS lock (``flock``, exclusive, non-blocking) on the file `LOCK_FILE` inside
+    the folder, so it is released when the process ends, a crash included. A second process
+    asking for it gets FolderInUseError at once, naming the folder and the process that holds
+    it. Within one process the lock is re-entrant (a study's worker holds its run folder while
+    the training driver takes it again). The folder is created if missing; on release the lock
+    file is removed, and so is the folder if this call created it and it stayed empty. Where
+    the OS has no ``flock`` (not POSIX) nothing is locked.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"{folder} is a file, not a folder: give a folder to write into")
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    lock_path = folder / LOCK_FILE
+    key = str(lock_path.resolve())
+    with _held_guard:
+        entry = _held.get(key)
+        if entry is None:
+            try:
+                entry = [_acquire(folder, lock_path), 0]
+            except BaseException:
+                if created:
+                    with contextlib.suppress(OSError):
+                        folder.rmdir()
+                raise
+            _held[key] = entry
+        entry[1] += 1
+    try:
+        yield folder
+    finally:
+        with _held_guard:
+            entry[1] -= 1
+            last = entry[1] == 0
+            if last:
+                del _held[key]
+        if last:
+            _release(entry[0], lock_path, folder if created else None)
+
+
+def _acquire(folder: Path, lock_path: Path):
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        return None
+    for _ in range(10):
+        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            f = open(lock_path, "a+")
+        except FileNotFoundError:  # the folder was removed by the holder that just left
+            continue
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            holder = f.read().strip()
+            f.close()
+            who = f"another process (pid {holder})" if holder.isdigit() else "another process"
+            raise FolderInUseError(
+                f"{folder} is in use: {who} is writing it; wait until it is done, or choose "
+                "another folder"
+            ) from None
+        # A holder that was leaving may have removed the file we opened: lock the file that
+        # is there now.
+        try:
+            same = os.stat(lock_path).st_ino == os.fstat(f.fileno()).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:
+            f.close()
+            continue
+        f.truncate(0)
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        return f
+    raise FolderInUseError(f"{folder} is in use: could not take its lock ({lock_path})")
+
+
+def _release(f, lock_path: Path, created_folder: Path | None) -> None:
+    if f is not None:
+        lock_path.unlink(missing_ok=True)  # while still held: see _acquire
+        f.close()
+    if created_folder is not None:
+        with contextlib.suppress(OSError):
+            created_folder.rmdir()  # only when empty

@@ -40,29 +40,86 @@ def save_npz(path: str | Path, tree, meta: dict) -> Path:
     return path
 
 
+def _kind(expected_format: str) -> str:
+    return "agent" if expected_format == AGENT_FORMAT else "checkpoint"
+
+
+def _reason(err: BaseException) -> str:
+    """What went wrong reading an archive, in our words (numpy's pickle advice is never
+    repeated: xrlflight files hold plain arrays only)."""
+    text = str(err)
+    if "pickle" in text.lower() or "object arrays" in text.lower():
+        return "it holds pickled Python objects, which no xrlflight file contains"
+    if isinstance(err, zipfile.BadZipFile):
+        return f"a damaged .npz archive ({text})"
+    if isinstance(err, EOFError):
+        return "it ends early"
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+def _open_npz(path: Path, expected_format: str) -> dict[str, np.ndarray]:
+    """All entries of an .npz archive as arrays; CheckpointError for anything else."""
+    if not path.is_file():
+        raise CheckpointError(f"no such file: {path}")
+
+    def bad(reason: str) -> CheckpointError:
+        return CheckpointError(
+            f"{path}: not a readable xrlflight file (truncated or corrupted?): {reason}; "
+            f"this is not an xrlflight {_kind(expected_format)} file"
+        )
+
+    with open(path, "rb") as f:
+        head = f.read(4)
+    if not head:
+        raise bad("the file is empty")
+    if head != b"PK\x03\x04":  # every .npz archive is a zip file
+        raise bad("not an .npz archive")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except Exception as err:  # zip, zlib, numpy format and OS errors alike
+        raise bad(_reason(err)) from None
+    for k, v in arrays.items():
+        if not isinstance(v, np.ndarray) or v.dtype.hasobject:
+            raise bad(f"entry {k!r} is not a plain array")
+    return arrays
+
+
+def _meta_of(path: Path, arrays: dict[str, np.ndarray], expected_format: str) -> dict:
+    if _META not in arrays:
+        raise CheckpointError(f"{path}: not an xrlflight file (no metadata entry)")
+    try:
+        meta = json.loads(arrays[_META].tobytes().decode())
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise CheckpointError(f"{path}: corrupted metadata: {err}") from None
+    if not isinstance(meta, dict) or meta.get("format") != expected_format:
+        found = meta.get("format") if isinstance(meta, dict) else None
+        raise CheckpointError(f"{path}: expected a {expected_format!r} file, found {found!r}")
+    return meta
+
+
 def read_npz(path: str | Path, expected_format: str) -> tuple[dict[str, np.ndarray], dict]:
     """Read all arrays and the metadata, checking the file is whole and of the right kind."""
+    path = Path(path)
+    arrays = _open_npz(path, expected_format)
+    meta = _meta_of(path, arrays, expected_format)
+    del arrays[_META]
+    return arrays, meta
+
+
+def read_npz_meta(path: str | Path, expected_format: str) -> dict:
+    """Only the metadata of an xrlflight file (its arrays are not read), checked like
+    read_npz's."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no such file: {path}")
     try:
         with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as err:
-        raise CheckpointError(
-            f"{path}: not a readable xrlflight file (truncated or corrupted?): {err}"
-        ) from None
-    if _META not in arrays:
-        raise CheckpointError(f"{path}: not an xrlflight file (no metadata entry)")
-    try:
-        meta = json.loads(arrays.pop(_META).tobytes().decode())
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise CheckpointError(f"{path}: corrupted metadata: {err}") from None
-    if meta.get("format") != expected_format:
-        raise CheckpointError(
-            f"{path}: expected a {expected_format!r} file, found {meta.get('format')!r}"
-        )
-    return arrays, meta
+            entry = {_META: data[_META]} if _META in data.files else {}
+    except Exception:  # the full reader says what is wrong
+        _open_npz(path, expected_format)
+        raise
+    return _meta_of(path, entry, expected_format)
 
 
 def restore_tree(arrays: dict[str, np.ndarray], template, path: str | Path = "") -> Any:

@@ -13,6 +13,16 @@ from xrlflight.envs.cliffworld import CliffWorldConfig
 from xrlflight.envs.core import FunctionalEnv
 from xrlflight.envs.spec import EnvSpec
 
+SEED_LIMIT = 2**31  # seeds are integers 0 <= seed < SEED_LIMIT (one 32-bit signed key word)
+
+
+def check_seed(seed, name: str = "seed") -> None:
+    """ConfigError unless 0 <= seed < SEED_LIMIT (an integer)."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:
+        raise ConfigError(
+            f"{name} must be an integer with 0 <= {name} < 2**31 ({SEED_LIMIT}), got {seed!r}"
+        )
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -48,6 +58,7 @@ class TrainConfig:
                 f"got {type(ec).__name__}"
             )
         object.__setattr__(self, "env_config", ec)
+        check_seed(self.seed)
         for name in (
             "episodes",
             "chunk_episodes",

@@ -19,6 +19,7 @@ from xrlflight.cli.common import (
 )
 
 DEFAULT_OUT = Path("results/cliffworld")
+UNDERTRAINED_DEFAULT = 250
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -55,14 +56,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--seed",
         type=int,
         default=0,
-        help="base seed: run r uses seed + r for both methods (default 0)",
+        help="base seed: run r uses seed + r for both methods; 0 <= seed + r < 2**31 "
+        "(default 0)",
     )
     p.add_argument(
         "--undertrained-episode",
         type=int,
-        default=250,
+        default=None,
         metavar="N",
-        help="the under-trained agent is the one after N episodes (default 250)",
+        help="the under-trained agent is the one after N episodes, a multiple of 25 and at "
+        f"most --episodes (default {UNDERTRAINED_DEFAULT}, or --episodes when that is fewer)",
     )
     p.add_argument(
         "--methods",
@@ -87,11 +90,19 @@ def run(args: argparse.Namespace) -> int:
     from xrlflight.cliffworld_study.study import run_study
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    undertrained = args.undertrained_episode
+    if undertrained is None:  # the documented default; a value given is never changed
+        undertrained = min(UNDERTRAINED_DEFAULT, args.episodes)
+    elif undertrained > args.episodes:
+        raise ValueError(
+            f"--undertrained-episode ({undertrained}) must not exceed --episodes "
+            f"({args.episodes}): the under-trained agent is one seen during training"
+        )
     cfg = StudyConfig(
         runs=args.runs,
         episodes=args.episodes,
         seed=args.seed,
-        undertrained_episode=min(args.undertrained_episode, args.episodes),
+        undertrained_episode=undertrained,
         methods=methods,
         vectorise=args.vectorize,
     )

@@ -45,17 +45,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from xrlflight.common.files import folder_lock
     from xrlflight.demo import format_demo, run_demo
 
     options = explain_options(args)
     agent = load_agent_with_hint(args.agent)
-    out = run_demo(
-        agent,
-        args.out,
-        verify=not args.no_verify,
-        figures=not args.no_figures,
-        options=options,
-        log=lambda s: print(s, file=sys.stderr, flush=True),
-    )
+    with folder_lock(args.out):  # a second demo writing the same folder is refused
+        out = run_demo(
+            agent,
+            args.out,
+            verify=not args.no_verify,
+            figures=not args.no_figures,
+            options=options,
+            log=lambda s: print(s, file=sys.stderr, flush=True),
+        )
     print(format_demo(out))
     return 0

@@ -34,7 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"xrlflight {__version__}")
     parser.add_argument(
         "--threads", type=int, default=None,
-        help="CPU threads for the numerical core: 1 or 0 (all cores). Default: 1 for training "
+        help="CPU threads for the numerical core: 1 or 0 (all cores; other values are "
+        "refused). Default: 1 for training "
         "commands (small networks run fastest on one thread, one run per core), all otherwise",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -56,10 +57,26 @@ def _set_threads(threads: int) -> None:
         )
 
 
+def error_message(err: BaseException) -> str:
+    """The text of an error for the user: ours as written; an OS error as `path: reason`."""
+    if isinstance(err, OSError) and err.strerror and err.filename is not None:
+        where = f"{err.filename} -> {err.filename2}" if err.filename2 is not None else err.filename
+        return f"{where}: {err.strerror}"
+    return str(err) or type(err).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
+    from xrlflight.common.files import FolderInUseError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     threads = args.threads
+    if threads is not None and threads not in (0, 1):
+        print(
+            f"xrlflight {args.command}: error: --threads must be 1 or 0 (all cores), got {threads}",
+            file=sys.stderr,
+        )
+        return 2
     if threads is None:
         threads = 1 if args.command in SINGLE_THREAD_COMMANDS else 0
     _set_threads(threads)
@@ -68,9 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    except (ValueError, FileNotFoundError, FileExistsError) as err:
-        # Errors we raise for bad input carry a message meant for the user.
-        print(f"xrlflight {args.command}: error: {err}", file=sys.stderr)
+    except (ValueError, OSError, FolderInUseError) as err:
+        # Errors we raise for bad input carry a message meant for the user; an OS error
+        # (a folder given for a file, no permission, a full disk) names its path.
+        print(f"xrlflight {args.command}: error: {error_message(err)}", file=sys.stderr)
         return 2
 
 

@@ -64,6 +64,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from xrlflight.common.files import folder_lock
     from xrlflight.flights.flight import fly
     from xrlflight.reports import explain_report as er
     from xrlflight.viewer import write_report
@@ -71,27 +72,31 @@ def run(args: argparse.Namespace) -> int:
     times = er.parse_times(args.at) if args.at is not None else None
     segments = er.parse_segments(args.segments) if args.segments is not None else None
     options = explain_options(args)
-    agent = load_agent_with_hint(args.agent)
-    flight = fly(agent, args.reference)
-    for t in times or ():
-        try:
-            flight.step_at(t)
-        except ValueError as err:
-            raise ValueError(f"--at {t:g}: {err}") from None
-    if segments is not None:
-        for a, b in segments:
-            er.segment_steps(flight, a, b)  # the command's error message for a bad segment
-    out = Path(args.out) if args.out else default_out(flight.reference)
-    res = write_report(
-        agent,
-        args.reference,
-        out,
-        flight=flight,
-        instants_s=times,
-        segments=segments,
-        options=options,
-        verify=not args.no_verify,
-    )
+    if args.out and Path(args.out).is_dir():
+        raise IsADirectoryError(f"--out {args.out} is a folder; give the HTML file to write")
+    # The folder it writes into is held from the start: a second writer is refused at once.
+    with folder_lock(Path(args.out).parent if args.out else default_out("x").parent):
+        agent = load_agent_with_hint(args.agent)
+        flight = fly(agent, args.reference)
+        for t in times or ():
+            try:
+                flight.step_at(t)
+            except ValueError as err:
+                raise ValueError(f"--at {t:g}: {err}") from None
+        if segments is not None:
+            for a, b in segments:
+                er.segment_steps(flight, a, b)  # the command's error message for a bad segment
+        out = Path(args.out) if args.out else default_out(flight.reference)
+        res = write_report(
+            agent,
+            args.reference,
+            out,
+            flight=flight,
+            instants_s=times,
+            segments=segments,
+            options=options,
+            verify=not args.no_verify,
+        )
     d = res.data
     check = (
         f"realised values contradict {res.n_contradicted} of {d['n_comparisons']} explanations"

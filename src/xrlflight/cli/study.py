@@ -50,8 +50,8 @@ def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
         type=int,
         default=1,
         metavar="K",
-        help="train up to K seeds of a group in one process as one vmapped program "
-        "(default 1; see docs/studies.md for when it pays)",
+        help="train up to K seeds of a group in one process as one vmapped program, "
+        "K >= 1 (default 1; see docs/studies.md for when it pays)",
     )
     p.add_argument(
         "--summary-only",
@@ -187,6 +187,28 @@ def _machines(text: str) -> list[int]:
     return ms
 
 
+def _project(text: str) -> dict[str, float]:
+    """--project METHOD=SECONDS,...: positive, finite seconds per episode, each method once."""
+    per: dict[str, float] = {}
+    for item in text.split(","):
+        name, _, sec = item.partition("=")
+        name = name.strip()
+        try:
+            value = float(sec)
+        except ValueError:
+            raise ValueError(f"--project wants METHOD=SECONDS,..., got {item!r}") from None
+        if not name:
+            raise ValueError(f"--project wants METHOD=SECONDS,..., got {item!r}")
+        if not 0 < value < float("inf"):
+            raise ValueError(
+                f"--project {name}: seconds per episode must be a positive number, got {sec!r}"
+            )
+        if name in per:
+            raise ValueError(f"--project names {name} twice")
+        per[name] = value
+    return per
+
+
 def _print_projection(p: dict) -> None:
     from xrlflight.studies.summary import projection_markdown
 
@@ -199,14 +221,12 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     from xrlflight.studies import summary as study_summary
 
     machines = _machines(args.machines)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+    if args.vectorize < 1:
+        raise ValueError(f"--vectorize must be at least 1, got {args.vectorize}")
     if getattr(args, "project", None):
-        per = {}
-        for item in args.project.split(","):
-            name, _, sec = item.partition("=")
-            try:
-                per[name.strip()] = float(sec)
-            except ValueError:
-                raise ValueError(f"--project wants METHOD=SECONDS,..., got {item!r}") from None
+        per = _project(args.project)
         p = study.projection_only(
             per, slots_per_machine=args.workers or len(runners.available_cpus()), machines=machines
         )

@@ -16,11 +16,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="a configuration file (.toml or .json)")
     p.add_argument("--preset", metavar="NAME", help="a named configuration: thesis, thesis-dqn, "
                    "cliffworld-drdqn, cliffworld-drdsarsa (default: thesis)")
-    p.add_argument("--seed", type=int, help="random seed (overrides the configuration)")
+    p.add_argument("--seed", type=int, help="random seed, 0 <= seed < 2**31 (overrides the "
+                   "configuration)")
     p.add_argument("--episodes", type=int, help="number of episodes (overrides the configuration)")
     p.add_argument("--out", metavar="DIR", help="the run folder to create")
     p.add_argument("--resume", metavar="DIR", help="continue an interrupted run in DIR")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing run in --out")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing run in --out "
+                   "(only the run's own files are removed, never other files)")
     add_no_progress_option(p, "bar")
     p.set_defaults(func=run)
     return p
@@ -54,10 +56,17 @@ def load_train_config(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     from xrlflight.runs.training import train_run
 
-    cfg = load_train_config(args)
+    if args.out and args.resume:
+        raise ValueError(
+            f"give --out DIR for a new run or --resume DIR to continue one, not both "
+            f"(--out {args.out}, --resume {args.resume})"
+        )
+    if args.resume and args.overwrite:
+        raise ValueError("--overwrite replaces a run and --resume continues one: give one of them")
     out = args.out or args.resume
     if out is None:
         raise ValueError("give --out DIR for a new run, or --resume DIR")
+    cfg = load_train_config(args)
     res = train_run(cfg, out, resume=bool(args.resume), overwrite=args.overwrite,
                     progress=not args.no_progress)
     print(f"trained {res.episodes} episodes ({res.env_steps:,} steps) in {res.wall_time_s:.1f} s "

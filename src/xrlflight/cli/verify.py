@@ -7,6 +7,7 @@ figures :mod:`xrlflight.flights.verify_report`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 
 from xrlflight.cli.common import (
@@ -36,6 +37,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     import time
 
+    from xrlflight.common.files import folder_lock
     from xrlflight.flights.flight import fly
     from xrlflight.flights.verify import verify_flight
     from xrlflight.flights.verify_report import (
@@ -46,20 +48,22 @@ def run(args: argparse.Namespace) -> int:
     )
     from xrlflight.runs.agent_file import load_agent
 
-    agent = load_agent(args.agent)
-    flight = fly(agent, args.reference)
-    t0 = time.perf_counter()
-    v = verify_flight(agent, flight)
-    elapsed = time.perf_counter() - t0
-    summary = summarise(
-        v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule, flight=flight
-    )
-    summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
-    summary["reference"] = flight.reference
-    summary["agent"] = str(agent.path)
-    summary["wall_time_s"] = round(elapsed, 3)
-    if args.out:
-        summary["figures"] = write_figures(v, flight, args.out)
+    # The figures' folder is held from the start: a second writer is refused before the work.
+    with folder_lock(args.out) if args.out else contextlib.nullcontext():
+        agent = load_agent(args.agent)
+        flight = fly(agent, args.reference)
+        t0 = time.perf_counter()
+        v = verify_flight(agent, flight)
+        elapsed = time.perf_counter() - t0
+        summary = summarise(
+            v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule, flight=flight
+        )
+        summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
+        summary["reference"] = flight.reference
+        summary["agent"] = str(agent.path)
+        summary["wall_time_s"] = round(elapsed, 3)
+        if args.out:
+            summary["figures"] = write_figures(v, flight, args.out)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

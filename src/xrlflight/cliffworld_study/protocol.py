@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from xrlflight.envs import cliffworld as cw
+from xrlflight.runs.config import SEED_LIMIT
 
 SCHEMA = "xrlflight-cliffworld-study/1"
 METHODS = ("drdqn", "drdsarsa")
@@ -68,6 +69,12 @@ class StudyConfig:
     def __post_init__(self):
         if self.runs < 1:
             raise ValueError(f"runs must be at least 1, got {self.runs}")
+        if not 0 <= self.seed or self.seed + self.runs - 1 >= SEED_LIMIT:
+            raise ValueError(
+                f"seed must be >= 0 with seed + runs - 1 < 2**31 ({SEED_LIMIT}): the runs "
+                f"train from seeds seed..seed + runs - 1, got seed {self.seed} and "
+                f"{self.runs} runs"
+            )
         if self.eval_every < 1 or self.eval_episodes < 1 or self.moving_average < 1:
             raise ValueError("eval_every, eval_episodes and moving_average must be >= 1")
         if self.episodes < self.eval_every or self.episodes % self.eval_every:

@@ -36,7 +36,7 @@ from xrlflight.cliffworld_study.analysis import curves_csv, summarise
 from xrlflight.cliffworld_study.figures import write_figures
 from xrlflight.cliffworld_study.protocol import StudyConfig
 from xrlflight.cliffworld_study.training import shared_evaluator, train_method
-from xrlflight.common.files import write_text_atomic
+from xrlflight.common.files import folder_lock, write_text_atomic
 
 
 def run_study(
@@ -46,15 +46,23 @@ def run_study(
     figures: bool = True,
     log: Callable[[str], None] = lambda s: print(s, file=sys.stderr),
 ) -> dict:
-    """Run the study, write summary.json (+ curves.csv and figures) to out_dir, return it."""
+    """Run the study, write summary.json (+ curves.csv and figures) to out_dir, return it.
+
+    out_dir is held with the one folder lock (common.files.folder_lock) from the start: a
+    second study writing the same folder is refused before it trains."""
     cfg = cfg or StudyConfig()
+    if out_dir is None:
+        return _run(cfg, None, figures, log)
+    with folder_lock(out_dir):
+        return _run(cfg, Path(out_dir), figures, log)
+
+
+def _run(cfg: StudyConfig, out: Path | None, figures: bool, log) -> dict:
     t0, c0 = time.perf_counter(), time.process_time()
     evaluate, starts = shared_evaluator(cfg.eval_episodes, cfg.eval_seed)
     results = {m: train_method(m, cfg, evaluate, log) for m in cfg.methods}
     summary = summarise(cfg, results, starts)
-    if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+    if out is not None:
         write_text_atomic(out / "curves.csv", curves_csv(results, cfg.moving_average))
         paths = [out / "curves.csv"]
         if figures:
@@ -62,6 +70,6 @@ def run_study(
         summary["files"] = [p.name for p in paths] + ["summary.json"]
     summary["wall_time_s"] = round(time.perf_counter() - t0, 2)
     summary["cpu_time_s"] = round(time.process_time() - c0, 2)
-    if out_dir is not None:
-        write_text_atomic(Path(out_dir) / "summary.json", json.dumps(summary, indent=1) + "\n")
+    if out is not None:
+        write_text_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     return summary

@@ -10,6 +10,8 @@ runner's vectorised groups call `train_group` with several. The folder layout is
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import functools
 import math
 import sys
@@ -23,12 +25,49 @@ import numpy as np
 
 from xrlflight.agents import trainer as trainer_mod
 from xrlflight.common import config_io
+from xrlflight.common.files import folder_lock
 from xrlflight.runs.config import TrainConfig, make_env
-from xrlflight.runs.run_folder import CONFIG_FILE, RunFolder
+from xrlflight.runs.run_folder import CONFIG_FILE, RunFolder, classify_contents
 
 
 class RunExistsError(FileExistsError):
     pass
+
+
+class RunWriteError(OSError):
+    """A file of a run could not be written (a full disk, ...); the message says what failed,
+    which checkpoint is intact and how to go on. `errno` is the original error's."""
+
+
+def write_error(err: OSError, folders: Sequence[RunFolder], reached: int) -> RunWriteError:
+    """The RunWriteError for `err`, raised while training had reached episode `reached`."""
+    if isinstance(err, RunWriteError):
+        return err
+    what = err.filename or "a file of the run"
+    if err.errno == errno.ENOSPC:
+        why = "the disk is full"
+    elif err.errno == getattr(errno, "EDQUOT", None):
+        why = "the disk quota is exceeded"
+    else:
+        why = err.strerror or str(err)
+    full = err.errno is not None and err.errno in (errno.ENOSPC, getattr(errno, "EDQUOT", None))
+    when = "once space is freed" if full else "once that is fixed"
+    intact = []
+    for f in folders:
+        if f.checkpoint_episode is None:
+            intact.append(f"{f.out} has no checkpoint yet: train it again {when}")
+        elif len(folders) == 1:
+            intact.append(
+                f"the previous checkpoint (episode {f.checkpoint_episode}) in {f.out} is "
+                f"intact: `xrlflight train --resume {f.out}` continues {when}"
+            )
+        else:
+            intact.append(f"the checkpoint of {f.out} (episode {f.checkpoint_episode}) is intact")
+    again = "" if len(folders) == 1 else f"; the same study command resumes them {when}"
+    msg = f"could not write {what} ({why}) after episode {reached}; " + "; ".join(intact) + again
+    new = RunWriteError(msg)
+    new.errno = err.errno
+    return new
 
 
 @dataclass
@@ -132,10 +171,12 @@ def train_group(
     bar = _progress(progress, base.episodes, done)
     t_start = time.perf_counter()
     steps_at_start = int(np.sum(np.asarray(carry.global_step)))
+    reached = done
     try:
         while done < base.episodes:
             steps_before = np.reshape(np.asarray(carry.global_step), (k,)).copy()
             carry, m = tr.train_chunk(carry)
+            reached = done + tr.chunk_episodes
             m = jax.device_get(m)
             if k == 1:
                 m = {key: np.asarray(v)[None] for key, v in m.items()}
@@ -158,17 +199,21 @@ def train_group(
                 on_chunk(carry, done)
             if stop_after_episodes is not None and stop_after_episodes <= done < base.episodes:
                 raise KeyboardInterrupt(f"stopped after {done} episodes")
+        elapsed = time.perf_counter() - t_start
+        extra = dict(extra_meta or {})
+        if k > 1:
+            extra |= {"group_size": k, "group_seeds": [f.cfg.seed for f in folders]}
+        return [
+            f.finish(one(carry, j), f.wall_before_s + elapsed, extra, log=log)
+            for j, f in enumerate(folders)
+        ]
+    except OSError as err:  # a write failed (a full disk, ...): say what is intact
+        if all(f.out is None for f in folders):
+            raise
+        raise write_error(err, folders, reached) from err
     finally:
         if bar is not None:
             bar.close()
-    elapsed = time.perf_counter() - t_start
-    extra = dict(extra_meta or {})
-    if k > 1:
-        extra |= {"group_size": k, "group_seeds": [f.cfg.seed for f in folders]}
-    return [
-        f.finish(one(carry, j), f.wall_before_s + elapsed, extra, log=log)
-        for j, f in enumerate(folders)
-    ]
 
 
 def train_run(
@@ -181,35 +226,46 @@ def train_run(
     stop_after_episodes: int | None = None,
     log: Callable[[str], None] = lambda s: print(s, file=sys.stderr),
 ) -> RunResult:
-    """Train (or resume) a run in out_dir. stop_after_episodes simulates an interruption."""
+    """Train (or resume) a run in out_dir. stop_after_episodes simulates an interruption.
+
+    The folder is held with the one folder lock (common.files.folder_lock) for the whole run:
+    a second process writing it is refused. A new run builds its environment and trainer
+    before it writes anything, and a new run that fails before its first checkpoint removes
+    what it wrote, so that the same command can be given again. `overwrite` replaces a run's
+    own files and never removes other files (run_folder.classify_contents).
+    """
     out = Path(out_dir)
+    if resume and overwrite:
+        raise ValueError("--resume continues a run and --overwrite replaces it: give one of them")
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"{out} is a file, not a folder: give a folder for the run")
     if resume:
         if not (out / CONFIG_FILE).is_file():
             raise FileNotFoundError(f"nothing to resume in {out}: no {CONFIG_FILE}")
-        saved = config_io.load(TrainConfig, out / CONFIG_FILE)
-        if cfg is not None and cfg != saved:
-            raise config_io.ConfigError(
-                f"--resume uses the configuration saved in {out / CONFIG_FILE}; "
-                "the one given differs (drop it, or start a new run)"
-            )
-        folder = RunFolder(out, saved)
-        folder.load(checkpoint_template(saved))
-        if folder.carry is not None:
-            log(f"resuming {out} at episode {folder.episode} of {saved.episodes}")
-        else:
-            log(f"no checkpoint in {out} yet: starting from episode 0")
     else:
         cfg = cfg or TrainConfig()
-        if out.exists() and any(out.iterdir()) and not overwrite:
-            raise RunExistsError(
-                f"{out} already holds a run; use --resume to continue it or --overwrite "
-                "to replace it"
-            )
-        folder = RunFolder(out, cfg)
-        folder.start_new()
-    info = train_group(
-        [folder], progress=progress, stop_after_episodes=stop_after_episodes, log=log
-    )[0]
+        checkpoint_template(cfg)  # the environment and trainer, before anything is written
+    with folder_lock(out):
+        if resume:
+            folder = _resumed_folder(out, cfg, log)
+        else:
+            _check_new_folder(out, overwrite)
+            folder = RunFolder(out, cfg)
+        try:
+            if not resume:
+                folder.start_new()
+            info = train_group(
+                [folder], progress=progress, stop_after_episodes=stop_after_episodes, log=log
+            )[0]
+        except RunWriteError:
+            _forget_unstarted(folder, resume)
+            raise
+        except OSError as err:
+            _forget_unstarted(folder, resume)
+            raise write_error(err, [folder], folder.episode) from err
+        except Exception:
+            _forget_unstarted(folder, resume)
+            raise
     return RunResult(
         out,
         info["episodes"],
@@ -218,6 +274,49 @@ def train_run(
         info["steps_per_s"],
         info["final_moving_average"],
     )
+
+
+def _resumed_folder(out: Path, cfg: TrainConfig | None, log) -> RunFolder:
+    saved = config_io.load(TrainConfig, out / CONFIG_FILE)
+    if cfg is not None and cfg != saved:
+        raise config_io.ConfigError(
+            f"--resume uses the configuration saved in {out / CONFIG_FILE}; "
+            "the one given differs (drop it, or start a new run)"
+        )
+    folder = RunFolder(out, saved)
+    folder.load(checkpoint_template(saved))
+    if folder.carry is not None:
+        log(f"resuming {out} at episode {folder.episode} of {saved.episodes}")
+    else:
+        log(f"no checkpoint in {out} yet: starting from episode 0")
+    return folder
+
+
+def _check_new_folder(out: Path, overwrite: bool) -> None:
+    """RunExistsError unless `out` may take a new run (empty, new, or --overwrite)."""
+    own, other = classify_contents(out)
+    if overwrite:
+        return
+    if own:
+        raise RunExistsError(
+            f"{out} already holds a run; use --resume to continue it or --overwrite "
+            "to replace it"
+        )
+    if other:
+        shown = ", ".join(other[:5]) + (f" and {len(other) - 5} more" if len(other) > 5 else "")
+        raise RunExistsError(
+            f"{out} holds files that are not a run: {shown}; choose an empty or new folder, "
+            "or give --overwrite to write the run beside them (it never removes them)"
+        )
+
+
+def _forget_unstarted(folder: RunFolder, resume: bool) -> None:
+    """A new run that failed before its first checkpoint leaves no files (so the same
+    command can be given again); a resumed run keeps everything."""
+    if resume or folder.checkpoint_episode is not None or folder.out is None:
+        return
+    with contextlib.suppress(OSError):
+        folder.remove_own_files()
 
 
 def _progress(enabled: bool, total: int, initial: int):

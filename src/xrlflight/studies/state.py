@@ -1,6 +1,7 @@
 """One pair's state on disk, and the outcome records of pairs.
 
-A pair's run folder is new, to resume, or done (run_state); run_lock keeps a second trainer
+A pair's run folder is new, to resume, or done (run_state); the one folder lock
+(`xrlflight.common.files.folder_lock`, also taken by `xrlflight train`) keeps a second trainer
 of the same pair out. Every pair a study touches ends in an outcome: a dict with its group,
 seed, run folder and status (trained, skipped or failed) plus what the run folder's run.json
 says (run_info) or the error.
@@ -10,15 +11,12 @@ This module imports no JAX at import time: worker processes set their thread fla
 
 from __future__ import annotations
 
-import contextlib
 import json
 from pathlib import Path
 
 from xrlflight.common import config_io
 from xrlflight.common.config_io import ConfigError
 from xrlflight.studies.plan import RunSpec, config_diff
-
-LOCK_FILE = ".study.lock"
 
 # Outcome statuses.
 TRAINED, SKIPPED, FAILED = "trained", "skipped", "failed"
@@ -80,33 +78,11 @@ def checkpoint_position(run_dir: Path) -> tuple[int, int]:
     path = run_dir / run_folder.CHECKPOINT_FILE
     if not path.is_file():
         return 0, 0
+    meta = checkpoint.read_npz_meta(path, checkpoint.CHECKPOINT_FORMAT)
     try:
-        import numpy as np
-
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(data["__meta__"].tobytes().decode())
         return int(meta["episode"]), int(meta["global_step"])
-    except Exception as err:
-        raise checkpoint.CheckpointError(f"{path}: unreadable checkpoint: {err}") from None
-
-
-@contextlib.contextmanager
-def run_lock(run_dir: Path):
-    """Hold an exclusive lock on a run folder (a second trainer of the same pair fails)."""
-    run_dir.mkdir(parents=True, exist_ok=True)
-    f = open(run_dir / LOCK_FILE, "a")
-    try:
-        try:
-            import fcntl
-
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except ImportError:  # not POSIX: no lock
-            pass
-        except OSError:
-            raise RuntimeError(f"{run_dir} is being trained by another process") from None
-        yield
-    finally:
-        f.close()
+    except (KeyError, TypeError, ValueError) as err:
+        raise checkpoint.CheckpointError(f"{path}: unreadable checkpoint: {err!r}") from None
 
 
 def outcome(spec: RunSpec, status: str, **kw) -> dict:

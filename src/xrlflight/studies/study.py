@@ -53,14 +53,17 @@ def run_study(
     """Train every pair of the plan not yet finished, then write the aggregate, the summary
     and the figures. Never raises for a failed pair: see StudyResult.failed."""
     study_dir = Path(study_dir).resolve()
-    study_dir.mkdir(parents=True, exist_ok=True)
-    if (study_dir / STUDY_FILE).is_file():
-        check_same_study(load_plan(study_dir)[0], plan)
+    # Checks that need no folder come before it is created.
     if vectorize < 1:
         raise ConfigError(f"--vectorize must be at least 1, got {vectorize}")
-    n_workers = workers or len(available_cpus())
+    n_workers = len(available_cpus()) if workers is None else workers
     if n_workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {n_workers}")
+    if study_dir.exists() and not study_dir.is_dir():
+        raise NotADirectoryError(f"{study_dir} is a file, not a folder for the study")
+    if (study_dir / STUDY_FILE).is_file():
+        check_same_study(load_plan(study_dir)[0], plan)
+    study_dir.mkdir(parents=True, exist_ok=True)
     save_plan(
         plan,
         study_dir,

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from xrlflight.common.config_io import ConfigError
+from xrlflight.common.files import folder_lock
 from xrlflight.studies.plan import RunSpec, train_config
 from xrlflight.studies.state import (
     SKIPPED,
@@ -23,7 +24,6 @@ from xrlflight.studies.state import (
     failure,
     outcome,
     run_info,
-    run_lock,
     run_state,
 )
 
@@ -87,7 +87,7 @@ def execute_one(spec: RunSpec, study_dir: Path, stop_after_episodes: int | None)
         if state == "done":
             return outcome(spec, SKIPPED, **run_info(run_dir))
         cfg = train_config(spec.config)
-        with run_lock(run_dir):
+        with folder_lock(run_dir):
             start = checkpoint_position(run_dir)[0] if state == "resume" else 0
             train_run(
                 cfg if state == "new" else None,

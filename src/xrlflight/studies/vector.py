@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from xrlflight.common import config_io
+from xrlflight.common.files import folder_lock
 from xrlflight.runs import training
 from xrlflight.runs.run_folder import RunFolder
 from xrlflight.studies.plan import RunSpec, train_config
@@ -28,7 +29,6 @@ from xrlflight.studies.state import (
     failure,
     outcome,
     run_info,
-    run_lock,
     run_state,
 )
 
@@ -63,7 +63,7 @@ def execute_group(
     locks = []
     try:
         for _, f, _ in folders:
-            lock = run_lock(f.out)
+            lock = folder_lock(f.out)
             lock.__enter__()
             locks.append(lock)
         template = training.checkpoint_template(base)

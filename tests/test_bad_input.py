@@ -558,3 +558,13 @@ def test_os_errors_of_a_report_name_the_file(tmp_path, tiny_agent_path, monkeypa
     assert rc == 2
     assert err == f"xrlflight report: error: {out}: Permission denied\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_study_seeds_beyond_the_range_are_refused_before_anything_is_made(tmp_path):
+    from xrlflight.common.config_io import ConfigError
+    from xrlflight.studies.plan import parse_seeds
+
+    with pytest.raises(ConfigError, match=r"below 2\*\*31"):
+        parse_seeds("0,3,99999999999")
+    with pytest.raises(ConfigError, match=r"below 2\*\*31"):
+        parse_seeds(2, first=2**31 - 1)

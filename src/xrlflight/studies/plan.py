@@ -127,6 +127,10 @@ def parse_seeds(text: str | int, first: int = 0) -> tuple[int, ...]:
         seeds = tuple(range(first, first + n))
     if len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
         raise ConfigError(f"seeds must be distinct and non-negative, got {seeds}")
+    from xrlflight.runs.config import SEED_LIMIT  # here: importing plan loads no JAX
+
+    if any(s >= SEED_LIMIT for s in seeds):
+        raise ConfigError(f"seeds must be below 2**31 ({SEED_LIMIT}), got {max(seeds)}")
     return seeds
 
 

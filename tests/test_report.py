@@ -445,3 +445,20 @@ def test_the_page_script_knows_no_reward_structure(agent):
     for word in (*spec.limit_values(), *(s.key for s in spec.series), *spec.reward_names,
                  "n_limit", "h_limit", "COL.reference"):
         assert word not in js, word
+
+
+def test_the_banner_says_where_the_flight_leaves_the_envelope(tmp_path):
+    from xrlflight.envs.references import random_profile
+    from xrlflight.runs.agent_file import load_agent
+    from xrlflight.viewer import write_report
+
+    agent = load_agent()  # the shipped agent leaves it on this unseen profile (measured)
+    res = write_report(agent, random_profile(0), tmp_path / "r.html", verify=False,
+                       instants_s=(), segments=())
+    env = res.data["envelope"]
+    assert env["outside_envelope"] is True and env["t_outside_envelope_s"] > 0
+    assert env["text"].startswith("The flight leaves the model's envelope at ")
+    inside = write_report(agent, "scenario-1", tmp_path / "s.html", verify=False)
+    assert inside.data["envelope"]["outside_envelope"] is False
+    assert inside.data["envelope"]["text"] == ""
+    assert "D.envelope.outside_envelope" in (Path(viewer.__file__).parent / "viewer.js").read_text()

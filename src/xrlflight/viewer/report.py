@@ -26,6 +26,7 @@ from pathlib import Path
 
 from xrlflight.common.files import write_bytes_atomic
 from xrlflight.common.plotting import TOTAL_COLOUR
+from xrlflight.flights.evaluate import envelope_summary
 from xrlflight.flights.flight import Flight, fly
 from xrlflight.reports.explain_figures import (
     INSTANT_COLOUR,
@@ -250,6 +251,18 @@ def _time_history(spec, flight: Flight, limits: dict) -> tuple[list, list, list]
     return series_meta, limits_meta, panel_meta
 
 
+def _envelope(flight: Flight) -> dict:
+    """The envelope summary of the flight, with a sentence for the page's banner."""
+    e = envelope_summary(flight)
+    text = ""
+    if e["outside_envelope"]:
+        labels = {b.key: b.label for b in flight.env.spec.envelope}
+        first = ", ".join(labels.get(k, k) for k in e["envelope_violations_first"])
+        text = (f"The flight leaves the model's envelope at {e['t_outside_envelope_s']:g} s "
+                f"({first}).")
+    return e | {"text": text}
+
+
 def build_report_data(
     agent,
     flight: Flight,
@@ -380,6 +393,8 @@ def build_report_data(
         "n_contradicted": int(n_contradicted),
         "n_comparisons": int(sum(len(s["c"]) for s in steps)),
         "notes": full["notes"],
+        # Where the flight leaves the model's envelope (spec.envelope): the banner says so.
+        "envelope": _envelope(flight),
         "colours": _colours(agent),
         "legend": [{"term": t, "text": x} for t, x in LEGEND],
     }

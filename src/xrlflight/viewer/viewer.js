@@ -100,6 +100,7 @@
     $("meta").textContent = parts.join(" · ");
     const warnings = [];
     if (!ag.decomposed) warnings.push("This agent is not decomposed: it has one Q component, 'total', so its explanations show totals only, not which reward type drives a decision.");
+    if (D.envelope && D.envelope.outside_envelope) warnings.push(D.envelope.text + " From there on the model, and so its explanations, no longer describe a real aircraft.");
     const mismatch = checkPresets();
     if (mismatch) warnings.push(mismatch);
     if (warnings.length) { $("banner").textContent = warnings.join(" "); $("banner").hidden = false; }

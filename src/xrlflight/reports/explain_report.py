@@ -53,6 +53,18 @@ class ExplainOptions:
     alarm_rel_tol: float = ALARM_REL_TOL
     boundary_tol: float = BOUNDARY_TOL
 
+    def compare(self, q, a1: int, a2: int):
+        """`explain_comparison` of a1 against a2 on q [actions, C] under these options."""
+        return explain_comparison(
+            q,
+            a1,
+            a2,
+            equal_reward_alarm=self.equal_reward_alarm,
+            boundary_rule=self.boundary_rule,
+            rel_tol=self.alarm_rel_tol,
+            boundary_tol=self.boundary_tol,
+        )
+
     def to_dict(self) -> dict:
         return {
             "equal_reward_alarm": bool(self.equal_reward_alarm),
@@ -265,15 +277,7 @@ def explain_instant(
     others = [int(vs)] if vs is not None else [a for a in range(n_actions) if a != greedy]
     comparisons = []
     for other in others:
-        c = explain_comparison(
-            q_state,
-            greedy,
-            other,
-            equal_reward_alarm=options.equal_reward_alarm,
-            boundary_rule=options.boundary_rule,
-            rel_tol=options.alarm_rel_tol,
-            boundary_tol=options.boundary_tol,
-        )
+        c = options.compare(q_state, greedy, other)
         comparisons.append(
             {
                 "vs_action": other,
@@ -314,15 +318,7 @@ def _realised_fields(q_realised, greedy: int, other: int, predicted, q_names, op
     """The realised RDX / MSX+ beside the predicted ones, and whether they contradict it."""
     from xrlflight.flights.verify_report import contradiction
 
-    real = explain_comparison(
-        np.asarray(q_realised, np.float64),
-        greedy,
-        other,
-        equal_reward_alarm=options.equal_reward_alarm,
-        boundary_rule=options.boundary_rule,
-        rel_tol=options.alarm_rel_tol,
-        boundary_tol=options.boundary_tol,
-    )
+    real = options.compare(np.asarray(q_realised, np.float64), greedy, other)
     why = contradiction(predicted.delta, real.delta, predicted.plus, bool(predicted.alarm), q_names)
     return {
         "rdx_realised": list(real.delta),

@@ -2,13 +2,16 @@
 
 Besides the nine flight metrics, the report says whether the flight left the environment's
 envelope (`EnvSpec.envelope`: the bounds on readout keys where its model is trusted), when it
-first did and which bounds: read from the flight's readout and the spec alone.
+first did and which bounds: read from the flight's readout and the spec alone. After those
+come the flight-control figures of `xrlflight.flights.control_metrics` (nMAE, control
+activity and smoothness, step responses, time outside the spec's limits).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from xrlflight.flights.control_metrics import control_metrics
 from xrlflight.flights.flight import Flight
 
 METRIC_KEYS = (
@@ -106,6 +109,7 @@ def flight_metrics(flight: Flight, n_limits_g=(0.7, 1.3), h_levels_m=(1915.0, 19
         "t_below_1915_s": first_below(h_levels_m[0]),
         "t_below_1900_s": first_below(h_levels_m[1]),
         **envelope_summary(flight),
+        **control_metrics(flight),
     }
 
 

@@ -211,7 +211,9 @@ def test_terminating_flight_ends_where_it_leaves_and_verify_says_so(agent):
 def test_evaluate_keeps_its_nine_numbers_and_adds_the_envelope(capsys):
     assert main(["evaluate", "--reference", "scenario-2", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
-    assert list(got) == [*METRIC_KEYS, *ENVELOPE_KEYS]
+    from xrlflight.flights.control_metrics import CONTROL_KEYS
+
+    assert list(got) == [*METRIC_KEYS, *ENVELOPE_KEYS, *CONTROL_KEYS]
     shipped = json.loads((SHIPPED_AGENT.parent / "evaluation.json").read_text())["scenario-2"]
     assert {k: got[k] for k in METRIC_KEYS} == pytest.approx(shipped)
     assert got["outside_envelope"] is False

@@ -130,3 +130,20 @@ def test_the_viewer_page_reads_the_spec(cart_agent, tmp_path):
     assert res.path.is_file() and res.data["reward_names"] == ["position", "speed"]
     assert [m["key"] for m in res.data["series_meta"]] == ["x_m", "v_m_s"]
     assert np.isfinite(res.data["n_comparisons"])
+
+
+def test_the_commands_fly_it_without_a_reference(cart_agent, capsys):
+    import json
+
+    from xrlflight.cli import main
+
+    path = str(cart_agent.path)
+    assert main(["verify", "--agent", path, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["reference"] == "toy-cart" and "by_altitude" not in out
+    assert main(["explain", "--agent", path, "--at", "1.0", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["instants"][0]["t_s"] == 1.0
+    assert main(["evaluate", "--agent", path, "--json"]) == 2  # its metrics are pitch tracking's
+    assert "pitch-tracking readout" in capsys.readouterr().err
+    assert main(["explain", "--agent", path, "--reference", "scenario-1"]) == 2
+    assert "flies no reference profiles" in capsys.readouterr().err

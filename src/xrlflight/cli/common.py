@@ -25,13 +25,23 @@ def add_agent_option(p: argparse.ArgumentParser) -> None:
 
 
 def add_reference_option(p: argparse.ArgumentParser, default: str) -> None:
-    """--reference REF: a built-in scenario or a profile file."""
+    """--reference REF: a built-in scenario or a profile file (resolve it with reference_of)."""
     p.add_argument(
         "--reference",
-        default=default,
+        default=None,
         metavar="REF",
-        help=f"scenario-1, scenario-2 or a profile file (.csv) (default: {default})",
+        help=f"scenario-1, scenario-2 or a profile file (.csv) (default: {default}, for an "
+        "agent whose environment flies reference profiles)",
     )
+    p.set_defaults(reference_default=default)
+
+
+def reference_of(args: argparse.Namespace, agent):
+    """The reference to fly: --reference as given; otherwise the command's default where the
+    agent's environment flies reference profiles (its spec says so), and None where not."""
+    if args.reference is not None:
+        return args.reference
+    return args.reference_default if agent.spec.references else None
 
 
 def add_json_option(p: argparse.ArgumentParser, what: str, detail: str = "") -> None:

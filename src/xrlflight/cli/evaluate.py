@@ -10,7 +10,12 @@ from __future__ import annotations
 import argparse
 import json
 
-from xrlflight.cli.common import add_agent_option, add_json_option, add_reference_option
+from xrlflight.cli.common import (
+    add_agent_option,
+    add_json_option,
+    add_reference_option,
+    reference_of,
+)
 
 DEFAULT_REFERENCE = "scenario-1"
 
@@ -42,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     if args.suite is not None:
         return run_suite(args)
     agent = load_agent(args.agent)
-    flight = fly(agent, args.reference)
+    reference = reference_of(args, agent)
+    flight = fly(agent, reference)
     metrics = flight_metrics(flight)
     if args.json:
         print(json.dumps(metrics, indent=2))

@@ -16,6 +16,7 @@ from xrlflight.cli.common import (
     add_reference_option,
     explain_options,
     load_agent_with_hint,
+    reference_of,
 )
 
 DEFAULT_REFERENCE = "scenario-2"
@@ -69,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     agent = load_agent_with_hint(args.agent)
     vs = (er.parse_action(args.vs, agent.action_names, er.action_values_deg(agent))
           if args.vs is not None else None)
-    flight = fly(agent, args.reference)
+    reference = reference_of(args, agent)
+    flight = fly(agent, reference)
     if times is None:
         times = er.default_times(flight.reference)
     verification = None
@@ -78,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
 
         verification = verify_flight(agent, flight)
     report = er.explain_flight(agent, flight, times, segments=segments, vs=vs, options=options,
-                               reference=args.reference, verification=verification)
+                               reference=reference, verification=verification)
     if args.out:
         from xrlflight.reports.explain_figures import write_figures
 

@@ -16,6 +16,7 @@ from xrlflight.cli.common import (
     add_reference_option,
     explain_options,
     load_agent_with_hint,
+    reference_of,
 )
 
 DEFAULT_REFERENCE = "scenario-2"
@@ -77,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     # The folder it writes into is held from the start: a second writer is refused at once.
     with folder_lock(Path(args.out).parent if args.out else default_out("x").parent):
         agent = load_agent_with_hint(args.agent)
-        flight = fly(agent, args.reference)
+        reference = reference_of(args, agent)
+        flight = fly(agent, reference)
         for t in times or ():
             try:
                 flight.step_at(t)
@@ -89,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else default_out(flight.reference)
         res = write_report(
             agent,
-            args.reference,
+            reference,
             out,
             flight=flight,
             instants_s=times,

@@ -15,6 +15,7 @@ from xrlflight.cli.common import (
     add_json_option,
     add_reference_option,
     add_thesis_switches,
+    reference_of,
 )
 
 DEFAULT_REFERENCE = "scenario-2"
@@ -51,14 +52,16 @@ def run(args: argparse.Namespace) -> int:
     # The figures' folder is held from the start: a second writer is refused before the work.
     with folder_lock(args.out) if args.out else contextlib.nullcontext():
         agent = load_agent(args.agent)
-        flight = fly(agent, args.reference)
+        reference = reference_of(args, agent)
+        flight = fly(agent, reference)
         t0 = time.perf_counter()
         v = verify_flight(agent, flight)
         elapsed = time.perf_counter() - t0
         summary = summarise(
             v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule, flight=flight
         )
-        summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
+        if "h_m" in flight.physical:  # an altitude in the readout: docs/verification.md bands
+            summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
         summary["reference"] = flight.reference
         summary["agent"] = str(agent.path)
         summary["wall_time_s"] = round(elapsed, 3)

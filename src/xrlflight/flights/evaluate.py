@@ -88,6 +88,13 @@ def format_envelope(e: dict) -> str:
 
 def flight_metrics(flight: Flight, n_limits_g=(0.7, 1.3), h_levels_m=(1915.0, 1900.0)) -> dict:
     """Metrics over the states reached after each decision (steps 1..n, as the rewards are)."""
+    needed = ("theta_error_deg", "n_g", "h_m")  # the pitch-tracking readout these are defined on
+    missing = [k for k in needed if k not in flight.physical]
+    if missing:
+        raise ValueError(
+            f"the flight metrics are defined on a pitch-tracking readout ({', '.join(needed)}); "
+            f"the {flight.env.spec.name} readout has {', '.join(flight.physical)}"
+        )
     p = {k: v[1:] for k, v in flight.physical.items()}
     err = np.abs(p["theta_error_deg"])
     n = p["n_g"]

@@ -24,7 +24,7 @@ def make_flight(theta, theta_ref, *, actions=None, n_g=None, h_m=None, limits=()
     delta_e = np.concatenate([[0.0], np.cumsum(np.asarray(ACTIONS)[actions])])
     spec = EnvSpec(
         "hand", "hand-made", ("-", "0", "+"), ("o",), (RewardType("r", "#000000", -1.0, 0.0),),
-        n, True, dt_s=DT, action_values=ACTIONS, action_unit="deg",
+        n, True, dt_s=DT, action_values=ACTIONS, action_unit="deg", control_key="delta_e_deg",
         series=(
             Series("theta_deg", "theta", "deg"),
             Series("theta_ref_deg", "theta_ref", "deg", follows="theta_deg"),

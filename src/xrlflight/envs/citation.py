@@ -476,6 +476,7 @@ def make_spec(config: CitationConfig | None = None) -> EnvSpec:
         ),
         references=True,
         envelope=ENVELOPE,
+        control_key="delta_e_deg",
     )
 
 

@@ -117,6 +117,8 @@ class EnvSpec:
         state_keys: the readout keys an explanation reports about a decision's state.
         references: True when the environment flies reference profiles (a flight is chosen by
             naming one; see `xrlflight.envs.registry.with_reference`).
+        control_key: the readout key of the quantity the actions move (e.g. "delta_e_deg", the
+            elevator that each action increments), for control-effort figures; None if none.
         envelope: the bounds on readout keys inside which the environment's model is trusted
             (see Bound); () when it declares none. Leaving it changes nothing by itself unless
             the environment is configured to terminate there.
@@ -136,6 +138,7 @@ class EnvSpec:
     limits: tuple[Limit, ...] = ()
     state_keys: tuple[str, ...] = ()
     references: bool = False
+    control_key: str | None = None
     envelope: tuple[Bound, ...] = ()
 
     def __post_init__(self):

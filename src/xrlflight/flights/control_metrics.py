@@ -2,9 +2,9 @@
 
 Everything is read from the environment's spec and the flight's readout: the tracked signal and
 its reference are the spec's series pair (`Series.follows`), the control signal is the readout
-series whose step-to-step changes are the action values taken (`EnvSpec.action_values`), and the
-limits are `EnvSpec.limits`. As in `xrlflight.flights.evaluate`, the averages run over the
-states reached after each decision (steps 1..n); steps and the control signal use every state.
+series the actions move (`EnvSpec.control_key`), and the limits are `EnvSpec.limits`. As in
+`xrlflight.flights.evaluate`, the averages run over the states reached after each decision
+(steps 1..n); steps and the control signal use every state.
 
 theta_nmae
     mean |theta_ref - theta| over steps 1..n, divided by the range (max - min) of theta_ref over
@@ -64,22 +64,10 @@ def tracking_keys(flight: Flight) -> tuple[str, str] | None:
 
 
 def control_key(flight: Flight) -> str | None:
-    """The readout series the actions drive: the one whose changes best match the action values
-    taken (mean mismatch under 10 % of the mean |action value|); None if none does."""
-    values = flight.env.spec.action_values
-    if values is None or flight.n_steps == 0:
-        return None
-    applied = np.asarray(values, float)[flight.action]
-    scale = max(float(np.mean(np.abs(applied))), 1e-9)
-    best, best_err = None, np.inf
-    for s in flight.env.spec.series:
-        x = flight.physical.get(s.key)
-        if x is None or x.shape[0] != flight.n_steps + 1:
-            continue
-        err = float(np.mean(np.abs(np.diff(x) - applied)))
-        if err < best_err:
-            best, best_err = s.key, err
-    return best if best_err < 0.1 * scale else None
+    """The readout series the actions drive (`EnvSpec.control_key`), or None where the
+    environment names none or the flight does not record it."""
+    key = flight.env.spec.control_key
+    return key if key is not None and key in flight.physical else None
 
 
 def nmae(theta: np.ndarray, theta_ref: np.ndarray) -> tuple[float, str]:

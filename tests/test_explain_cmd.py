@@ -351,7 +351,7 @@ def test_parse_action_in_the_spec_unit():
 def test_actions_state_and_limits_come_from_the_spec(flown, tiny_agent_path, capsys):
     agent, _ = flown
     spec = agent.spec
-    assert er.action_values(agent) == er.action_values_deg(agent) == spec.action_values
+    assert er.action_values(agent) == spec.action_values
     assert er.parse_agent_action("-0.1deg", agent) == 0
     assert er.parse_agent_action("+0.1", agent) == 2
     rep = _json(["--agent", str(tiny_agent_path), "--at", "20.6"], capsys)

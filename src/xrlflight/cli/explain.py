@@ -68,8 +68,7 @@ def run(args: argparse.Namespace) -> int:
     segments = er.parse_segments(args.segments) if args.segments is not None else ()
     options = explain_options(args)
     agent = load_agent_with_hint(args.agent)
-    vs = (er.parse_action(args.vs, agent.action_names, er.action_values_deg(agent))
-          if args.vs is not None else None)
+    vs = er.parse_agent_action(args.vs, agent) if args.vs is not None else None
     reference = reference_of(args, agent)
     flight = fly(agent, reference)
     if times is None:

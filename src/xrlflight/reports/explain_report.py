@@ -217,10 +217,6 @@ def action_values(agent: TrainedAgent) -> tuple[float, ...] | None:
     return None if values is None else tuple(float(v) for v in values)
 
 
-# The older name, from when only the aircraft had action values (in deg).
-action_values_deg = action_values
-
-
 def parse_agent_action(text: str, agent: TrainedAgent) -> int:
     """:func:`parse_action` with the agent's action names, values and unit (its spec's)."""
     spec = agent.spec
@@ -386,11 +382,6 @@ def roman(k: int) -> str:
     return out
 
 
-def _limits(agent: TrainedAgent) -> dict:
-    """{limit key: value} of the agent's environment, in its spec's order."""
-    return agent.spec.limit_values()
-
-
 def _step_of(flight: Flight, t: float) -> int:
     """The decision nearest time t (Flight.step_at), with the error message of --at."""
     try:
@@ -502,7 +493,7 @@ def explain_flight(
         "reward_names": list(agent.reward_names),
         "q_names": list(q_names),
         "action_names": list(action_names),
-        "limits": _limits(agent),
+        "limits": agent.spec.limit_values(),
         "options": options.to_dict()
         | {
             "vs_action": None if vs is None else int(vs),

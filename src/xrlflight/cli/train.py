@@ -25,6 +25,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--resume", metavar="DIR",
         help="continue an interrupted run in DIR (with --episodes N: extend it to N episodes)",
     )
+    p.add_argument("--init-from", metavar="AGENT", help="start from this agent's weights (a "
+                   "shipped agent's name, an agent file or its run folder) instead of random "
+                   "ones: fine-tuning, e.g. a linearised aircraft's agent on the nonlinear one")
     p.add_argument("--overwrite", action="store_true", help="replace an existing run in --out "
                    "(only the run's own files are removed, never other files)")
     add_no_progress_option(p, "bar")
@@ -50,12 +53,20 @@ def load_train_config(args: argparse.Namespace):
         changes["seed"] = args.seed
     if args.episodes is not None:
         changes["episodes"] = args.episodes
+    if getattr(args, "init_from", None):
+        if args.resume:
+            raise ValueError("--init-from starts a new run; a resumed run keeps its own start")
+        changes["init_agent"] = args.init_from
+        changes["init_agent_sha256"] = ""
     if changes:
         if cfg is None:
             if set(changes) == {"episodes"}:
                 return None  # --resume DIR --episodes N extends the run (see `run`)
             raise ValueError("--seed cannot change a run being resumed")
         cfg = cfg.replace(**changes)
+    if args.preset in cfg_mod.PRESETS_NEEDING_INIT and cfg is not None and not cfg.init_agent:
+        raise ValueError(f"the {args.preset} preset continues a trained agent: give its weights "
+                         "with --init-from AGENT (e.g. a jsbsim-linear-autopilot run folder)")
     return cfg
 
 

@@ -42,6 +42,11 @@ class TrainConfig:
     chunk_episodes: int = 10  # episodes per compiled call (progress/log granularity)
     checkpoint_every_episodes: int = 250  # rounded up to a multiple of chunk_episodes
     moving_average_episodes: int = 100  # window of the logged moving average
+    # Start from a trained agent's weights instead of the seed's random ones (a shipped
+    # agent's name, an agent file or its run folder; runs/warm_start.py), and that file's
+    # sha256 (filled in when the run starts). "": a random start.
+    init_agent: str = ""
+    init_agent_sha256: str = ""
 
     def __post_init__(self):
         try:
@@ -184,6 +189,16 @@ def _jsbsim_autopilot(env: str) -> TrainConfig:
     return dataclasses.replace(base, env=env, env_config=cls(**shared))
 
 
+def _jsbsim_finetune() -> TrainConfig:
+    # An agent trained on the linearised T-37 (jsbsim-linear-autopilot) continued on the
+    # nonlinear aircraft: `train --preset jsbsim-finetune --init-from RUN`. Its weights
+    # already fly, so exploration starts low (0.1 -> 0.05 over 150 episodes) for 300 episodes.
+    base = _jsbsim_autopilot("jsbsim")
+    agent = dataclasses.replace(base.agent, epsilon_start=0.1, epsilon_end=0.05,
+                                epsilon_decay_episodes=150)
+    return dataclasses.replace(base, agent=agent, episodes=300)
+
+
 PRESETS = {
     # The thesis's drDQN (Table 2, SPEC section 4) on the two training tasks.
     "thesis": TrainConfig(),
@@ -197,7 +212,10 @@ PRESETS = {
     # The autopilot on the JSBSim T-37 (docs/jsbsim.md): nonlinear and linearised.
     "jsbsim-autopilot": _jsbsim_autopilot("jsbsim"),
     "jsbsim-linear-autopilot": _jsbsim_autopilot("jsbsim-linear"),
+    "jsbsim-finetune": _jsbsim_finetune(),
 }
+# Presets that continue another agent: they need its weights (`init_agent`, --init-from).
+PRESETS_NEEDING_INIT = ("jsbsim-finetune",)
 
 
 def preset(name: str) -> TrainConfig:

@@ -11,6 +11,7 @@ runner's vectorised groups call `train_group` with several. The folder layout is
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import errno
 import functools
 import math
@@ -21,11 +22,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from xrlflight.agents import trainer as trainer_mod
 from xrlflight.common import config_io
 from xrlflight.common.files import folder_lock
+from xrlflight.runs import warm_start
 from xrlflight.runs.config import TrainConfig, make_env
 from xrlflight.runs.run_folder import CONFIG_FILE, RunFolder, classify_contents
 
@@ -155,6 +158,8 @@ def train_group(
     tr = make_group_trainer(base, k)
     seeds = [f.cfg.seed for f in folders]
     carry = tr.init(jax.random.PRNGKey(seeds[0]) if k == 1 else trainer_mod.seed_keys(seeds))
+    if base.init_agent and any(f.carry is None for f in folders):
+        carry = _warm_started(carry, base, tr, k)
     if any(f.carry is not None for f in folders):
         if k == 1:
             carry = folders[0].carry
@@ -216,6 +221,21 @@ def train_group(
             bar.close()
 
 
+def _warm_started(carry, cfg: TrainConfig, tr, k: int):
+    """The fresh carry of every seed with the init agent's weights (online and target), and a
+    fresh optimizer state for them (runs/warm_start.py)."""
+    template = carry.params if k == 1 else trainer_mod.select(carry.params, 0)
+    agent = warm_start.initial_agent(cfg, template)
+    params = jax.tree_util.tree_map(lambda a, t: jnp.asarray(a, t.dtype), agent.params, template)
+    opt_state = tr.optimizer.init(params)
+    if k > 1:
+        params, opt_state = (trainer_mod.stack([x] * k) for x in (params, opt_state))
+    return dataclasses.replace(
+        carry, params=params, target_params=jax.tree_util.tree_map(jnp.copy, params),
+        opt_state=opt_state,
+    )
+
+
 def train_run(
     cfg: TrainConfig | None,
     out_dir: str | Path,
@@ -251,7 +271,7 @@ def train_run(
         if not (out / CONFIG_FILE).is_file():
             raise FileNotFoundError(f"nothing to resume in {out}: no {CONFIG_FILE}")
     else:
-        cfg = cfg or TrainConfig()
+        cfg = warm_start.with_digest(cfg or TrainConfig())
         checkpoint_template(cfg)  # the environment and trainer, before anything is written
     with folder_lock(out):
         if resume:

@@ -46,9 +46,14 @@ def test_demo_on_the_nonlinear_aircraft(tiny_agent_path, tmp_path, capsys):
     assert str(out / "agent.npz") in text
 
 
-def test_demo_on_the_linearised_aircraft_verifies_realised_values(tiny_agent_path, tmp_path):
+def test_demo_on_the_linearised_aircraft_verifies_expected_values(tiny_agent_path, tmp_path):
     out = run_demo(load_agent(tiny_agent_path), tmp_path / "demo", aircraft="jsbsim-linear",
-                   figures=False, scenarios=("scenario-2",))
+                   figures=False, scenarios=("scenario-2",), continuations=2)
+    sc = out.scenarios[0]
+    assert sc.verified and sc.verify_target.startswith("expected")
+    assert out.aircraft_title.startswith("pitch tracking on the JSBSim T37 linearised")
+    out = run_demo(load_agent(tiny_agent_path), tmp_path / "demo2", aircraft="jsbsim-linear",
+                   figures=False, scenarios=("scenario-2",), verify_mode="realised")
     sc = out.scenarios[0]
     assert sc.verified and sc.verify_target == "realised in this flight"
     assert out.aircraft_title.startswith("pitch tracking on the JSBSim T37 linearised")
@@ -76,6 +81,20 @@ def test_realised_verification_on_the_nonlinear_aircraft_when_asked(tiny_agent_p
     assert out.verify_note is None and sc.flight_row["flown_s"] == pytest.approx(4.5)
 
 
+def test_expected_mode_is_refused_for_a_task_without_continuations(monkeypatch):
+    from xrlflight.demo import demo_verification
+    from xrlflight.envs import registry
+
+    assert demo_verification("jsbsim-linear", True, None) == (True, "expected", None)
+    assert demo_verification("jsbsim", True, "expected") == (True, "expected", None)
+    assert demo_verification("jsbsim", True, None) == (False, "expected", NONLINEAR_NOT_VERIFIED)
+    bare = dataclasses.replace(registry.entry("jsbsim-linear"), continuations=None)
+    monkeypatch.setitem(registry._REGISTRY, "jsbsim-linear", bare)
+    with pytest.raises(ValueError, match="defines no continuations"):
+        demo_verification("jsbsim-linear", True, "expected")
+    assert demo_verification("jsbsim-linear", True, None) == (True, "realised", None)
+
+
 def test_within_flight_keeps_what_a_full_flight_has():
     from types import SimpleNamespace
 
@@ -91,10 +110,6 @@ def test_within_flight_keeps_what_a_full_flight_has():
     [
         (["--aircraft", "citation9"],
          "unknown aircraft 'citation9' for the demo; known: own, jsbsim, jsbsim-linear"),
-        (["--aircraft", "jsbsim", "--verify-mode", "expected"],
-         "the jsbsim task defines no continuations of the reference"),
-        (["--aircraft", "jsbsim-linear", "--verify-mode", "expected"],
-         "give --verify-mode realised"),
     ],
 )
 def test_bad_aircraft_options_are_refused_before_anything_runs(argv, message, tmp_path, capsys):

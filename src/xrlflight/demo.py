@@ -10,9 +10,9 @@ decisions as a table with their sentences, and the DRX of the preset segments.
 aircraft, the Cessna T-37 by default) or "jsbsim-linear" (its linearisation at the trim). The
 agent's pitch task is moved there (`xrlflight.flights.jsbsim_transfer`, docs/jsbsim.md), the
 moved agent is exported into the output folder and flown from that file, and the demo adds how
-it flew. Verification there compares with realised values only (the JSBSim tasks define no
-continuations); on the nonlinear aircraft it is off unless asked for, since every check
-re-simulates the flight from the trim up to its decision (`demo_verification`).
+it flew. Verification there compares with expected values, as on the Citation; on the
+nonlinear aircraft it is off unless asked for, since every check re-simulates the flight from
+the trim up to its decision (`demo_verification`).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ MOVED_AGENT_FILE = "agent.npz"  # the moved agent, written into the output folde
 NONLINEAR_NOT_VERIFIED = (
     "on the nonlinear JSBSim aircraft each check re-simulates the flight from the trim up to "
     "its decision: about 720,000 agent steps per 30 s scenario, minutes; --verify-mode "
-    "realised checks anyway"
+    "realised checks anyway (expected: about K times as long)"
 )
 
 
@@ -99,21 +99,23 @@ def check_aircraft(aircraft: str) -> None:
 
 def demo_verification(aircraft: str, verify: bool, verify_mode: str | None):
     """(verify, mode, why not verified or None) of the demo on `aircraft`; verify_mode None:
-    the aircraft's default. Its own environment: as asked ("expected" by default). A JSBSim
-    model: realised values only (they define no continuations, so "expected" is refused); on
-    the nonlinear one only when a mode is asked for (NONLINEAR_NOT_VERIFIED)."""
+    the aircraft's default: "expected" where the task draws continuations of its reference
+    (the Citation and both JSBSim tasks), else "realised" ("expected" is refused there). On
+    the nonlinear JSBSim aircraft it verifies only when a mode is asked for
+    (NONLINEAR_NOT_VERIFIED)."""
     from xrlflight.envs import registry
 
     check_aircraft(aircraft)
     if aircraft == "own":
         return verify, verify_mode or "expected", None if verify else "--no-verify"
-    if verify_mode == "expected" and registry.entry(aircraft).continuations is None:
+    has_continuations = registry.entry(aircraft).continuations is not None
+    if verify_mode == "expected" and not has_continuations:
         raise ValueError(
             f"the {aircraft} task defines no continuations of the reference, so the demo "
             "cannot verify expected values there; give --verify-mode realised, or leave the "
             "mode out"
         )
-    mode = verify_mode or "realised"
+    mode = verify_mode or ("expected" if has_continuations else "realised")
     if not verify:
         return False, mode, "--no-verify"
     if aircraft == "jsbsim" and verify_mode is None:

@@ -27,6 +27,7 @@ from xrlflight.envs import citation_model as model
 from xrlflight.envs import jsbsim_pitch as jp
 from xrlflight.envs import jsbsim_sim as sim
 from xrlflight.envs.citation import ObservationBounds
+from xrlflight.envs.citation_continuations import make_continuations
 from xrlflight.envs.citation_rewards import RewardConfig
 from xrlflight.envs.core import EnvEntry, FunctionalEnv
 from xrlflight.envs.references import THETA_REF_LIMIT_DEG, ReferenceFamily
@@ -218,4 +219,5 @@ ENTRY = EnvEntry(
     make=make_env,
     spec=make_spec,
     reference_field="reference",
+    continuations=make_continuations,  # its parameters are the Citation task's
 )

@@ -28,6 +28,7 @@ import numpy as np
 from xrlflight.envs import citation
 from xrlflight.envs import jsbsim_sim as sim
 from xrlflight.envs.citation import ObservationBounds
+from xrlflight.envs.citation_continuations import make_continuations
 from xrlflight.envs.citation_rewards import RewardConfig, RewardParams, reward_vector
 from xrlflight.envs.core import EnvEntry, FunctionalEnv
 from xrlflight.envs.references import ReferenceFamily
@@ -364,6 +365,7 @@ def make_spec(config: JSBSimPitchConfig | None = None) -> EnvSpec:
                f"{c.h_m:g} m, {c.V_m_s:g} m/s)"),
         fixed_length=False,
         envelope=envelope,
+        max_batch=sim.CACHE_CAPACITY * config.workers,  # batch i steps in worker i % workers
     )
 
 
@@ -382,6 +384,11 @@ def make_jsbsim_env(config: JSBSimPitchConfig | None = None, reference=None) -> 
     )
 
 
+def continuations(training_config):
+    """The Citation task's continuations of the reference (its tables are in params.refs)."""
+    return make_continuations(training_config, "refs")
+
+
 def end_reason_text(code) -> str:
     return sim.END_REASONS[int(code)]
 
@@ -392,4 +399,5 @@ ENTRY = EnvEntry(
     make=make_jsbsim_env,
     spec=make_spec,
     reference_field="reference",
+    continuations=continuations,
 )

@@ -280,6 +280,11 @@ def elevator_range_deg(config: SimConfig) -> tuple[float, float]:
     return float(pos[0]), float(pos[-1])
 
 
+# Live simulators one host process keeps (about 0.33 MB each): a batch of rollouts up to this
+# size per process steps without re-simulating (EnvSpec.max_batch).
+CACHE_CAPACITY = 1024
+
+
 class SimCache:
     """Live simulators keyed by their history (the elevator commands since the trim).
 
@@ -290,7 +295,7 @@ class SimCache:
     stay alive (least recently used go first). `replayed_steps` counts re-simulated steps.
     """
 
-    def __init__(self, config: SimConfig, capacity: int = 512):
+    def __init__(self, config: SimConfig, capacity: int = CACHE_CAPACITY):
         self.config = config
         self.capacity = capacity
         self._live: OrderedDict[bytes, Simulator] = OrderedDict()
@@ -331,7 +336,7 @@ class SimPool:
     """`workers` processes, each with its own SimCache: the steps of a batch go to worker
     i % workers (batch index i), so that a rollout keeps meeting its own simulator."""
 
-    def __init__(self, config: SimConfig, workers: int, capacity: int = 512):
+    def __init__(self, config: SimConfig, workers: int, capacity: int = CACHE_CAPACITY):
         import multiprocessing as mp
 
         if workers < 2:

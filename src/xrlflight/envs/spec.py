@@ -122,6 +122,10 @@ class EnvSpec:
         envelope: the bounds on readout keys inside which the environment's model is trusted
             (see Bound); () when it declares none. Leaving it changes nothing by itself unless
             the environment is configured to terminate there.
+        max_batch: the most states one vectorised step should hold (an environment that
+            keeps live simulators on the host keeps this many; a larger batch re-simulates
+            its states every step); None: no limit. Batched rollouts (verification) split
+            into batches of at most this size.
     """
 
     name: str
@@ -140,6 +144,7 @@ class EnvSpec:
     references: bool = False
     control_key: str | None = None
     envelope: tuple[Bound, ...] = ()
+    max_batch: int | None = None
 
     def __post_init__(self):
         if len(self.action_names) < 2:
@@ -161,6 +166,8 @@ class EnvSpec:
                 raise ValueError(f"{self.name}: {item.key} names unknown reward type")
         if self.max_steps < 1:
             raise ValueError(f"{self.name}: max_steps must be at least 1")
+        if self.max_batch is not None and self.max_batch < 1:
+            raise ValueError(f"{self.name}: max_batch must be at least 1 (or None)")
 
     @property
     def num_actions(self) -> int:

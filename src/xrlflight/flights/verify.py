@@ -69,7 +69,8 @@ def realised_q(
     horizon: the most steps any rollout can need (e.g. the episode length). group_by: optional
     [N] remaining-steps bound per rollout; rollouts are then sorted by it and run in
     N_GROUPS equal-size groups, each stopping when its longest rollout ends (same results,
-    less work for late starts, one compiled shape).
+    less work for late starts, one compiled shape); more groups where the environment's
+    spec bounds its batch (`max_batch`).
     """
     first_actions = jnp.asarray(first_actions, jnp.int32)
     n = first_actions.shape[0]
@@ -82,12 +83,17 @@ def realised_q(
         _check_finished(alive)
         return np.asarray(total)
 
-    if group_by is None or n <= N_GROUPS:
+    limit = env.spec.max_batch
+    if (group_by is None or n <= N_GROUPS) and (limit is None or n <= limit):
         return run(start_states, first_actions)
+    if group_by is None:
+        group_by = np.zeros(n)
+    # more groups where the environment bounds its batch (live simulators on the host)
+    groups = max(N_GROUPS, -(-n // limit)) if limit is not None else N_GROUPS
     order = np.argsort(np.asarray(group_by), kind="stable")
-    size = -(-n // N_GROUPS)
+    size = -(-n // groups)
     out = None
-    for g in range(N_GROUPS):
+    for g in range(groups):
         idx = order[g * size : (g + 1) * size]
         if idx.size == 0:
             break

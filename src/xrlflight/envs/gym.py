@@ -27,6 +27,18 @@ _jit_step = jax.jit(citation.step)
 _jit_violations = jax.jit(citation.envelope_violations)
 
 
+def checked_action(action, space: spaces.Discrete, names) -> int:
+    """`action` as an int, or a ValueError that lists the actions by index and name."""
+    if isinstance(action, np.ndarray) and action.shape == ():
+        action = action.item()
+    if not isinstance(action, int | np.integer) or not space.contains(int(action)):
+        raise ValueError(
+            f"invalid action {action!r}: expected an integer in [0, {space.n}) "
+            f"({', '.join(f'{i}: {n}' for i, n in enumerate(names))})"
+        )
+    return int(action)
+
+
 class StateError(ValueError):
     """The simulation reached a NaN or infinite state."""
 
@@ -103,13 +115,7 @@ class CitationPitchEnv(gym.Env):
     def step(self, action):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        if isinstance(action, np.ndarray) and action.shape == ():
-            action = action.item()
-        if not isinstance(action, int | np.integer) or not self.action_space.contains(int(action)):
-            raise ValueError(
-                f"invalid action {action!r}: expected an integer in [0, {self.action_space.n}) "
-                f"({', '.join(f'{i}: {n}' for i, n in enumerate(self.action_names))})"
-            )
+        action = checked_action(action, self.action_space, self.action_names)
         if bool(self._state.step >= self.params.max_steps):
             raise RuntimeError("the episode has ended (truncated at the time limit); call reset()")
         if self._terminated:

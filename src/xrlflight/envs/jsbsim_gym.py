@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from xrlflight.envs import jsbsim_pitch as jp
-from xrlflight.envs.gym import profile_index
+from xrlflight.envs.gym import checked_action, profile_index
 
 _jit_reset = jax.jit(jp.reset)
 _jit_reset_to = jax.jit(jp.reset_to_profile)
@@ -65,13 +65,7 @@ class JSBSimPitchEnv(gym.Env):
     def step(self, action):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        if isinstance(action, np.ndarray) and action.shape == ():
-            action = action.item()
-        if not isinstance(action, int | np.integer) or not self.action_space.contains(int(action)):
-            raise ValueError(
-                f"invalid action {action!r}: expected an integer in [0, {self.action_space.n}) "
-                f"({', '.join(f'{i}: {n}' for i, n in enumerate(self.action_names))})"
-            )
+        action = checked_action(action, self.action_space, self.action_names)
         if int(self._state.end) != 0:
             raise RuntimeError(f"the flight has ended ({jp.end_reason_text(self._state.end)}); "
                                "call reset()")

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import jax.numpy as jnp
 import numpy as np
@@ -26,11 +26,9 @@ from xrlflight.envs import citation
 from xrlflight.envs import citation_model as model
 from xrlflight.envs import jsbsim_pitch as jp
 from xrlflight.envs import jsbsim_sim as sim
-from xrlflight.envs.citation import ObservationBounds
 from xrlflight.envs.citation_continuations import make_continuations
-from xrlflight.envs.citation_rewards import RewardConfig
-from xrlflight.envs.core import EnvEntry, FunctionalEnv
-from xrlflight.envs.references import THETA_REF_LIMIT_DEG, ReferenceFamily
+from xrlflight.envs.core import EnvEntry, FunctionalEnv, carried_settings
+from xrlflight.envs.references import THETA_REF_LIMIT_DEG
 from xrlflight.envs.spec import Bound, EnvSpec
 
 NAME = "jsbsim-linear"
@@ -97,36 +95,20 @@ def linearise(config: sim.SimConfig = sim.SimConfig()) -> LinearModel:  # noqa: 
 
 
 @dataclass(frozen=True)
-class JSBSimLinearConfig:
-    """The pitch task on the linearised JSBSim aircraft: `jsbsim_pitch.JSBSimPitchConfig`'s
+class JSBSimLinearConfig(jp.JSBSimTaskConfig):
+    """The pitch task on the linearised JSBSim aircraft: `jsbsim_pitch.JSBSimTaskConfig`'s
     fields (the aircraft and trim in `sim`), plus the RK4 substeps of the Citation task."""
 
-    sim: sim.SimConfig = field(default_factory=sim.SimConfig)
-    dt_s: float = 0.05
     substeps: int = 5
-    episode_s: float = 30.0
-    action_deltas_deg: tuple[float, ...] = citation.ACTION_DELTAS_DEG
-    elevator_limits_deg: tuple[float, float] = (-15.0, 15.0)
-    obs_bounds: ObservationBounds = field(default_factory=ObservationBounds)
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    reference: str = "training"
-    family: ReferenceFamily = field(default_factory=ReferenceFamily)
-    observation: str = "thesis"
-    preview_changes: int = 3
-    preview_horizon_s: float = 10.0
 
 
 def nonlinear_config(config: JSBSimLinearConfig) -> jp.JSBSimPitchConfig:
     """The nonlinear task with the same aircraft, trim and task settings."""
-    shared = {f.name: getattr(config, f.name) for f in dataclasses.fields(jp.JSBSimPitchConfig)
-              if hasattr(config, f.name)}
-    return jp.JSBSimPitchConfig(**shared)
+    return carried_settings(config, jp.JSBSimPitchConfig)
 
 
 def _citation_config(config: JSBSimLinearConfig) -> citation.CitationConfig:
-    keep = {f.name: getattr(config, f.name) for f in dataclasses.fields(citation.CitationConfig)
-            if hasattr(config, f.name) and f.name != "elevator_limits_deg"}
-    return citation.CitationConfig(**keep)
+    return carried_settings(config, citation.CitationConfig, exclude=("elevator_limits_deg",))
 
 
 def envelope(lm: LinearModel) -> tuple[Bound, ...]:

@@ -30,7 +30,7 @@ from xrlflight.envs import jsbsim_sim as sim
 from xrlflight.envs.citation import ObservationBounds
 from xrlflight.envs.citation_continuations import make_continuations
 from xrlflight.envs.citation_rewards import RewardConfig, RewardParams, reward_vector
-from xrlflight.envs.core import EnvEntry, FunctionalEnv
+from xrlflight.envs.core import EnvEntry, FunctionalEnv, carried_settings
 from xrlflight.envs.references import ReferenceFamily
 from xrlflight.envs.spec import Bound, EnvSpec
 
@@ -39,13 +39,14 @@ NUM_READOUT = len(sim.READOUT_KEYS)
 
 
 @dataclass(frozen=True)
-class JSBSimPitchConfig:
-    """The pitch task on a JSBSim aircraft, in the units a person reads.
+class JSBSimTaskConfig:
+    """The pitch task on a JSBSim aircraft, in the units a person reads: what the nonlinear
+    task (`JSBSimPitchConfig`) and its linearisation (`jsbsim_linear.JSBSimLinearConfig`)
+    share.
 
     sim: the aircraft, its trim condition and what is held (`jsbsim_sim.SimConfig`). The other
     fields mean what they mean in `citation.CitationConfig`; the rewards' altitude thresholds
     are absolute (1900 m, 1915 m below the default trim altitude of 2000 m).
-    load_limits_g: the envelope's load-factor bound (the T-37's limit loads, -3 .. +6.67 g).
     """
 
     sim: sim.SimConfig = field(default_factory=sim.SimConfig)
@@ -60,14 +61,23 @@ class JSBSimPitchConfig:
     observation: str = "thesis"
     preview_changes: int = 3
     preview_horizon_s: float = 10.0
-    load_limits_g: tuple[float, float] = (-3.0, 6.67)
-    # JSBSim processes that step a batch of aircraft in parallel (1: in this process). A batch
-    # is what a vmapped step holds: the rollouts of verification, the seeds of a group.
-    workers: int = 1
 
     @property
     def max_steps(self) -> int:
         return int(round(self.episode_s / self.dt_s))
+
+
+@dataclass(frozen=True)
+class JSBSimPitchConfig(JSBSimTaskConfig):
+    """The pitch task on the nonlinear JSBSim aircraft (`JSBSimTaskConfig`'s fields), plus:
+
+    load_limits_g: the envelope's load-factor bound (the T-37's limit loads, -3 .. +6.67 g).
+    workers: JSBSim processes that step a batch of aircraft in parallel (1: in this process).
+    A batch is what a vmapped step holds: the rollouts of verification, the seeds of a group.
+    """
+
+    load_limits_g: tuple[float, float] = (-3.0, 6.67)
+    workers: int = 1
 
 
 @jax.tree_util.register_dataclass
@@ -124,19 +134,11 @@ def check_config(config: JSBSimPitchConfig) -> None:
 
 
 def _reference_config(config: JSBSimPitchConfig, reference=None) -> citation.CitationConfig:
-    return citation.CitationConfig(
-        dt_s=config.dt_s,
-        substeps=1,
-        episode_s=config.episode_s,
-        action_deltas_deg=config.action_deltas_deg,
-        obs_bounds=config.obs_bounds,
-        reward=config.reward,
-        reference=config.reference if reference is None else reference,
-        family=config.family,
-        observation=config.observation,
-        preview_changes=config.preview_changes,
-        preview_horizon_s=config.preview_horizon_s,
-    )
+    # the Citation task's settings that hold the references and rewards (no elevator limits:
+    # those are this aircraft's, checked in make_params)
+    cc = carried_settings(config, citation.CitationConfig, exclude=("elevator_limits_deg",),
+                          substeps=1)
+    return cc if reference is None else dataclasses.replace(cc, reference=reference)
 
 
 @functools.lru_cache(maxsize=16)

@@ -15,18 +15,13 @@ from pathlib import Path
 import numpy as np
 
 from xrlflight.envs import jsbsim_linear, jsbsim_pitch, jsbsim_sim
+from xrlflight.envs.core import carried_settings
 from xrlflight.envs.references import ReferenceProfile
 from xrlflight.flights.evaluate import flight_metrics
 from xrlflight.flights.flight import Flight, fly
 from xrlflight.runs.agent_file import TrainedAgent, save_agent
 
 TARGETS = ("jsbsim", "jsbsim-linear")
-
-
-def _carried(source, target_cls, sim_config):
-    values = {f.name: getattr(source, f.name) for f in dataclasses.fields(target_cls)
-              if f.name != "sim" and hasattr(source, f.name)}
-    return target_cls(sim=getattr(source, "sim", sim_config), **values)
 
 
 def moved_agent(agent: TrainedAgent, target: str = "jsbsim",
@@ -39,7 +34,9 @@ def moved_agent(agent: TrainedAgent, target: str = "jsbsim",
         raise ValueError(f"the {agent.spec.name} agent flies no pitch task")
     sim_config = sim_config or jsbsim_sim.SimConfig()
     cls = jsbsim_pitch.JSBSimPitchConfig if target == "jsbsim" else jsbsim_linear.JSBSimLinearConfig
-    env_config = _carried(agent.config.env_config, cls, sim_config)
+    source = agent.config.env_config
+    env_config = carried_settings(source, cls, exclude=("sim",),
+                                  sim=getattr(source, "sim", sim_config))
     return dataclasses.replace(agent, config=agent.config.replace(env=target,
                                                                   env_config=env_config))
 

@@ -11,7 +11,7 @@ from xrlflight.common.config_io import ConfigError, from_dict
 from xrlflight.envs import registry
 from xrlflight.envs.citation import CitationConfig, RewardConfig
 from xrlflight.envs.cliffworld import CliffWorldConfig
-from xrlflight.envs.core import FunctionalEnv
+from xrlflight.envs.core import FunctionalEnv, carried_settings
 from xrlflight.envs.spec import EnvSpec
 
 SEED_LIMIT = 2**31  # seeds are integers 0 <= seed < SEED_LIMIT (one 32-bit signed key word)
@@ -182,11 +182,8 @@ def _jsbsim_autopilot(env: str) -> TrainConfig:
     # travel, observation and its bounds, rewards, references) are carried over by name; the
     # aircraft and trim are the JSBSim defaults (`jsbsim_sim.SimConfig`).
     base = _autopilot()
-    task = base.env_config
-    cls = registry.entry(env).config_cls
-    shared = {f.name: getattr(task, f.name) for f in dataclasses.fields(cls)
-              if hasattr(task, f.name)}
-    return dataclasses.replace(base, env=env, env_config=cls(**shared))
+    env_config = carried_settings(base.env_config, registry.entry(env).config_cls)
+    return dataclasses.replace(base, env=env, env_config=env_config)
 
 
 def _jsbsim_finetune() -> TrainConfig:

@@ -26,3 +26,20 @@ def test_jsbsim_command_exports_the_moved_agent_with_its_training_meta(tiny_agen
     own, moved = load_agent(tiny_agent_path), load_agent(exported)
     assert moved.spec.name == "jsbsim" and moved.meta["moved_from"] == own.spec.name
     assert moved.meta["seed"] == own.meta["seed"] and moved.config.agent == own.config.agent
+
+
+def test_an_agent_of_the_linearised_aircraft_is_flown_on_the_nonlinear_one(tiny_agent_path,
+                                                                           tmp_path, capsys):
+    import json
+
+    from xrlflight.flights.jsbsim_transfer import export_moved
+
+    linear = export_moved(load_agent(tiny_agent_path), tmp_path / "linear.npz", "jsbsim-linear")
+    suite = tmp_path / "one.toml"
+    suite.write_text('name = "one"\ndescription = "scenario-2 only"\nprofiles = ["scenario-2"]\n')
+    rc, text, err = run_cli(["jsbsim", "--agent", str(linear), "--suite", str(suite), "--json"],
+                            capsys)
+    assert rc == 0, err
+    out = json.loads(text)
+    assert list(out) == ["own: jsbsim-linear", "jsbsim"]  # its own model is not flown twice
+    assert out["jsbsim"]["profiles"] == 1 and out["jsbsim"]["terminated_count"] == 0

@@ -41,7 +41,10 @@ def run(args: argparse.Namespace) -> int:
     suite = load_suite(args.suite)
     sim_config = jsbsim_sim.SimConfig(aircraft=args.aircraft)
     try:
-        moved = {t: jt.moved_agent(agent, t, sim_config) for t in ("jsbsim-linear", "jsbsim")}
+        # the models other than the agent's own (an agent of the linearised T-37: the
+        # nonlinear one only)
+        moved = {t: jt.moved_agent(agent, t, sim_config) for t in ("jsbsim-linear", "jsbsim")
+                 if t != agent.spec.name}
     except (jsbsim_sim.JSBSimError, ValueError) as err:
         raise SystemExit(f"xrlflight jsbsim: error: {err}") from None
     out = {}

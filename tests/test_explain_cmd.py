@@ -77,7 +77,7 @@ def test_json_follows_the_schema(tiny_agent_path, capsys):
     assert set(rep) >= {"schema", "agent", "reference", "reward_names", "q_names",
                         "action_names", "limits", "options", "instants", "segments", "notes",
                         "figures"}
-    assert rep["agent"]["path"] == str(tiny_agent_path)
+    assert rep["agent"]["path"] == rep["agent"]["name"] == str(tiny_agent_path)
     assert rep["agent"]["method"] == "drdqn" and rep["agent"]["decomposed"] is True
     assert rep["agent"]["seed"] == 3 and rep["agent"]["episodes"] == 4
     assert rep["reference"]["name"] == "scenario-2" and rep["reference"]["n_decisions"] == 600
@@ -241,6 +241,7 @@ def test_default_agent_is_the_shipped_one(capsys):
     rc, out, err = run_cli(["--at", "20.6", "--json"], capsys)
     if SHIPPED_AGENT.is_file():
         assert rc == 0 and json.loads(out)["agent"]["path"] == str(SHIPPED_AGENT)
+        assert json.loads(out)["agent"]["name"] == "autopilot"
     else:
         assert rc == 2 and str(SHIPPED_AGENT) in err and "--agent" in err
 

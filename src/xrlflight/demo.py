@@ -338,7 +338,8 @@ def format_demo(out: DemoOutput) -> str:
     ag = first["agent"]
     opt = first["options"]
     lines = [
-        f"agent: {ag['path']} ({ag['method']}, seed {ag['seed']}, {ag['episodes']} episodes)",
+        f"agent: {ag.get('name') or ag['path']} ({ag['method']}, seed {ag['seed']}, "
+        f"{ag['episodes']} episodes)",
         "explanations: equal-reward alarm "
         + ("on" if opt["equal_reward_alarm"] else "off")
         + ", MSX boundary rule "

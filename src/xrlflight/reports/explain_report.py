@@ -31,7 +31,7 @@ from xrlflight.explain import (
     q_bars,
 )
 from xrlflight.flights.flight import Flight, fly
-from xrlflight.runs.agent_file import TrainedAgent, agent_summary
+from xrlflight.runs.agent_file import TrainedAgent, agent_summary, shipped_name
 
 SCHEMA = "xrlflight-explain/1"
 
@@ -475,6 +475,8 @@ def explain_flight(
         "schema": SCHEMA,
         "agent": {
             "path": None if agent.path is None else str(agent.path),
+            # what a person calls it: a shipped agent's name, else its path
+            "name": shipped_name(agent.path) or (None if agent.path is None else str(agent.path)),
             "method": summary["method"],
             "decomposed": bool(agent.decomposed),
             "seed": summary.get("seed"),

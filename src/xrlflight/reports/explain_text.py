@@ -45,7 +45,8 @@ def format_report(report: dict) -> str:
     ag, ref, opt = report["agent"], report["reference"], report["options"]
     q_names = report["q_names"]
     lines = [
-        f"agent: {ag['path']} ({ag['method']}, seed {ag['seed']}, {ag['episodes']} episodes)",
+        f"agent: {ag.get('name') or ag['path']} ({ag['method']}, seed {ag['seed']}, "
+        f"{ag['episodes']} episodes)",
         f"reference: {ref['name']} ({ref['duration_s']:g} s, {ref['n_decisions']} decisions of "
         f"{ref['dt_s']:g} s)",
         "modifications: equal-reward alarm "

@@ -8,17 +8,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tiny_configs import tiny_agent
+from tiny_configs import tracking_agent
 
 from xrlflight.envs import registry
-from xrlflight.envs.citation import CitationConfig, RewardConfig
 from xrlflight.envs.citation_continuations import known_until_step, spliced
 from xrlflight.envs.references import ReferenceFamily, random_profile
 from xrlflight.flights.flight import fly
 from xrlflight.flights.verify import realised_q, verify_flight
-from xrlflight.runs.agent_file import load_agent
-from xrlflight.runs.config import TrainConfig
-from xrlflight.runs.training import train_run
 
 EPISODE_S = 4.0
 
@@ -26,21 +22,9 @@ EPISODE_S = 4.0
 @pytest.fixture(scope="module")
 def short_agent(tmp_path_factory):
     """A tracking agent on 4 s episodes of a 4 s family (1 s, 2-change preview)."""
-    out = tmp_path_factory.mktemp("expected") / "run"
-    env_config = CitationConfig(
-        episode_s=EPISODE_S,
-        reference="family",
-        observation="tracking",
-        preview_changes=2,
-        preview_horizon_s=1.0,
-        reward=RewardConfig(shape="gradual", magnification=1.0),
-        family=ReferenceFamily(n_profiles=64, n_segments=(2, 5), min_segment_s=0.5,
-                               duration_s=EPISODE_S),
-    )
-    cfg = TrainConfig(env_config=env_config, episodes=1, chunk_episodes=1,
-                      checkpoint_every_episodes=1, agent=tiny_agent())
-    train_run(cfg, out, progress=False, log=lambda s: None)
-    return load_agent(out / "agent.npz")
+    family = ReferenceFamily(n_profiles=64, n_segments=(2, 5), min_segment_s=0.5,
+                             duration_s=EPISODE_S)
+    return tracking_agent(tmp_path_factory.mktemp("expected") / "run", EPISODE_S, 2, 1.0, family)
 
 
 def _profile(seed=100_003):

@@ -10,17 +10,13 @@ import dataclasses
 import jax
 import numpy as np
 import pytest
-from tiny_configs import tiny_agent
+from tiny_configs import tracking_agent
 
 from xrlflight.envs import citation, jsbsim_pitch, registry
-from xrlflight.envs.citation import CitationConfig, RewardConfig
 from xrlflight.envs.references import ReferenceFamily, random_profile
 from xrlflight.flights.flight import fly
 from xrlflight.flights.jsbsim_transfer import moved_agent
 from xrlflight.flights.verify import realised_q, verify_flight
-from xrlflight.runs.agent_file import load_agent
-from xrlflight.runs.config import TrainConfig
-from xrlflight.runs.training import train_run
 
 EPISODE_S = 1.5  # 30 decisions: the nonlinear rollouts re-simulate their prefixes
 OBSERVE = {"jsbsim-linear": citation.observe, "jsbsim": jsbsim_pitch.observe}
@@ -29,17 +25,10 @@ OBSERVE = {"jsbsim-linear": citation.observe, "jsbsim": jsbsim_pitch.observe}
 @pytest.fixture(scope="module")
 def citation_agent(tmp_path_factory):
     """A tracking agent of a 1.5 s family (0.5 s, 2-change preview), trained on the Citation."""
-    out = tmp_path_factory.mktemp("jsbsim-expected") / "run"
-    env_config = CitationConfig(
-        episode_s=EPISODE_S, reference="family", observation="tracking", preview_changes=2,
-        preview_horizon_s=0.5, reward=RewardConfig(shape="gradual", magnification=1.0),
-        family=ReferenceFamily(n_profiles=32, n_segments=(2, 4), min_segment_s=0.25,
-                               duration_s=EPISODE_S),
-    )
-    cfg = TrainConfig(env_config=env_config, episodes=1, chunk_episodes=1,
-                      checkpoint_every_episodes=1, agent=tiny_agent())
-    train_run(cfg, out, progress=False, log=lambda s: None)
-    return load_agent(out / "agent.npz")
+    family = ReferenceFamily(n_profiles=32, n_segments=(2, 4), min_segment_s=0.25,
+                             duration_s=EPISODE_S)
+    return tracking_agent(tmp_path_factory.mktemp("jsbsim-expected") / "run", EPISODE_S, 2,
+                          0.5, family)
 
 
 def _profile():

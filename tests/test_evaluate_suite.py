@@ -118,8 +118,9 @@ def test_bad_suites_exit_2_with_a_message(suite, tmp_path, capsys):
     assert "xrlflight evaluate: error:" in err and "suite" in err
 
 
-def test_suite_and_reference_are_exclusive(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["evaluate", "--suite", "pitch-family", "--reference", "scenario-2"])
-    assert exc.value.code == 2
-    assert "not allowed with" in capsys.readouterr().err
+@pytest.mark.parametrize("command", ["evaluate", "verify"])
+def test_suite_and_reference_are_exclusive(command, capsys):
+    assert main([command, "--suite", "pitch-family", "--reference", "scenario-2"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"xrlflight {command}: error: ") and err.count("\n") == 1, err
+    assert "not allowed with" in err

@@ -296,7 +296,18 @@ def test_loss_of_control_measure_skips_the_first_second_after_each_step():
     assert rb.settled_error_max_deg(ref, err, 0.05) == 0.0
     err[120] = 11.0  # one second after it: counted
     assert rb.settled_error_max_deg(ref, err, 0.05) == 11.0
-    assert rb.settled_error_max_deg(ref[:15], err[:15], 0.05) is None
+    # a level shorter than two seconds: its first half is left out, its second half counted
+    assert rb.settled_error_max_deg(ref[:15], err[:15], 0.05) == 30.0
+    assert rb.settled_error_max_deg(ref[:1], err[:1], 0.05) is None
+
+
+def test_loss_of_control_fires_on_a_reference_that_changes_every_half_second():
+    ref = np.repeat(np.arange(20) % 2 * 4.0, 10)  # a new level every 10 states (0.5 s)
+    err = np.zeros_like(ref)
+    err[8] = 12.0  # late in the first level: counted
+    assert rb.settled_error_max_deg(ref, err, 0.05) == 12.0
+    err[8], err[12] = 0.0, 12.0  # early in the second level: left out
+    assert rb.settled_error_max_deg(ref, err, 0.05) == 0.0
 
 
 def test_robustness_command_on_a_tiny_subset(tmp_path, monkeypatch, capsys):

@@ -110,20 +110,56 @@ def add_explain_options(
         "reference the agent could not tell apart (default), or this flight's realised values",
     )
     p.add_argument(
-        "--continuations", type=positive_int, default=16, metavar="K",
+        "--continuations", type=continuations_int, default=16, metavar="K",
         help="continuations of the expected verification (default 16)",
     )
 
 
-def positive_int(text: str) -> int:
-    """argparse type: a whole number of at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
+def bounded_int(low: int, high: int | None = None, why: str = ""):
+    """argparse type: a whole number in [low, high]; its error gives the text as typed and, for
+    the upper bound, `why` (what the bound protects)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {text}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(
+                f"must be at most {high}{f' ({why})' if why else ''}, got {text}")
+        return value
+
+    parse.__name__ = "int"  # argparse names the type in its messages
+    return parse
+
+
+positive_int = bounded_int(1)
+# Every continuation is a rollout of each decision's actions: the time and memory grow with K,
+# and far beyond the reference family's distinct continuations it adds nothing.
+MAX_CONTINUATIONS = 1024
+continuations_int = bounded_int(1, MAX_CONTINUATIONS, "the time and memory grow with K")
+# Seeds of the numerical core are 32-bit (runs.config.SEED_LIMIT is 2**31).
+seed_int = bounded_int(0, 2**31 - 1, "seeds are below 2**31")
+
+
+def strict_json(data) -> str:
+    """`data` as strict JSON (indent 2): a non-finite number becomes null, never a bare NaN or
+    Infinity token that JSON readers refuse."""
+    import json
+    import math
+
+    def clean(x):
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        return x
+
+    return json.dumps(clean(data), indent=2, allow_nan=False)
 
 
 def verify_options(args: argparse.Namespace) -> dict:

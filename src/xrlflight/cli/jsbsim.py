@@ -25,28 +25,53 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--aircraft", default="T37", metavar="NAME",
                    help="the JSBSim aircraft where the agent's task names none (default T37)")
     p.add_argument("--export", default=None, metavar="FILE",
-                   help="write the agent moved to the nonlinear aircraft (an agent.npz)")
+                   help="write the agent moved to the nonlinear aircraft (an agent file .npz)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --export file")
     add_json_option(p, "the summaries")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
+    import contextlib
+    from pathlib import Path
+
     from xrlflight.cli.common import load_agent_with_hint
+    from xrlflight.common.files import check_new_file, folder_lock
+
+    if args.export is not None:  # refused before any flight, and held while flying
+        check_new_file(args.export, option="--export", suffixes=(".npz",),
+                       overwrite=args.overwrite, what="agent file")
+        from xrlflight.runs.run_folder import is_run_file
+
+        if is_run_file(Path(args.export)):
+            raise ValueError(f"--export {args.export} is a file of the run in "
+                             f"{Path(args.export).parent}; export to a file outside run folders")
+    elif args.overwrite:
+        raise ValueError("--overwrite replaces the --export file: give --export FILE")
+    lock = folder_lock(Path(args.export).parent) if args.export else contextlib.nullcontext()
+    with lock:
+        if args.export is not None:  # again, under the lock: another writer may have been
+            check_new_file(args.export, option="--export", suffixes=(".npz",),
+                           overwrite=args.overwrite, what="agent file")
+        return _fly(args, load_agent_with_hint(args.agent))
+
+
+def _fly(args: argparse.Namespace, agent) -> int:
     from xrlflight.envs import jsbsim_sim
     from xrlflight.flights import jsbsim_transfer as jt
     from xrlflight.flights.suites import load_suite
 
-    agent = load_agent_with_hint(args.agent)
     suite = load_suite(args.suite)
     sim_config = jsbsim_sim.SimConfig(aircraft=args.aircraft)
     try:
-        # the models other than the agent's own (an agent of the linearised T-37: the
-        # nonlinear one only)
-        moved = {t: jt.moved_agent(agent, t, sim_config) for t in ("jsbsim-linear", "jsbsim")
-                 if t != agent.spec.name}
-    except (jsbsim_sim.JSBSimError, ValueError) as err:
-        raise SystemExit(f"xrlflight jsbsim: error: {err}") from None
+        jsbsim_sim.check_config(sim_config)
+    except jsbsim_sim.JSBSimError as err:
+        raise ValueError(f"--aircraft {args.aircraft}: {err}") from None
+    # the models other than the agent's own (an agent of the linearised T-37: the nonlinear
+    # one only)
+    moved = {t: jt.moved_agent(agent, t, sim_config) for t in ("jsbsim-linear", "jsbsim")
+             if t != agent.spec.name}
     out = {}
     for name, a in (("own: " + agent.spec.name, agent), *moved.items()):
         t0 = time.perf_counter()

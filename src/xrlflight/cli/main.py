@@ -7,6 +7,7 @@ the options they share are spelled once, in :mod:`xrlflight.cli.common`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 
 from xrlflight.cli import (
@@ -28,10 +29,18 @@ from xrlflight.cli import (
 SINGLE_THREAD_COMMANDS = ("train", "study", "sweep", "cliffworld", "tune-pid")
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argparse parser whose errors are one line, `xrlflight <cmd>: error: ...` (exit 2),
+    like every other input error of the commands; its subcommands' parsers are of this class."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from xrlflight import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="xrlflight",
         description="Explainable RL for flight control through reward decomposition.",
     )
@@ -74,7 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     from xrlflight.common.files import FolderInUseError
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:  # --help, --version, or an option error (printed already)
+        return exit_.code if isinstance(exit_.code, int) else 2
     threads = args.threads
     if threads is not None and threads not in (0, 1):
         print(
@@ -90,11 +102,23 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
     except (ValueError, OSError, FolderInUseError) as err:
         # Errors we raise for bad input carry a message meant for the user; an OS error
         # (a folder given for a file, no permission, a full disk) names its path.
         print(f"xrlflight {args.command}: error: {error_message(err)}", file=sys.stderr)
         return 2
+
+
+def _quiet_broken_pipe() -> int:
+    """The reader of our output went away (`xrlflight ... | head`): stop without a message, and
+    point stdout at /dev/null so that the interpreter's final flush does not complain."""
+    import os
+
+    with contextlib.suppress(OSError, ValueError):
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 141  # 128 + SIGPIPE, as a shell reports a process ended by it
 
 
 if __name__ == "__main__":

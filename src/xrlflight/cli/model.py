@@ -40,6 +40,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from xrlflight.reports import model_checks as mc
 
+    aircraft = None
+    if args.aircraft != "none":  # an unknown name is an input error, found before any work
+        from xrlflight.envs import jsbsim_sim
+
+        aircraft = jsbsim_sim.SimConfig(aircraft=args.aircraft)
+        try:
+            jsbsim_sim.check_config(aircraft)
+        except jsbsim_sim.JSBSimError as err:
+            raise ValueError(f"--aircraft {args.aircraft}: {err} (or 'none')") from None
     summary = mc.model_summary()
     figures = {}
     if not args.no_figures:
@@ -51,14 +60,10 @@ def run(args: argparse.Namespace) -> int:
             mc.plot_response(mc.step_response(), out / "fig6_2_step_response.png")
         )
     summary["figures"] = figures
-    if args.aircraft != "none":
-        from xrlflight.envs import jsbsim_linear, jsbsim_sim
+    if aircraft is not None:
+        from xrlflight.envs import jsbsim_linear
 
-        try:
-            aircraft = jsbsim_sim.SimConfig(aircraft=args.aircraft)
-            summary["jsbsim"] = jsbsim_linear.mode_table(aircraft)
-        except jsbsim_sim.JSBSimError as err:
-            raise SystemExit(f"xrlflight model: error: {err}") from None
+        summary["jsbsim"] = jsbsim_linear.mode_table(aircraft)
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0

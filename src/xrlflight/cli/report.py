@@ -47,6 +47,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="FILE",
         help="the HTML file to write (default: results/report-<reference>.html)",
     )
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.add_argument(
         "--at",
         metavar="TIMES",
@@ -65,7 +66,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.common.files import folder_lock
+    from xrlflight.common.files import check_new_file, folder_lock
     from xrlflight.flights.flight import fly
     from xrlflight.reports import explain_report as er
     from xrlflight.viewer import write_report
@@ -75,11 +76,16 @@ def run(args: argparse.Namespace) -> int:
     options = explain_options(args)
     if args.out and Path(args.out).is_dir():
         raise IsADirectoryError(f"--out {args.out} is a folder; give the HTML file to write")
+    if args.out:
+        check_new_file(args.out, option="--out", overwrite=args.overwrite, what="HTML file")
     # The folder it writes into is held from the start: a second writer is refused at once.
     with folder_lock(Path(args.out).parent if args.out else default_out("x").parent):
         agent = load_agent_with_hint(args.agent)
         reference = reference_of(args, agent)
         flight = fly(agent, reference)
+        out = Path(args.out) if args.out else default_out(flight.reference)
+        # again under the lock (and the default's name is known now), before the verification
+        check_new_file(out, option="--out", overwrite=args.overwrite, what="HTML file")
         for t in times or ():
             try:
                 flight.step_at(t)
@@ -88,7 +94,6 @@ def run(args: argparse.Namespace) -> int:
         if segments is not None:
             for a, b in segments:
                 er.segment_steps(flight, a, b)  # the command's error message for a bad segment
-        out = Path(args.out) if args.out else default_out(flight.reference)
         res = write_report(
             agent,
             reference,

@@ -9,7 +9,6 @@ perturbations :mod:`xrlflight.envs.citation_disturbances`.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from xrlflight.cli.common import (
@@ -19,6 +18,8 @@ from xrlflight.cli.common import (
     add_no_progress_option,
     agent_label,
     agent_name,
+    bounded_int,
+    strict_json,
 )
 
 DEFAULT_CASES = "robustness"
@@ -45,7 +46,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="the evaluation suite whose profiles are flown (default: the case file's)",
     )
     p.add_argument(
-        "--profiles", type=int, metavar="N",
+        "--profiles", type=bounded_int(1), metavar="N",
         help="fly only the first N profiles of the suite (for speed)",
     )
     p.add_argument("--no-pid", action="store_true", help="fly the agent only")
@@ -60,22 +61,47 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--out", metavar="FILE",
         help="also write everything as JSON to FILE (atomically); nothing is written without it",
     )
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     add_no_progress_option(p, "lines on stderr")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
+    import contextlib
+    from pathlib import Path
+
+    from xrlflight.common.files import check_new_file, folder_lock
+
+    if args.out is not None:
+        check_new_file(args.out, option="--out", suffixes=(".json",), overwrite=args.overwrite,
+                       what="JSON file")
+    # The folder of --out is held from the start: a second writer is refused before the work.
+    with folder_lock(Path(args.out).parent) if args.out else contextlib.nullcontext():
+        if args.out is not None:
+            check_new_file(args.out, option="--out", suffixes=(".json",),
+                           overwrite=args.overwrite, what="JSON file")
+        return _run(args)
+
+
+def _only(text: str | None) -> list[str] | None:
+    """--only CASE[,CASE]: the names, each given (an empty one is refused, not read as all)."""
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",")]
+    if not all(names):
+        raise ValueError(f"--only wants case names separated by commas, got {text!r}")
+    return names
+
+
+def _run(args: argparse.Namespace) -> int:
     from xrlflight.common.files import write_text_atomic
     from xrlflight.flights import robustness as rb
     from xrlflight.flights.suites import load_suite
     from xrlflight.runs.agent_file import load_agent
 
-    if args.profiles is not None and args.profiles < 1:
-        raise ValueError(f"--profiles must be at least 1, got {args.profiles}")
     case_set = rb.load_case_set(args.cases)
-    only = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
-    case_set = case_set.select(only)
+    case_set = case_set.select(_only(args.only))
     suite = load_suite(args.suite or case_set.suite)
     profiles = list(suite.profiles[: args.profiles])
     agent = load_agent(args.agent)
@@ -94,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = rb.evaluate_robustness(agent, case_set, profiles, controllers, progress)
     result = {"agent": agent_name(agent), "suite": suite.name, **result}
-    text = json.dumps(result, indent=2)
+    text = strict_json(result)
     if args.out is not None:
         write_text_atomic(args.out, text + "\n")
     if args.json:
@@ -107,6 +133,3 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         print(f"written: {args.out}")
     return 0
-
-
-

@@ -157,8 +157,12 @@ def _plan(args):
     else:
         seeds = plans.parse_seeds(5, args.first_seed)
     if args.kind == "study":
-        if args.methods:
-            methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        if args.methods is not None:
+            methods = [m.strip() for m in args.methods.split(",")]
+            if not all(methods):
+                raise config_io.ConfigError(
+                    f"--methods wants method names separated by commas, like "
+                    f"{DEFAULT_METHODS}; got {args.methods!r}")
         elif saved is not None:
             methods = [g.method for g in saved.groups]
         else:

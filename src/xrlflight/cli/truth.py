@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from xrlflight.cli.common import add_json_option, positive_int
+from xrlflight.cli.common import add_json_option, continuations_int, positive_int
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -21,7 +21,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="the evaluation suite (default pitch-family)")
     p.add_argument("--verify-profiles", type=positive_int, default=6, metavar="N",
                    help="verify on the suite's first N profiles (default 6)")
-    p.add_argument("--continuations", type=positive_int, default=8, metavar="K",
+    p.add_argument("--continuations", type=continuations_int, default=8, metavar="K",
                    help="continuations of the expected mode (default 8)")
     add_json_option(p, "the table")
     p.set_defaults(func=run)

@@ -18,8 +18,9 @@ from xrlflight.cli.common import (
     add_thesis_switches,
     agent_label,
     agent_name,
-    positive_int,
+    continuations_int,
     reference_of,
+    seed_int,
 )
 from xrlflight.flights.verify import DEFAULT_CONTINUATIONS, MODES
 
@@ -32,8 +33,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "verify", help="predicted vs realised Q-values and explanations of a flight"
     )
     add_agent_option(p)
-    add_reference_option(p, DEFAULT_REFERENCE)
-    p.add_argument(
+    which = p.add_mutually_exclusive_group()  # as evaluate: one profile or a suite
+    add_reference_option(which, DEFAULT_REFERENCE)
+    which.add_argument(
         "--suite", metavar="NAME",
         help="verify on every profile of an evaluation suite (pitch-family, or a suite file "
         ".toml): one row per profile and the metrics of all decisions pooled",
@@ -45,10 +47,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "(default; the expected one first)",
     )
     p.add_argument(
-        "--continuations", type=positive_int, default=DEFAULT_CONTINUATIONS, metavar="K",
+        "--continuations", type=continuations_int, default=DEFAULT_CONTINUATIONS, metavar="K",
         help=f"continuations of the expected mode (default {DEFAULT_CONTINUATIONS})",
     )
-    p.add_argument("--seed", type=int, default=0, help="draws the continuations (default 0)")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="draws the continuations, 0 <= seed < 2**31 (default 0)")
     add_json_option(p, "the summary")
     p.add_argument("--out", metavar="DIR", help="write the figures (PNG) into DIR")
     add_thesis_switches(p)

@@ -77,6 +77,28 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+def check_new_file(path: str | Path, *, option: str, suffixes: tuple[str, ...] = (),
+                   overwrite: bool = False, what: str = "file") -> Path:
+    """`path` as a file a command may write, checked before any work: not a folder, not below a
+    file, one of `suffixes` (lower case, e.g. (".npz",)), and not an existing file (a dangling
+    link included) unless `overwrite`. Errors name `option` and say what to do."""
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{option} {path} is a folder; give the {what} to write")
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise ValueError(f"{option} {path}: a {what} ends in {' or '.join(suffixes)}, got "
+                         f"{path.suffix or '(no suffix)'!r}")
+    for parent in path.parents:
+        if parent.exists() or parent.is_symlink():
+            if not parent.is_dir():
+                raise NotADirectoryError(f"{option} {path}: {parent} is a file, not a folder")
+            break
+    if (path.exists() or path.is_symlink()) and not overwrite:
+        raise FileExistsError(f"{option} {path} exists; give --overwrite to replace it, or "
+                              "choose another file")
+    return path
+
+
 # --------------------------------------------------------------------------------------------
 # Folder locks
 
@@ -158,9 +180,14 @@ def _acquire(folder: Path, lock_path: Path):
         if not same:
             f.close()
             continue
-        f.truncate(0)
-        f.write(f"{os.getpid()}\n")
-        f.flush()
+        try:
+            f.truncate(0)
+            f.write(f"{os.getpid()}\n")
+            f.flush()
+        except OSError as err:  # a full disk: no lock file is left behind, and the path named
+            f.close()
+            lock_path.unlink(missing_ok=True)
+            raise _named(err, lock_path) from None
         return f
     raise FolderInUseError(f"{folder} is in use: could not take its lock ({lock_path})")
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 import csv
 import functools
 import io
+import math
 import re
 from dataclasses import dataclass
 from importlib import resources
@@ -35,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from xrlflight.common.checks import check_number
 from xrlflight.common.files import write_text_atomic
 
 BUILTIN_PROFILES = ("scenario-1", "scenario-2")
@@ -293,7 +295,7 @@ def random_profile(
     The number of segments is drawn from [n_segments[0], n_segments[1]]; segment boundaries are
     at least min_segment_s apart and on a 0.05 s grid; each level is uniform in the range.
     """
-    if not (
+    if not all(math.isfinite(x) for x in theta_ref_range_deg) or not (
         -THETA_REF_LIMIT_DEG <= theta_ref_range_deg[0] <= theta_ref_range_deg[1]
         <= THETA_REF_LIMIT_DEG
     ):
@@ -301,6 +303,8 @@ def random_profile(
             f"theta_ref_range_deg must be an ordered range within "
             f"[-{THETA_REF_LIMIT_DEG:g}, {THETA_REF_LIMIT_DEG:g}] deg, got {theta_ref_range_deg}"
         )
+    check_number("duration_s", duration_s, low=0.0, low_open=True)
+    check_number("min_segment_s", min_segment_s, low=0.0, low_open=True)
     lo, hi = n_segments
     if not (1 <= lo <= hi):
         raise ValueError(f"n_segments must satisfy 1 <= low <= high, got {n_segments}")

@@ -23,16 +23,21 @@ case: means and worsts over the profiles, and the cost against the baseline case
 from __future__ import annotations
 
 import dataclasses
-import tomllib
+import math
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from xrlflight.common import config_io
+from xrlflight.common.table_files import (
+    TableFile,
+    load_table_file,
+    parse_table_file,
+    shipped_names,
+)
 from xrlflight.envs.citation_disturbances import Perturbations, short_period
 from xrlflight.envs.references import ReferenceProfile
 from xrlflight.flights.evaluate import flight_metrics
@@ -40,8 +45,11 @@ from xrlflight.flights.flight import Flight, flight_env, fly
 from xrlflight.runs.agent_file import TrainedAgent
 
 CASE_FILE_KEYS = ("name", "description", "suite", "baseline", "case")
-# No loss of control: after the first second of each reference step (the start, from trim,
-# counts as one) |theta error| stays within this.
+PACKAGE = "xrlflight.data.robustness"
+SUITES_PACKAGE = "xrlflight.data.suites"
+# No loss of control: after the first second of each reference step (of a shorter level: its
+# first half; the start, from trim, counts as a step) |theta error| stays within this; a flight
+# whose figures are not finite lost control.
 LOSS_OF_CONTROL_DEG = 10.0
 SETTLE_S = 1.0
 
@@ -61,7 +69,7 @@ class Case:
 class CaseSet:
     name: str
     description: str
-    suite: str
+    suite: str  # a shipped suite's name, or a suite file's path (resolved from the case file)
     baseline: str
     cases: tuple[Case, ...]
 
@@ -78,35 +86,24 @@ class CaseSet:
 
 
 def builtin_case_sets() -> tuple[str, ...]:
-    folder = resources.files("xrlflight.data.robustness")
-    return tuple(sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".toml")))
+    return shipped_names(PACKAGE)
 
 
 def load_case_set(name_or_path: str | Path) -> CaseSet:
-    """A shipped case file by name ("robustness"), or a case file (.toml) by path."""
-    ref = str(name_or_path)
-    if ref in builtin_case_sets():
-        text = resources.files("xrlflight.data.robustness").joinpath(f"{ref}.toml").read_text()
-        return parse_case_set(text, source=ref)
-    path = Path(ref)
-    if path.is_file():
-        return parse_case_set(path.read_text(encoding="utf-8"), source=str(path))
-    raise CaseFileError(
-        f"unknown case file {ref!r}: use one of {', '.join(builtin_case_sets())} or the path "
-        "of a case file (.toml)"
-    )
+    """A shipped case file by name ("robustness"), or a case file (.toml) by path (its
+    `suite`, where a path, is relative to its folder)."""
+    return _case_set(load_table_file(name_or_path, kind="case file", package=PACKAGE,
+                                     keys=CASE_FILE_KEYS, error_cls=CaseFileError))
 
 
-def parse_case_set(text: str, *, source: str = "<string>") -> CaseSet:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise CaseFileError(f"case file {source}: not valid TOML: {err}") from None
-    unknown = [k for k in data if k not in CASE_FILE_KEYS]
-    if unknown:
-        raise CaseFileError(
-            f"case file {source}: unknown key {unknown[0]!r} (known: {', '.join(CASE_FILE_KEYS)})"
-        )
+def parse_case_set(text: str, *, source: str = "<string>", folder: Path | None = None) -> CaseSet:
+    return _case_set(parse_table_file(text, kind="case file", source=source,
+                                      keys=CASE_FILE_KEYS, error_cls=CaseFileError,
+                                      folder=folder))
+
+
+def _case_set(table: TableFile) -> CaseSet:
+    data, source = table.data, table.source
     for key in ("name", "suite", "baseline"):
         if not isinstance(data.get(key), str) or not data[key]:
             raise CaseFileError(f"case file {source}: key {key!r} must be a non-empty string")
@@ -124,7 +121,9 @@ def parse_case_set(text: str, *, source: str = "<string>") -> CaseSet:
         raise CaseFileError(
             f"case file {source}: key 'baseline' names {data['baseline']!r}, which is not a case"
         )
-    return CaseSet(data["name"], data.get("description", ""), data["suite"], data["baseline"],
+    suite = data["suite"]
+    suite = suite if suite in shipped_names(SUITES_PACKAGE) else table.resolve(suite)
+    return CaseSet(data["name"], data.get("description", ""), suite, data["baseline"],
                    tuple(cases))
 
 
@@ -153,54 +152,78 @@ def settled_error_max_deg(
     theta_ref_deg: np.ndarray, theta_error_deg: np.ndarray, dt_s: float,
     settle_s: float = SETTLE_S,
 ) -> float | None:
-    """The largest |theta error| over the states at least `settle_s` after the latest change of
-    theta_ref; the start counts as a change (the aircraft starts at trim, off the first level).
-
-    States k of a flight [n + 1]; a change at state c (theta_ref[c] != theta_ref[c - 1]) leaves
-    out states c .. c + settle_steps - 1. None if no state is that late.
-    """
+    """The largest |theta error| over the states late enough after the latest change of
+    theta_ref: at least `settle_s` after it, or past the first half of its level where the
+    level is shorter than 2 * settle_s (so a reference that changes every second or faster is
+    checked too). The start counts as a change (the aircraft starts at trim, off the first
+    level). None if no state is that late (a one-state flight)."""
+    n = len(theta_ref_deg)
     settle_steps = int(round(settle_s / dt_s))
-    k = np.arange(len(theta_ref_deg))
-    changed = np.concatenate([[True], np.diff(theta_ref_deg) != 0])
-    last_change = np.maximum.accumulate(np.where(changed, k, 0))
-    late = k - last_change >= settle_steps
+    k = np.arange(n)
+    changes = np.flatnonzero(np.concatenate([[True], np.diff(theta_ref_deg) != 0]))
+    lengths = np.diff(np.append(changes, n))  # states of each level
+    exempt = np.maximum(1, np.minimum(settle_steps, lengths // 2))  # never the step itself
+    level = np.searchsorted(changes, k, side="right") - 1
+    late = k - changes[level] >= exempt[level]
     return float(np.max(np.abs(theta_error_deg[late]))) if late.any() else None
 
 
+# The figures of a flight row; a non-finite one (a simulation that diverged) fails the flight.
+FIGURES = ("theta_error_mean_deg", "theta_error_settled_max_deg", "load_factor_outside_share",
+           "altitude_min_m")
+
+
 def flight_row(flight: Flight) -> dict:
-    """The robustness figures of one flight."""
+    """The robustness figures of one flight. A flight whose figures are not finite (the
+    perturbed aircraft diverged) lost control: its figures are None and `non_finite` is set,
+    never a healthy-looking NaN."""
     m = flight_metrics(flight)
     p = flight.physical
-    settled = settled_error_max_deg(p["theta_ref_deg"], p["theta_error_deg"], flight.dt_s)
-    return {
+    diverged = not np.all(np.isfinite(p["theta_error_deg"][: flight.n_steps + 1]))
+    settled = None if diverged else settled_error_max_deg(
+        p["theta_ref_deg"], p["theta_error_deg"], flight.dt_s)
+    row = {
         "name": flight.reference,
         "theta_error_mean_deg": m["theta_error_mean_deg"],
         "theta_error_settled_max_deg": settled,
-        "control_lost": settled is not None and settled > LOSS_OF_CONTROL_DEG,
         "load_factor_outside_share": m["load_factor_outside_share"],
         "altitude_min_m": m["altitude_min_m"],
         "outside_envelope": m["outside_envelope"],
     }
+    diverged = diverged or any(
+        isinstance(row[k], float) and not math.isfinite(row[k]) for k in FIGURES)
+    if diverged:
+        row.update(dict.fromkeys(FIGURES))
+    row["non_finite"] = diverged
+    row["control_lost"] = diverged or (settled is not None and settled > LOSS_OF_CONTROL_DEG)
+    return row
 
 
 def case_summary(rows: list[dict]) -> dict:
-    """Means and worsts over the profiles, and how many lost control or left the envelope."""
+    """Means and worsts over the profiles, and how many lost control or left the envelope.
+    A case with a diverged flight has no mean or worst (None): it failed."""
+    failed = sum(r["non_finite"] for r in rows)
+
     def values(key):
         return [r[key] for r in rows if r[key] is not None]
 
-    mean = {k: float(np.mean(values(k))) for k in (
+    def agg(fn, key, **kw):
+        return None if failed else fn(values(key), **kw)
+
+    mean = {k: None if failed or not values(k) else float(np.mean(values(k))) for k in (
         "theta_error_mean_deg", "load_factor_outside_share", "altitude_min_m")}
     worst = {
-        "theta_error_mean_deg": max(values("theta_error_mean_deg")),
-        "theta_error_settled_max_deg": max(values("theta_error_settled_max_deg"), default=None),
-        "load_factor_outside_share": max(values("load_factor_outside_share")),
-        "altitude_min_m": min(values("altitude_min_m")),
+        "theta_error_mean_deg": agg(max, "theta_error_mean_deg", default=None),
+        "theta_error_settled_max_deg": agg(max, "theta_error_settled_max_deg", default=None),
+        "load_factor_outside_share": agg(max, "load_factor_outside_share", default=None),
+        "altitude_min_m": agg(min, "altitude_min_m", default=None),
     }
     return {
         "profiles": len(rows),
         "mean": mean,
         "worst": worst,
         "control_lost_count": sum(r["control_lost"] for r in rows),
+        "non_finite_count": failed,
         "outside_envelope_count": sum(bool(r["outside_envelope"]) for r in rows),
     }
 
@@ -209,16 +232,18 @@ def case_cost(summary: dict, baseline: dict) -> dict:
     """What a case costs against the baseline: differences (case - baseline), and the mean
     |theta error| also as a ratio."""
     m, b = summary["mean"], baseline["mean"]
+    mine, base = m["theta_error_mean_deg"], b["theta_error_mean_deg"]
     return {
-        "theta_error_mean_deg": m["theta_error_mean_deg"] - b["theta_error_mean_deg"],
-        "theta_error_mean_ratio": m["theta_error_mean_deg"] / b["theta_error_mean_deg"],
+        "theta_error_mean_deg": _difference(mine, base),
+        "theta_error_mean_ratio": None if mine is None or not base else mine / base,
         "theta_error_settled_max_deg": _difference(
             summary["worst"]["theta_error_settled_max_deg"],
             baseline["worst"]["theta_error_settled_max_deg"],
         ),
-        "load_factor_outside_share": m["load_factor_outside_share"]
-        - b["load_factor_outside_share"],
-        "altitude_min_m": summary["worst"]["altitude_min_m"] - baseline["worst"]["altitude_min_m"],
+        "load_factor_outside_share": _difference(m["load_factor_outside_share"],
+                                                 b["load_factor_outside_share"]),
+        "altitude_min_m": _difference(summary["worst"]["altitude_min_m"],
+                                      baseline["worst"]["altitude_min_m"]),
     }
 
 
@@ -310,6 +335,10 @@ def evaluate_robustness(
     }
 
 
+def _fmt(x, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
+
+
 def format_table(result: dict) -> str:
     """One row per case and controller: the figures, the cost against the baseline, the
     short period; then the loss-of-control verdict."""
@@ -327,16 +356,20 @@ def format_table(result: dict) -> str:
             s, cost = res["summary"], res["cost"]
             baseline = r["name"] == result["baseline"]
             settled = s["worst"]["theta_error_settled_max_deg"]
-            rise = 100 * (cost["theta_error_mean_ratio"] - 1)
+            ratio = cost["theta_error_mean_ratio"]
+            mean_cost = ("-" if baseline or cost["theta_error_mean_deg"] is None else
+                         f"{cost['theta_error_mean_deg']:+.3f} ({100 * (ratio - 1):+.0f}%)"
+                         if ratio is not None else f"{cost['theta_error_mean_deg']:+.3f}")
             cells = [
-                f"{s['mean']['theta_error_mean_deg']:.3f}",
-                "-" if baseline else f"{cost['theta_error_mean_deg']:+.3f} ({rise:+.0f}%)",
-                f"{s['worst']['theta_error_mean_deg']:.3f}",
-                "-" if settled is None else f"{settled:.2f}",
+                _fmt(s["mean"]["theta_error_mean_deg"], ".3f"),
+                mean_cost,
+                _fmt(s["worst"]["theta_error_mean_deg"], ".3f"),
+                _fmt(settled, ".2f"),
                 f"{s['control_lost_count']}/{n}",
-                f"{100 * s['mean']['load_factor_outside_share']:.2f}%",
-                "-" if baseline else f"{100 * cost['load_factor_outside_share']:+.2f}pp",
-                f"{s['worst']['altitude_min_m']:.1f}",
+                _fmt(s["mean"]["load_factor_outside_share"], ".2%"),
+                "-" if baseline or cost["load_factor_outside_share"] is None
+                else f"{100 * cost['load_factor_outside_share']:+.2f}pp",
+                _fmt(s["worst"]["altitude_min_m"], ".1f"),
                 f"{r['short_period']['natural_frequency_rad_s']:.3f}" if i == 0 else "",
                 f"{r['short_period']['damping_ratio']:.3f}" if i == 0 else "",
             ]
@@ -344,11 +377,14 @@ def format_table(result: dict) -> str:
             lines.append(first.ljust(width) + name.ljust(cw)
                          + "".join(c.rjust(w) for c, (_, w) in zip(cells, heads, strict=True)))
             if s["control_lost_count"]:
-                lost.append(f"{name} under {r['name']} ({s['control_lost_count']} of {n})")
+                diverged = s.get("non_finite_count", 0)
+                why = f"; {diverged} diverged: non-finite figures" if diverged else ""
+                lost.append(f"{name} under {r['name']} ({s['control_lost_count']} of {n}{why})")
     lim = result["loss_of_control"]
     verdict = (
         f"loss of control (|theta error| above {lim['limit_deg']:g} deg later than "
-        f"{lim['after_each_step_s']:g} s after a reference step): "
+        f"{lim['after_each_step_s']:g} s, or half a shorter level, after a reference step; or "
+        "non-finite figures): "
         + ("; ".join(lost) if lost else "none, under every case")
     )
     return "\n".join([*lines, verdict])

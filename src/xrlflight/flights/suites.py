@@ -14,20 +14,41 @@ A suite is a TOML file (the shipped ones in ``xrlflight/data/suites/``, e.g. ``p
     min_segment_s = 3.0
 
 Generator seeds ``xrlflight.envs.references.EVALUATION_SEEDS`` (100000-199999) are reserved
-for evaluation: never draw training profiles from them. Errors (``SuiteError``) name the
-suite and the key.
+for evaluation: a suite's [random] seeds must be among them, and the training profiles
+("family", "training") are refused. A profile file named in a suite file is relative to the
+suite file's folder (`xrlflight.common.table_files`). Errors (``SuiteError``) name the suite
+and the key.
 """
 
 from __future__ import annotations
 
-import tomllib
+import hashlib
+import json
+import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from xrlflight.envs.references import ReferenceProfile, random_profile, resolve_profiles
+from xrlflight.common.checks import check_number
+from xrlflight.common.table_files import (
+    TableFile,
+    check_keys,
+    load_table_file,
+    parse_table_file,
+    shipped_names,
+)
+from xrlflight.envs.references import (
+    BUILTIN_PROFILES,
+    EVALUATION_SEEDS,
+    FAMILY,
+    TRAINING,
+    ReferenceProfile,
+    random_profile,
+    resolve_profiles,
+)
+
+PACKAGE = "xrlflight.data.suites"
 
 SUITE_KEYS = ("name", "description", "profiles", "random")
 RANDOM_KEYS = (
@@ -47,45 +68,44 @@ class SuiteError(ValueError):
     """A suite that cannot be used; the message names the suite and the key."""
 
 
+# A suite is flown (and verified) profile by profile: beyond this many it is a slip (the
+# training family's 4096, a seed range typed too wide), not an evaluation.
+MAX_SUITE_PROFILES = 1000
+MAX_DURATION_S = 3600.0  # a generated profile's length
+MAX_SEGMENTS = 1000
+
+
 @dataclass(frozen=True)
 class Suite:
     name: str
     description: str
     profiles: tuple[ReferenceProfile, ...]
+    # sha256 of the suite's text and of every profile it flies (files named in it included):
+    # what a cached result of the suite is keyed by
+    digest: str = ""
 
 
 def builtin_suites() -> tuple[str, ...]:
-    folder = resources.files("xrlflight.data.suites")
-    return tuple(sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".toml")))
+    return shipped_names(PACKAGE)
 
 
 def load_suite(name_or_path: str | Path) -> Suite:
-    """A shipped suite by name, or a suite file (.toml) by path."""
-    ref = str(name_or_path)
-    if ref in builtin_suites():
-        text = resources.files("xrlflight.data.suites").joinpath(f"{ref}.toml").read_text()
-        return parse_suite(text, source=ref)
-    path = Path(ref)
-    if path.is_file():
-        return parse_suite(path.read_text(encoding="utf-8"), source=str(path))
-    if path.exists():
-        raise SuiteError(f"suite {ref!r} is not a regular file")
-    raise SuiteError(
-        f"unknown suite {ref!r}: use one of {', '.join(builtin_suites())} or the path of a "
-        "suite file (.toml)"
-    )
+    """A shipped suite by name, or a suite file (.toml) by path (profile files named in it
+    are relative to its folder)."""
+    table = load_table_file(name_or_path, kind="suite", package=PACKAGE, keys=SUITE_KEYS,
+                            error_cls=SuiteError)
+    return _suite(table)
 
 
-def parse_suite(text: str, *, source: str = "<string>") -> Suite:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SuiteError(f"suite {source}: not valid TOML: {err}") from None
-    unknown = [k for k in data if k not in SUITE_KEYS]
-    if unknown:
-        raise SuiteError(
-            f"suite {source}: unknown key {unknown[0]!r} (known: {', '.join(SUITE_KEYS)})"
-        )
+def parse_suite(text: str, *, source: str = "<string>", folder: Path | None = None) -> Suite:
+    """A suite from its text; `folder`: where the profile files it names are (None: the
+    names are shipped ones or absolute paths, as in a shipped suite)."""
+    return _suite(parse_table_file(text, kind="suite", source=source, keys=SUITE_KEYS,
+                                   error_cls=SuiteError, folder=folder))
+
+
+def _suite(table: TableFile) -> Suite:
+    data, source = table.data, table.source
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise SuiteError(f"suite {source}: key 'name' must be a non-empty string")
@@ -97,29 +117,49 @@ def parse_suite(text: str, *, source: str = "<string>") -> Suite:
         raise SuiteError(f"suite {source}: key 'profiles' must be a list of strings")
     profiles: list[ReferenceProfile] = []
     for i, item in enumerate(listed):
+        if item in (TRAINING, FAMILY):  # training profiles are never evaluation profiles
+            raise SuiteError(
+                f"suite {source}: key 'profiles[{i}]': {item!r} names training profiles; a "
+                "suite flies evaluation profiles (scenario-1, scenario-2, profile files, or a "
+                "[random] table of evaluation seeds)"
+            )
+        ref = item if item in BUILTIN_PROFILES else table.resolve(item)
         try:
-            profiles.extend(resolve_profiles(item))
+            profiles.extend(resolve_profiles(ref))
         except ValueError as err:
             raise SuiteError(f"suite {source}: key 'profiles[{i}]': {err}") from None
     if "random" in data:
         profiles.extend(_random_profiles(data["random"], source))
     if not profiles:
         raise SuiteError(f"suite {source}: no profiles (give 'profiles' or a [random] table)")
+    if len(profiles) > MAX_SUITE_PROFILES:
+        raise SuiteError(f"suite {source}: {len(profiles)} profiles; a suite flies at most "
+                         f"{MAX_SUITE_PROFILES}")
     names = [p.name for p in profiles]
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
         raise SuiteError(f"suite {source}: profile {dup!r} is listed twice")
-    return Suite(name, description, tuple(profiles))
+    return Suite(name, description, tuple(profiles), _digest(data, profiles))
+
+
+def _digest(data: dict, profiles: list[ReferenceProfile]) -> str:
+    h = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode())
+    for p in profiles:
+        h.update(f"\n{p.name}\n{p.to_csv()}".encode())
+    return h.hexdigest()
+
+
+def _number(table: dict, key: str, source: str, **bounds) -> float:
+    try:
+        return float(check_number(f"key 'random.{key}'", table[key], **bounds))
+    except ValueError as err:
+        raise SuiteError(f"suite {source}: {err}") from None
 
 
 def _random_profiles(table, source: str) -> list[ReferenceProfile]:
     if not isinstance(table, dict):
         raise SuiteError(f"suite {source}: key 'random' must be a table")
-    unknown = [k for k in table if k not in RANDOM_KEYS]
-    if unknown:
-        raise SuiteError(
-            f"suite {source}: unknown key 'random.{unknown[0]}' (known: {', '.join(RANDOM_KEYS)})"
-        )
+    check_keys(table, RANDOM_KEYS, f"suite {source}", SuiteError, prefix="random.")
     for key in ("first_seed", "last_seed"):
         if not isinstance(table.get(key), int) or isinstance(table.get(key), bool):
             raise SuiteError(f"suite {source}: key 'random.{key}' must be an integer")
@@ -127,27 +167,43 @@ def _random_profiles(table, source: str) -> list[ReferenceProfile]:
     if last < first:
         raise SuiteError(f"suite {source}: key 'random.last_seed' is below 'random.first_seed'")
     kwargs = {}
-    for key in ("duration_s", "min_segment_s"):
-        if key in table:
-            if not isinstance(table[key], int | float) or isinstance(table[key], bool):
-                raise SuiteError(f"suite {source}: key 'random.{key}' must be a number")
-            kwargs[key] = float(table[key])
+    if "duration_s" in table:
+        kwargs["duration_s"] = _number(table, "duration_s", source, low=0.0, low_open=True,
+                                       high=MAX_DURATION_S)
+    if "min_segment_s" in table:
+        kwargs["min_segment_s"] = _number(table, "min_segment_s", source, low=0.0,
+                                          low_open=True, high=MAX_DURATION_S)
     for key, kind in (("n_segments", int), ("theta_ref_range_deg", float)):
         if key in table:
             value = table[key]
             ok = isinstance(value, list) and len(value) == 2 and all(
-                isinstance(v, int | float) and not isinstance(v, bool) for v in value
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in value
             ) and (kind is float or all(isinstance(v, int) for v in value))
             if not ok:
                 raise SuiteError(
                     f"suite {source}: key 'random.{key}' must be a list of two "
-                    f"{'integers' if kind is int else 'numbers'}"
+                    f"{'integers' if kind is int else 'finite numbers'}, got {value!r}"
                 )
             kwargs[key] = tuple(kind(v) for v in value)
+    if kwargs.get("n_segments", (0, 0))[1] > MAX_SEGMENTS:
+        raise SuiteError(f"suite {source}: key 'random.n_segments' must be at most "
+                         f"{MAX_SEGMENTS}, got {table['n_segments'][1]}")
     try:
-        return [random_profile(seed, **kwargs) for seed in range(first, last + 1)]
+        random_profile(first, **kwargs)  # the generator's own checks, once
     except ValueError as err:
         raise SuiteError(f"suite {source}: key 'random': {err}") from None
+    if first not in EVALUATION_SEEDS or last not in EVALUATION_SEEDS:
+        raise SuiteError(
+            f"suite {source}: keys 'random.first_seed'..'random.last_seed' ({first}..{last}) "
+            f"must be evaluation seeds, {EVALUATION_SEEDS[0]}..{EVALUATION_SEEDS[-1]} (the "
+            "training family never draws them)"
+        )
+    if last - first + 1 > MAX_SUITE_PROFILES:
+        raise SuiteError(f"suite {source}: 'random' seeds {first}..{last} are "
+                         f"{last - first + 1} profiles; a suite flies at most "
+                         f"{MAX_SUITE_PROFILES}")
+    return [random_profile(seed, **kwargs) for seed in range(first, last + 1)]
 
 
 def suite_summary(rows: list[dict]) -> dict:

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
 from xrlflight.agents.drdqn import AgentConfig
+from xrlflight.agents.manoeuvres import ManoeuvreConfig
 from xrlflight.common.config_io import ConfigError, from_dict
 from xrlflight.envs import registry
 from xrlflight.envs.citation import CitationConfig, RewardConfig
@@ -22,6 +24,38 @@ def check_seed(seed, name: str = "seed") -> None:
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:
         raise ConfigError(
             f"{name} must be an integer with 0 <= {name} < 2**31 ({SEED_LIMIT}), got {seed!r}"
+        )
+
+
+# Up-front bounds on what a configuration asks the machine for (a typo such as
+# hidden = [100000, 100000] would otherwise run out of memory, or never finish, mid-run).
+MAX_NETWORK_PARAMETERS = 20_000_000  # all heads together; the optimiser keeps 3 more copies
+MAX_BUFFER_BYTES = 16 * 2**30  # the replay buffer's float32 rows
+
+
+def network_parameters(agent: AgentConfig, spec: EnvSpec) -> int:
+    """Weights and biases of the agent's networks (one head per reward type if decomposed)."""
+    sizes = (len(spec.obs_names), *agent.hidden, len(spec.action_names))
+    heads = len(spec.reward_types) if agent.decomposed else 1
+    return heads * sum((a + 1) * b for a, b in itertools.pairwise(sizes))
+
+
+def check_sizes(agent: AgentConfig, spec: EnvSpec) -> None:
+    """ConfigError naming the setting when the networks or the replay buffer would be larger
+    than the bounds above (estimated before anything is built)."""
+    n = network_parameters(agent, spec)
+    if n > MAX_NETWORK_PARAMETERS:
+        raise ConfigError(
+            f"agent.hidden {list(agent.hidden)}: the networks would hold {n:,} parameters, "
+            f"more than the {MAX_NETWORK_PARAMETERS:,} allowed; give smaller layers"
+        )
+    row = 2 * len(spec.obs_names) + len(spec.reward_types) + 4  # obs, next obs, rewards, ...
+    need = agent.buffer_size * row * 4
+    if need > MAX_BUFFER_BYTES:
+        raise ConfigError(
+            f"agent.buffer_size {agent.buffer_size}: the replay buffer would take about "
+            f"{need / 2**30:,.0f} GiB, more than the {MAX_BUFFER_BYTES // 2**30} GiB allowed; "
+            "give a smaller buffer"
         )
 
 
@@ -73,6 +107,7 @@ class TrainConfig:
         ):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        check_sizes(self.agent, self.spec)
 
     @classmethod
     def migrate_config_dict(cls, data: dict) -> dict:
@@ -159,6 +194,24 @@ def _autopilot(method: str = "drdqn") -> TrainConfig:
     return TrainConfig(env="citation", env_config=env_config, episodes=6000, agent=agent)
 
 
+def _manoeuvres(form: str = "advantage", ensemble: int = 1, episodes: int = 1000,
+                freeze: bool = True) -> TrainConfig:
+    # Learned manoeuvre values (docs/manoeuvres.md) for the autopilot's policy: its one-step
+    # heads taken from the shipped autopilot (`--init-from autopilot`) and frozen, so that
+    # the values belong to the policy that flies, and heads for holding each action 0.25,
+    # 0.5 and 1 s learned from its own 20 Hz replay with held manoeuvres in the behaviour.
+    base = _autopilot()
+    manoeuvres = ManoeuvreConfig(
+        horizons_s=(0.25, 0.5, 1.0), form=form, ensemble=ensemble, freeze_policy=freeze,
+        hold_probability=0.03, oversample=8, default_horizon_s=1.0,
+    )
+    agent = dataclasses.replace(
+        base.agent, epsilon_start=0.05, epsilon_end=0.05, epsilon_decay_episodes=1,
+        manoeuvres=manoeuvres,
+    )
+    return dataclasses.replace(base, agent=agent, episodes=episodes)
+
+
 def _ablation(levers: bool) -> TrainConfig:
     # The value levers' ablation (docs/ablation.md) at the budget this project's machine
     # affords for 3 seeds of 6 groups: the autopilot task and schedule, shortened to 300
@@ -210,9 +263,18 @@ PRESETS = {
     "jsbsim-autopilot": _jsbsim_autopilot("jsbsim"),
     "jsbsim-linear-autopilot": _jsbsim_autopilot("jsbsim-linear"),
     "jsbsim-finetune": _jsbsim_finetune(),
+    # Manoeuvre values for the autopilot's policy (docs/manoeuvres.md): the shipped default
+    # (advantage form), and the levers of its ablation at a shorter budget.
+    "autopilot-manoeuvres": _manoeuvres(),
+    "manoeuvres-direct": _manoeuvres("direct", episodes=300),
+    "manoeuvres-advantage": _manoeuvres("advantage", episodes=300),
+    "manoeuvres-ensemble": _manoeuvres("advantage", ensemble=3, episodes=300),
 }
 # Presets that continue another agent: they need its weights (`init_agent`, --init-from).
-PRESETS_NEEDING_INIT = ("jsbsim-finetune",)
+PRESETS_NEEDING_INIT = (
+    "jsbsim-finetune", "autopilot-manoeuvres", "manoeuvres-direct", "manoeuvres-advantage",
+    "manoeuvres-ensemble",
+)
 
 
 def preset(name: str) -> TrainConfig:

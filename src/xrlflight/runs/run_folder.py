@@ -70,6 +70,12 @@ def classify_contents(folder: Path) -> tuple[list[str], list[str]]:
     return own, other
 
 
+def is_run_file(path: Path) -> bool:
+    """Whether `path` is one of a run folder's own files (a folder holding a run's config)."""
+    path = Path(path)
+    return path.name in RUN_FILES and (path.parent / CONFIG_FILE).is_file()
+
+
 def slug(name: str) -> str:
     return re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
 
@@ -84,6 +90,8 @@ def metric_columns(cfg: TrainConfig) -> list[str]:
     cols += [f"return_{slug(n)}" for n in cfg.spec.reward_names]
     cols += ["return_total", "return_total_ma"]
     cols += [f"loss_{slug(n)}" for n in q_names(cfg)]
+    cols += [f"{what}_{h:g}s" for what in ("manoeuvre_loss", "manoeuvre_valid")
+             for h in cfg.agent.manoeuvres.horizons_s]
     cols += ["epsilon", "updates", "wall_time_s"]
     return cols
 
@@ -131,13 +139,22 @@ class RunFolder:
         for name in classify_contents(self.out)[0]:
             (self.out / name).unlink(missing_ok=True)
 
+    def remove_temporary_files(self) -> None:
+        """Remove the temporary files of the run's atomic writes (left by a killed process)."""
+        for name in classify_contents(self.out)[0]:
+            if is_temporary(name):
+                (self.out / name).unlink(missing_ok=True)
+
     def load(self, template) -> None:
         """Continue from the checkpoint (if any), keeping the log rows up to it.
 
         A half-written last row (a process killed while appending) is dropped, as are rows
         past the checkpoint: they are redone. A log that does not hold every row up to the
         checkpoint (missing, cut short, foreign columns) is refused with MetricsLogError:
-        the run's moving averages and curves would be wrong."""
+        the run's moving averages and curves would be wrong. Temporary files a killed
+        writer left (`.agent.npz.*.tmp`, ...) are removed: no process writes them now (the
+        caller holds the folder lock)."""
+        self.remove_temporary_files()
         path = self.out / CHECKPOINT_FILE
         if path.is_file():
             self.carry, meta = load_checkpoint(path, template)
@@ -201,7 +218,8 @@ class RunFolder:
         }
         if self.out is None:
             return info
-        save_agent(self.out / AGENT_FILE, carry.params, self.cfg, meta)
+        save_agent(self.out / AGENT_FILE, carry.params, self.cfg, meta,
+                   manoeuvre_params=carry.manoeuvre_params)
         write_text_atomic(self.out / RUN_FILE, json.dumps(info, indent=2) + "\n")
         try:
             from xrlflight.runs.figures import learning_curve

@@ -115,20 +115,46 @@ def train_config(d: dict):
     return config_io.from_dict(TrainConfig, d)
 
 
+# A study trains one run per (group, seed): beyond this many seeds it is a typing slip, not a
+# study (the thesis's has 25), and the plan alone would fill the memory.
+MAX_SEEDS = 1000
+
+
+def _seed_item(item: str, text: str) -> int:
+    try:
+        return int(item)
+    except ValueError:
+        raise ConfigError(
+            f"--seeds wants a number N or a list of whole numbers like 0,3,7; {item.strip()!r} "
+            f"in {text!r} is not one"
+        ) from None
+
+
 def parse_seeds(text: str | int, first: int = 0) -> tuple[int, ...]:
-    """'5' -> seeds first..first+4; '0,3,7' -> those seeds."""
-    text = str(text).strip()
-    if "," in text:
-        seeds = tuple(int(s) for s in text.split(",") if s.strip())
-    else:
-        n = int(text)
-        if n < 1:
-            raise ConfigError(f"--seeds must be at least 1, got {n}")
-        seeds = tuple(range(first, first + n))
-    if len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
-        raise ConfigError(f"seeds must be distinct and non-negative, got {seeds}")
+    """'5' -> seeds first..first+4; '0,3,7' -> those seeds (at most MAX_SEEDS, each below
+    2**31; errors name --seeds and the text as given)."""
     from xrlflight.runs.config import SEED_LIMIT  # here: importing plan loads no JAX
 
+    text = str(text).strip()
+    if "," in text:
+        items = text.split(",")
+        if not all(i.strip() for i in items):
+            raise ConfigError(f"--seeds {text!r} has an empty item; give a list like 0,3,7")
+        seeds = tuple(_seed_item(i, text) for i in items)
+    else:
+        n = _seed_item(text, text)
+        if n < 1:
+            raise ConfigError(f"--seeds must be at least 1, got {text}")
+        if n > MAX_SEEDS:
+            raise ConfigError(f"--seeds {text}: at most {MAX_SEEDS} seeds (one run each)")
+        if first < 0 or first + n > SEED_LIMIT:
+            raise ConfigError(f"--first-seed {first} and --seeds {text}: seeds must be "
+                              f"non-negative and below 2**31 ({SEED_LIMIT})")
+        seeds = tuple(range(first, first + n))
+    if len(seeds) > MAX_SEEDS:
+        raise ConfigError(f"--seeds: at most {MAX_SEEDS} seeds (one run each), got {len(seeds)}")
+    if len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
+        raise ConfigError(f"seeds must be distinct and non-negative, got {text!r}")
     if any(s >= SEED_LIMIT for s in seeds):
         raise ConfigError(f"seeds must be below 2**31 ({SEED_LIMIT}), got {max(seeds)}")
     return seeds
@@ -156,9 +182,9 @@ def study_plan(base, methods: Sequence[str], seeds: Sequence[int]) -> Plan:
     for m in methods:
         try:
             cfg = base.replace(agent=dataclasses.replace(base.agent, method=m))
-            groups.append(Group(m, config_io.to_dict(cfg), method=m))
-        except (ConfigError, ValueError) as err:
-            groups.append(Group(m, None, f"agent.method={m}: {err}", method=m))
+        except (ConfigError, ValueError) as err:  # a method the base cannot run: refused now
+            raise ConfigError(f"--methods {m}: {err}") from None
+        groups.append(Group(m, config_io.to_dict(cfg), method=m))
     return Plan("study", base_d, tuple(groups), tuple(seeds))
 
 
@@ -171,6 +197,9 @@ def sweep_plan(base, params: Sequence[tuple[str, Sequence[str]]], seeds: Sequenc
     base_d = config_io.to_dict(base)
     groups, labels = [], set()
     for name, values in params:
+        if name == "seed":  # every pair's seed is one of --seeds: the groups would be one run
+            raise ConfigError("--param seed: the seeds of a sweep are --seeds (each group runs "
+                              "every seed); sweep another setting")
         config_io.field_type(base, name)  # unknown names fail here
         if not values:
             raise ConfigError(f"--param {name}: no values")

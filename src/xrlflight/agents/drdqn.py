@@ -26,13 +26,14 @@ carries no clock.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
 import optax
 
 from xrlflight.agents import networks
+from xrlflight.agents.manoeuvres import ManoeuvreConfig
 
 METHODS = ("drdqn", "dqn", "drdsarsa", "dsarsa")
 
@@ -61,6 +62,8 @@ class AgentConfig:
     double_q: bool = False  # decomposed Double DQN targets
     bounded_heads: bool = False  # outputs bounded by the sign of each reward type's range
     n_step: int = 1  # n-step returns: the target sums n rewards before it bootstraps
+    # learned values of manoeuvres beside the one-step heads (agents/manoeuvres.py)
+    manoeuvres: ManoeuvreConfig = field(default_factory=ManoeuvreConfig)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -154,10 +157,15 @@ def greedy_action(params, obs: jax.Array) -> jax.Array:
 
 
 def epsilon_greedy(key, params, obs, epsilon, num_actions: int) -> jax.Array:
+    return epsilon_greedy_q(key, networks.q_values(params, obs), epsilon, num_actions)
+
+
+def epsilon_greedy_q(key, q, epsilon, num_actions: int) -> jax.Array:
+    """epsilon_greedy from the Q-values q [A, C] of the observation."""
     k_explore, k_action = jax.random.split(key)
     random_action = jax.random.randint(k_action, (), 0, num_actions)
     return jnp.where(
-        jax.random.uniform(k_explore) < epsilon, random_action, greedy_action(params, obs)
+        jax.random.uniform(k_explore) < epsilon, random_action, jnp.argmax(q.sum(-1), axis=-1)
     )
 
 

@@ -25,13 +25,24 @@ class Replay:
     episode_end: jax.Array  # [N] bool: the episode ended here (terminated or truncated)
     pos: jax.Array  # int32 next write index
     size: jax.Array  # int32 number of valid entries
+    # [N] int32: for how many steps, this one included, the row's action was fixed before
+    # the step (a held manoeuvre; 1 for a free decision). None: not recorded (no manoeuvre
+    # heads learn from this buffer)
+    hold_left: jax.Array | None = None
+    # [N, C] float32: a frozen policy's values V_c of obs and next_obs, stored when acting
+    # (they never change, so targets need no network pass). None: not stored
+    value_obs: jax.Array | None = None
+    value_next: jax.Array | None = None
 
     @property
     def capacity(self) -> int:
         return self.action.shape[0]
 
 
-def init_replay(capacity: int, obs_dim: int, num_rewards: int) -> Replay:
+def init_replay(capacity: int, obs_dim: int, num_rewards: int, holds: bool = False,
+                values: bool = False) -> Replay:
+    """An empty buffer; `holds`: also record each row's `hold_left`; `values`: also store a
+    frozen policy's values (`value_obs`, `value_next`)."""
     return Replay(
         obs=jnp.zeros((capacity, obs_dim), jnp.float32),
         action=jnp.zeros((capacity,), jnp.int32),
@@ -42,17 +53,22 @@ def init_replay(capacity: int, obs_dim: int, num_rewards: int) -> Replay:
         episode_end=jnp.zeros((capacity,), bool),
         pos=jnp.zeros((), jnp.int32),
         size=jnp.zeros((), jnp.int32),
+        hold_left=jnp.ones((capacity,), jnp.int32) if holds else None,
+        value_obs=jnp.zeros((capacity, num_rewards), jnp.float32) if values else None,
+        value_next=jnp.zeros((capacity, num_rewards), jnp.float32) if values else None,
     )
 
 
 def add(
     buf: Replay, obs, action, reward, next_obs, next_action, terminated, mask=None,
-    episode_end=None,
+    episode_end=None, hold_left=None, values=None,
 ) -> Replay:
     """Write one transition at `pos`, overwriting the oldest when full.
 
     episode_end: the episode ended with this step (terminated or truncated at a time limit);
-    default `terminated` (right for a caller without time limits).
+    default `terminated` (right for a caller without time limits). hold_left: the row's
+    commitment (`Replay.hold_left`), for a buffer that records it; values: (V(obs),
+    V(next_obs)) for a buffer that stores them.
 
     mask: optional bool scalar. Where False, `pos` and `size` stay as they are: the row at
     `pos` is written anyway but is not a transition of the buffer. It is either past the valid
@@ -74,6 +90,12 @@ def add(
         episode_end=buf.episode_end.at[i].set(terminated if episode_end is None else episode_end),
         pos=jnp.where(advance, (i + 1) % cap, i),
         size=jnp.where(advance, jnp.minimum(buf.size + 1, cap), buf.size),
+        hold_left=(
+            None if buf.hold_left is None
+            else buf.hold_left.at[i].set(1 if hold_left is None else hold_left)
+        ),
+        value_obs=None if buf.value_obs is None else buf.value_obs.at[i].set(values[0]),
+        value_next=None if buf.value_next is None else buf.value_next.at[i].set(values[1]),
     )
 
 

@@ -26,6 +26,7 @@ waits for the others.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -33,7 +34,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from xrlflight.agents import drdqn, replay
+from xrlflight.agents import drdqn, manoeuvres, networks, replay
 from xrlflight.envs.core import FunctionalEnv
 
 
@@ -42,7 +43,8 @@ from xrlflight.envs.core import FunctionalEnv
 class TrainCarry:
     """Everything needed to continue training exactly (checkpointed as is).
 
-    With K > 1 seeds every leaf has a leading seed axis of size K.
+    With K > 1 seeds every leaf has a leading seed axis of size K. The manoeuvre heads
+    (`agents/manoeuvres.py`) and their optimizer state are None for an agent without them.
     """
 
     params: Any
@@ -52,6 +54,29 @@ class TrainCarry:
     key: jax.Array
     global_step: jax.Array  # int32 environment steps so far
     episode: jax.Array  # int32 episodes completed
+    manoeuvre_params: Any = None
+    manoeuvre_opt_state: Any = None
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class EpisodeCarry:
+    """The state of the episode under way (every leaf per seed, but eps)."""
+
+    train: TrainCarry
+    env_state: Any
+    obs: jax.Array
+    action: jax.Array  # the action to take next
+    hold_left: jax.Array  # the steps `action` stays committed, this one included (1: free)
+    value: Any  # [C] a frozen policy's V(obs), stored with the transition (else None)
+    active: jax.Array  # bool: the episode has not ended
+    eps: jax.Array  # epsilon of this episode (shared)
+    ret: jax.Array  # [C] summed reward vector so far
+    loss_sum: jax.Array  # [nets] summed losses of the updates
+    manoeuvre_loss_sum: jax.Array  # [horizons] (empty without manoeuvre heads)
+    manoeuvre_valid_sum: jax.Array  # [horizons] summed valid shares of the samples
+    n_upd: jax.Array  # updates so far
+    length: jax.Array  # steps so far
 
 
 @dataclass(frozen=True)
@@ -89,6 +114,15 @@ def make_trainer(
     optimizer = drdqn.make_optimizer(cfg)
     n_types = env.num_rewards
     n_nets = drdqn.num_nets(cfg, n_types)
+    mcfg = cfg.manoeuvres
+    use_m = mcfg.enabled
+    if use_m and not cfg.decomposed:
+        raise ValueError("manoeuvre heads need a decomposed agent (drdqn or drdsarsa)")
+    m_steps = manoeuvres.horizon_steps(mcfg, env.spec.dt_s)
+    dt_s = float(env.spec.dt_s or 1.0)
+    longest = max(m_steps, default=1)
+    m_optimizer = manoeuvres.make_optimizer(mcfg) if use_m else None
+    frozen = use_m and mcfg.freeze_policy
     lift = jax.vmap if num_seeds > 1 else (lambda f, **_: f)
     # Seeds share their control flow when there is one, or when no episode ends before the
     # time limit (the spec's fixed_length): then every seed steps, updates and syncs on the
@@ -100,126 +134,181 @@ def make_trainer(
         params = drdqn.init_params(
             k_params, cfg, env.obs_dim, env.num_actions, n_types, env.spec.reward_ranges
         )
+        m_params = m_opt = None
+        if use_m:
+            m_params = manoeuvres.init_params(
+                jax.random.fold_in(k_params, 1), mcfg, env.obs_dim, env.num_actions, n_types
+            )
+            m_opt = m_optimizer.init(m_params)
         return TrainCarry(
             params=params,
             target_params=jax.tree_util.tree_map(jnp.copy, params),
             opt_state=optimizer.init(params),
-            replay=replay.init_replay(cfg.buffer_size, env.obs_dim, n_types),
+            replay=replay.init_replay(cfg.buffer_size, env.obs_dim, n_types, holds=use_m,
+                                      values=frozen),
             key=k_run,
             global_step=jnp.zeros((), jnp.int32),
             episode=jnp.zeros((), jnp.int32),
+            manoeuvre_params=m_params,
+            manoeuvre_opt_state=m_opt,
         )
 
     # ---- one seed ------------------------------------------------------------------------
 
+    def choose_one(k_act, params, obs, eps, hold_action, hold_left):
+        """The behaviour policy: epsilon-greedy, and held manoeuvres where the agent learns
+        their values (the extra key is folded off, so an agent without them draws as
+        before). Returns (action, hold_left, V(obs) of a frozen policy or None)."""
+        if not use_m:
+            return drdqn.epsilon_greedy(k_act, params, obs, eps, env.num_actions), hold_left, None
+        q = networks.q_values(params, obs)
+        action = drdqn.epsilon_greedy_q(k_act, q, eps, env.num_actions)
+        action, _, left = manoeuvres.behaviour(
+            jax.random.fold_in(k_act, 1), action, hold_action, hold_left, mcfg, longest,
+            env.num_actions,
+        )
+        value = jnp.take_along_axis(q, jnp.argmax(q.sum(-1))[None, None], axis=0)[0]
+        return action, left, value if frozen else None
+
     def begin_one(key, params, eps):
         key, k_reset, k_act = jax.random.split(key, 3)
         env_state, obs = env.reset(k_reset, env.params)
-        action = drdqn.epsilon_greedy(k_act, params, obs, eps, env.num_actions)
-        return key, env_state, obs, action
+        action, left, value = choose_one(k_act, params, obs, eps, jnp.zeros((), jnp.int32),
+                                         jnp.zeros((), jnp.int32))
+        return key, env_state, obs, action, left, value
 
-    def act_one(key, env_state, obs, action, params, buf, eps, active):
+    def act_one(key, env_state, obs, action, hold_left, value, params, buf, eps, active):
         """Step the environment, pick the next action, store the transition (if active)."""
         key, k_env, k_act, k_sample = jax.random.split(key, 4)
         env_state2, obs2, reward, term, trunc = env.step(k_env, env_state, action, env.params)
-        next_action = drdqn.epsilon_greedy(k_act, params, obs2, eps, env.num_actions)
+        done = term | trunc
+        # a hold never runs on into the next episode
+        next_action, next_left, value2 = choose_one(
+            k_act, params, obs2, eps, action, jnp.where(done, 0, hold_left)
+        )
         buf = replay.add(
             buf, obs, action, drdqn.agent_reward(reward, cfg), obs2, next_action, term,
-            mask=active, episode_end=term | trunc,
+            mask=active, episode_end=done, hold_left=hold_left if use_m else None,
+            values=(value, value2) if frozen else None,
         )
-        return key, k_sample, env_state2, obs2, next_action, reward, term | trunc, buf
+        return (key, k_sample, env_state2, obs2, next_action, next_left, value2, reward, done,
+                buf)
 
-    def learn_one(params, target_params, opt_state, buf, k_sample, do_update):
-        batch = replay.sample(buf, k_sample, cfg.batch_size, cfg.n_step, cfg.gamma)
-        new_params, new_opt, loss = drdqn.update(
-            params, target_params, opt_state, batch, cfg, optimizer
-        )
+    def learn_one(params, target_params, opt_state, m_params, m_opt, buf, k_sample, do_update):
+        if frozen:  # the policy's heads stay as they are
+            new_params, new_opt, loss = params, opt_state, jnp.zeros(n_nets)
+        else:
+            batch = replay.sample(buf, k_sample, cfg.batch_size, cfg.n_step, cfg.gamma)
+            new_params, new_opt, loss = drdqn.update(
+                params, target_params, opt_state, batch, cfg, optimizer
+            )
+        new_m, new_m_opt = m_params, m_opt
+        m_loss = m_valid = jnp.zeros(len(m_steps))
+        if use_m:
+            batch = manoeuvres.sample_targets(
+                buf, jax.random.fold_in(k_sample, 1), target_params, mcfg, m_steps, cfg.gamma,
+                dt_s,
+            )
+            new_m, new_m_opt, m_loss, m_valid = manoeuvres.update(
+                m_params, m_opt, batch, m_optimizer, env.num_actions, n_types
+            )
         if shared_flow:  # the cond around this call is do_update itself
-            return new_params, new_opt, loss
-        params, opt_state = _where(do_update, (new_params, new_opt), (params, opt_state))
-        return params, opt_state, jnp.where(do_update, loss, 0.0)
+            return new_params, new_opt, new_m, new_m_opt, loss, m_loss, m_valid
+        params, opt_state, m_params, m_opt = _where(
+            do_update, (new_params, new_opt, new_m, new_m_opt), (params, opt_state, m_params, m_opt)
+        )
+        zero = lambda x: jnp.where(do_update, x, 0.0)  # noqa: E731
+        return params, opt_state, m_params, m_opt, zero(loss), zero(m_loss), zero(m_valid)
 
     v_begin = lift(begin_one, in_axes=(0, 0, None))
-    v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, None, None if shared_flow else 0))
+    v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None, None if shared_flow else 0))
     v_learn = lift(learn_one)
 
     # ---- all seeds -----------------------------------------------------------------------
 
-    def env_step(inner, _):
-        c, env_state, obs, action, active, eps, ret, loss_sum, n_upd, length = inner
-
-        def live(args):
-            c, env_state, obs, action, active, ret, loss_sum, n_upd, length = args
-            seed_mask = None if shared_flow else active
-            key, k_sample, env_state2, obs2, next_action, reward, done, buf = v_act(
-                c.key, env_state, obs, action, c.params, c.replay, eps, seed_mask
+    def env_step(e: EpisodeCarry, _):
+        def live(e: EpisodeCarry) -> EpisodeCarry:
+            c = e.train
+            seed_mask = None if shared_flow else e.active
+            (key, k_sample, env_state2, obs2, next_action, next_left, value2, reward, done,
+             buf) = v_act(
+                c.key, e.env_state, e.obs, e.action, e.hold_left, e.value, c.params, c.replay,
+                e.eps, seed_mask,
             )
-            step = c.global_step + active
+            step = c.global_step + e.active
             do_update = (
-                active & (buf.size >= cfg.learning_starts) & (step % cfg.train_every_steps == 0)
+                e.active & (buf.size >= cfg.learning_starts)
+                & (step % cfg.train_every_steps == 0)
             )
-            params, opt_state, loss = jax.lax.cond(
+            no_update = (
+                c.params, c.opt_state, c.manoeuvre_params, c.manoeuvre_opt_state,
+                jnp.zeros((*jnp.shape(e.active), n_nets)),
+                jnp.zeros((*jnp.shape(e.active), len(m_steps))),
+                jnp.zeros((*jnp.shape(e.active), len(m_steps))),
+            )
+            params, opt_state, m_params, m_opt, loss, m_loss, m_valid = jax.lax.cond(
                 jnp.any(do_update),
-                lambda: v_learn(c.params, c.target_params, c.opt_state, buf, k_sample, do_update),
-                lambda: (c.params, c.opt_state, jnp.zeros((*jnp.shape(active), n_nets))),
+                lambda: v_learn(c.params, c.target_params, c.opt_state, c.manoeuvre_params,
+                                c.manoeuvre_opt_state, buf, k_sample, do_update),
+                lambda: no_update,
             )
-            sync = active & (step % cfg.target_update_steps == 0)
+            sync = e.active & (step % cfg.target_update_steps == 0)
             if shared_flow:
                 target = jax.lax.cond(jnp.any(sync), lambda: params, lambda: c.target_params)
             else:
                 target = _where(sync, params, c.target_params)
-            key, env_state, obs, action, ret, length = _where(
+            key, env_state, obs, action, hold_left, value, ret, length = _where(
                 seed_mask,
-                (key, env_state2, obs2, next_action, ret + reward, length + 1),
-                (c.key, env_state, obs, action, ret, length),
+                (key, env_state2, obs2, next_action, next_left, value2, e.ret + reward,
+                 e.length + 1),
+                (c.key, e.env_state, e.obs, e.action, e.hold_left, e.value, e.ret, e.length),
             )
-            c = TrainCarry(params, target, opt_state, buf, key, step, c.episode)
-            return (
-                c, env_state, obs, action, active & ~done, ret, loss_sum + loss,
-                n_upd + do_update, length,
+            c = TrainCarry(params, target, opt_state, buf, key, step, c.episode, m_params, m_opt)
+            return EpisodeCarry(
+                train=c, env_state=env_state, obs=obs, action=action, hold_left=hold_left,
+                value=value, active=e.active & ~done, eps=e.eps, ret=ret,
+                loss_sum=e.loss_sum + loss,
+                manoeuvre_loss_sum=e.manoeuvre_loss_sum + m_loss,
+                manoeuvre_valid_sum=e.manoeuvre_valid_sum + m_valid,
+                n_upd=e.n_upd + do_update, length=length,
             )
 
-        out = jax.lax.cond(
-            jnp.any(active),
-            live,
-            lambda args: args,
-            (c, env_state, obs, action, active, ret, loss_sum, n_upd, length),
-        )
-        c, env_state, obs, action, active, ret, loss_sum, n_upd, length = out
-        return (c, env_state, obs, action, active, eps, ret, loss_sum, n_upd, length), None
+        return jax.lax.cond(jnp.any(e.active), live, lambda e: e, e), None
 
     seeds = () if num_seeds == 1 else (num_seeds,)
 
     def run_episode(c: TrainCarry, episode_index):
         eps = drdqn.epsilon_at(episode_index, cfg)
-        key, env_state, obs, action = v_begin(c.key, c.params, eps)
-        c = TrainCarry(
-            c.params, c.target_params, c.opt_state, c.replay, key, c.global_step, c.episode
+        key, env_state, obs, action, hold_left, value = v_begin(c.key, c.params, eps)
+        e = EpisodeCarry(
+            train=dataclasses.replace(c, key=key),
+            env_state=env_state,
+            obs=obs,
+            action=action,
+            hold_left=hold_left,
+            value=value,
+            active=jnp.ones(seeds, bool),
+            eps=eps,
+            ret=jnp.zeros((*seeds, n_types)),
+            loss_sum=jnp.zeros((*seeds, n_nets)),
+            manoeuvre_loss_sum=jnp.zeros((*seeds, len(m_steps))),
+            manoeuvre_valid_sum=jnp.zeros((*seeds, len(m_steps))),
+            n_upd=jnp.zeros(seeds, jnp.int32),
+            length=jnp.zeros(seeds, jnp.int32),
         )
-        inner = (
-            c,
-            env_state,
-            obs,
-            action,
-            jnp.ones(seeds, bool),
-            eps,
-            jnp.zeros((*seeds, n_types)),
-            jnp.zeros((*seeds, n_nets)),
-            jnp.zeros(seeds, jnp.int32),
-            jnp.zeros(seeds, jnp.int32),
-        )
-        inner, _ = jax.lax.scan(env_step, inner, None, length=env.max_steps)
-        c, _, _, _, _, _, ret, loss_sum, n_upd, length = inner
-        c = TrainCarry(
-            c.params, c.target_params, c.opt_state, c.replay, c.key, c.global_step, c.episode + 1
-        )
+        e, _ = jax.lax.scan(env_step, e, None, length=env.max_steps)
+        c = dataclasses.replace(e.train, episode=e.train.episode + 1)
+        updates = jnp.maximum(e.n_upd, 1)[..., None]
         metrics = {
-            "return": ret,
-            "loss": loss_sum / jnp.maximum(n_upd, 1)[..., None],
-            "updates": n_upd,
-            "length": length,
+            "return": e.ret,
+            "loss": e.loss_sum / updates,
+            "updates": e.n_upd,
+            "length": e.length,
             "epsilon": jnp.broadcast_to(eps, seeds),
         }
+        if use_m:
+            metrics["manoeuvre_loss"] = e.manoeuvre_loss_sum / updates
+            metrics["manoeuvre_valid"] = e.manoeuvre_valid_sum / updates
         return c, metrics
 
     def train_chunk(c: TrainCarry) -> tuple[TrainCarry, dict]:

@@ -178,7 +178,7 @@ def explain_options(args: argparse.Namespace):
                               ("--boundary-tol", "boundary_tol", args.boundary_tol)):
         if value is not None:
             if not 0 <= value < float("inf"):
-                raise ValueError(f"{flag} must be a finite number >= 0, got {value:g}")
+                raise ValueError(f"{flag} must be a finite number >= 0, got {value!r}")
             changes[name] = float(value)
     if changes:
         opts = dataclasses.replace(opts, **changes)

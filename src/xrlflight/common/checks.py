@@ -10,7 +10,7 @@ import math
 
 def as_given(value) -> str:
     """A value as the user wrote it: floats by repr (all their digits), the rest by str."""
-    return repr(value) if isinstance(value, float) else str(value)
+    return repr(float(value)) if isinstance(value, float) else str(value)
 
 
 def _bound(x: float) -> str:

@@ -31,7 +31,7 @@ from xrlflight.envs.citation_rewards import (  # noqa: F401
     load_text,
     reward_vector,
 )
-from xrlflight.envs.core import EnvEntry, FunctionalEnv
+from xrlflight.envs.core import EnvEntry, FunctionalEnv, check_task_numbers
 from xrlflight.envs.references import (
     THETA_REF_LIMIT_DEG,
     ReferenceFamily,
@@ -141,6 +141,9 @@ class CitationConfig:
     terminate_outside_envelope: bool = False
     # Robustness cases (citation_disturbances; docs/robustness.md): the defaults change nothing.
     perturbations: disturbances.Perturbations = field(default_factory=disturbances.Perturbations)
+
+    def __post_init__(self):
+        check_task_numbers(self)  # before any array is built from them
 
     @property
     def max_steps(self) -> int:

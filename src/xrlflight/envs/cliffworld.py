@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from xrlflight.common.plotting import PALETTE
-from xrlflight.envs.core import EnvEntry, FunctionalEnv
+from xrlflight.envs.core import EnvEntry, FunctionalEnv, checked_options
 from xrlflight.envs.spec import EnvSpec, RewardType
 
 NUM_ROWS = 4
@@ -295,6 +295,7 @@ class CliffWorldEnv(gymnasium.Env):
         return int(self._state.row), int(self._state.col)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        checked_options(options)  # CliffWorld takes none: a given one is a mistake
         super().reset(seed=seed)
         key_seed = int(self.np_random.integers(0, 2**31 - 1))
         self._key, sub = jax.random.split(jax.random.key(key_seed))

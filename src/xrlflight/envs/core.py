@@ -22,6 +22,7 @@ from typing import Any
 
 import jax
 
+from xrlflight.common.checks import as_given, check_number
 from xrlflight.envs.spec import EnvSpec
 
 ResetFn = Callable[[jax.Array, Any], tuple[Any, jax.Array]]
@@ -118,6 +119,61 @@ class EnvEntry:
     spec: Callable[[Any], EnvSpec]
     reference_field: str | None = None
     continuations: Callable[[Any], Callable] | None = None
+
+
+# An episode is compiled and stored step by step: beyond this many steps a configuration is
+# a slip (dt_s = 1e-9 would ask for hundreds of GiB), not a task.
+MAX_EPISODE_STEPS = 100_000
+MAX_SUBSTEPS = 1000
+
+
+def check_task_numbers(config) -> None:
+    """ValueError naming the setting (and the value as given) unless a pitch task's step,
+    episode, actions and elevator travel are finite and its episode has at most
+    MAX_EPISODE_STEPS steps; checked when a configuration is made, before any array is."""
+    check_number("dt_s", config.dt_s, low=0.0, low_open=True)
+    check_number("episode_s", config.episode_s, low=0.0, low_open=True)
+    if getattr(config, "substeps", None) is not None:
+        check_number("substeps", config.substeps, low=1, high=MAX_SUBSTEPS, integer=True)
+    for name in ("action_deltas_deg", "elevator_limits_deg"):
+        for i, v in enumerate(getattr(config, name)):
+            check_number(f"{name}[{i}]", v)
+    steps = config.episode_s / config.dt_s
+    if steps > MAX_EPISODE_STEPS:
+        raise ValueError(
+            f"episode_s / dt_s = {as_given(config.episode_s)} / {as_given(config.dt_s)} is "
+            f"{steps:,.0f} steps; an episode has at most {MAX_EPISODE_STEPS:,} (make dt_s "
+            "larger or episode_s shorter)"
+        )
+
+
+def checked_options(options, known: tuple[str, ...] = ()) -> dict:
+    """A Gymnasium `reset(options=...)`: None or a dict of the `known` keys only (a misspelt
+    key or a non-dict is refused, never ignored)."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"reset(options=...) must be a dict or None, got {type(options).__name__}")
+    unknown = [k for k in options if k not in known]
+    if unknown:
+        raise ValueError(f"reset(options=...): unknown option {unknown[0]!r} (known: "
+                         f"{', '.join(map(repr, known)) or 'none'})")
+    return options
+
+
+def checked_config(config, cls: type):
+    """A Gymnasium environment's `config=`: None (the defaults), an instance of `cls`, or a
+    dict of its settings (checked as a configuration file's table, errors naming the key)."""
+    if config is None:
+        return cls()
+    if isinstance(config, cls):
+        return config
+    if isinstance(config, dict):
+        from xrlflight.common import config_io
+
+        return config_io.from_dict(cls, config, prefix="config.")
+    raise TypeError(f"config must be a {cls.__name__} or a dict of its settings, got "
+                    f"{type(config).__name__}")
 
 
 def carried_settings(source, target_cls: type, *, exclude: tuple[str, ...] = (), **given):

@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from xrlflight.envs import citation
+from xrlflight.envs.core import checked_config, checked_options
 from xrlflight.envs.references import ReferenceProfile
 from xrlflight.envs.registration import CITATION_ID, CLIFFWORLD_ID, register_envs  # noqa: F401
 
@@ -31,7 +32,8 @@ def checked_action(action, space: spaces.Discrete, names) -> int:
     """`action` as an int, or a ValueError that lists the actions by index and name."""
     if isinstance(action, np.ndarray) and action.shape == ():
         action = action.item()
-    if not isinstance(action, int | np.integer) or not space.contains(int(action)):
+    bad = isinstance(action, bool | np.bool_) or not isinstance(action, int | np.integer)
+    if bad or not space.contains(int(action)):
         raise ValueError(
             f"invalid action {action!r}: expected an integer in [0, {space.n}) "
             f"({', '.join(f'{i}: {n}' for i, n in enumerate(names))})"
@@ -72,7 +74,7 @@ class CitationPitchEnv(gym.Env):
     ):
         if render_mode not in (None, "ansi"):
             raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
-        self.config = config or citation.CitationConfig()
+        self.config = checked_config(config, citation.CitationConfig)
         self.params = citation.make_params(self.config, reference)
         self.render_mode = render_mode
         # Gymnasium keeps its registry entry in `spec`; what the task is lives in `env_spec`.
@@ -94,8 +96,8 @@ class CitationPitchEnv(gym.Env):
         return int(self.params.theta_ref_rad.shape[0])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        options = checked_options(options, ("profile",))
         super().reset(seed=seed)
-        options = options or {}
         self._terminated = False
         if "profile" in options:
             idx = profile_index(options["profile"])

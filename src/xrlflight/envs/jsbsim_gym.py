@@ -14,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from xrlflight.envs import jsbsim_pitch as jp
+from xrlflight.envs.core import checked_config, checked_options
 from xrlflight.envs.gym import checked_action, profile_index
 
 _jit_reset = jax.jit(jp.reset)
@@ -29,10 +30,15 @@ class JSBSimPitchEnv(gym.Env):
         config: a `jsbsim_pitch.JSBSimPitchConfig` (the aircraft, its trim, the task).
     """
 
-    metadata = {"render_modes": [], "render_fps": 20}
+    metadata = {"render_modes": ["ansi"], "render_fps": 20}
 
-    def __init__(self, reference=None, config: jp.JSBSimPitchConfig | None = None):
-        self.config = config or jp.JSBSimPitchConfig()
+    def __init__(self, reference=None, config: jp.JSBSimPitchConfig | None = None,
+                 render_mode: str | None = None):
+        if render_mode not in (None, "ansi"):
+            raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
+        self.render_mode = render_mode
+        self._closed = False
+        self.config = checked_config(config, jp.JSBSimPitchConfig)
         self.params = jp.make_params(self.config, reference)
         self.env_spec = jp.make_spec(self.config)
         self.reward_names = self.env_spec.reward_names
@@ -50,8 +56,9 @@ class JSBSimPitchEnv(gym.Env):
         return int(self.params.refs.theta_ref_rad.shape[0])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_open()
+        options = checked_options(options, ("profile",))
         super().reset(seed=seed)
-        options = options or {}
         if "profile" in options:
             idx = profile_index(options["profile"])
             if not 0 <= idx < self.num_profiles:
@@ -62,7 +69,26 @@ class JSBSimPitchEnv(gym.Env):
             self._state, obs = _jit_reset(key, self.params)
         return np.asarray(obs, np.float32), self._info(np.zeros(3, np.float32))
 
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("the environment is closed; make a new one")
+
+    def close(self) -> None:
+        """No step or reset after this (the simulator's state is given up)."""
+        self._closed = True
+        self._state = None
+        super().close()
+
+    def render(self) -> str | None:
+        """One line of the state with render_mode "ansi"; None otherwise (Gymnasium's rule)."""
+        if self.render_mode != "ansi" or self._state is None:
+            return None
+        p = self._info(np.zeros(3))
+        return (f"t={p['t_s']:5.2f}s theta={p['theta_deg']:6.2f} (ref "
+                f"{p['theta_ref_deg']:6.2f}) deg n={p['n_g']:5.3f} g h={p['h_m']:7.1f} m")
+
     def step(self, action):
+        self._check_open()
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         action = checked_action(action, self.action_space, self.action_names)

@@ -30,7 +30,7 @@ from xrlflight.envs import jsbsim_sim as sim
 from xrlflight.envs.citation import ObservationBounds
 from xrlflight.envs.citation_continuations import make_continuations
 from xrlflight.envs.citation_rewards import RewardConfig, RewardParams, reward_vector
-from xrlflight.envs.core import EnvEntry, FunctionalEnv, carried_settings
+from xrlflight.envs.core import EnvEntry, FunctionalEnv, carried_settings, check_task_numbers
 from xrlflight.envs.references import ReferenceFamily
 from xrlflight.envs.spec import Bound, EnvSpec
 
@@ -61,6 +61,9 @@ class JSBSimTaskConfig:
     observation: str = "thesis"
     preview_changes: int = 3
     preview_horizon_s: float = 10.0
+
+    def __post_init__(self):
+        check_task_numbers(self)  # before any array is built from them
 
     @property
     def max_steps(self) -> int:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from xrlflight.common.checks import check_number
+from xrlflight.common.checks import as_given, check_number
 from xrlflight.common.files import write_text_atomic
 
 BUILTIN_PROFILES = ("scenario-1", "scenario-2")
@@ -133,7 +133,7 @@ def _validate(name: str, t: np.ndarray, v: np.ndarray) -> None:
 
 def _outside_range(value: float) -> str:
     return (
-        f"theta_ref_deg = {value:g} is outside the validity range "
+        f"theta_ref_deg = {as_given(value)} is outside the validity range "
         f"[-{THETA_REF_LIMIT_DEG:g}, {THETA_REF_LIMIT_DEG:g}] deg relative to trim pitch "
         "(the linear model's small-angle range)"
     )

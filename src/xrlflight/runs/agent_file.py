@@ -14,7 +14,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from xrlflight.agents import drdqn, networks
+from xrlflight.agents import drdqn, manoeuvres, networks
 from xrlflight.common import config_io
 from xrlflight.envs.spec import EnvSpec
 from xrlflight.runs import checkpoint
@@ -51,9 +51,13 @@ def agent_path(path: str | Path | None = None) -> Path:
     return p / "agent.npz" if p.is_dir() else p
 
 
+MANOEUVRE_TREE = "manoeuvre"  # the prefix of the manoeuvre heads' entries in an agent file
+
+
 @dataclass(frozen=True)
 class TrainedAgent:
-    """A loaded agent: call `q(obs)` for decomposed Q-values [..., actions, C]."""
+    """A loaded agent: call `q(obs)` for decomposed Q-values [..., actions, C] and, where it
+    learned them, `plan_gaps(obs, horizon_s)` for its manoeuvre values."""
 
     params: Any
     config: TrainConfig
@@ -61,9 +65,32 @@ class TrainedAgent:
     action_names: tuple[str, ...]
     meta: dict
     path: Path | None = None
+    manoeuvre_params: Any = None  # agents/manoeuvres.py; None: no manoeuvre heads
 
     def q(self, obs) -> jax.Array:
         return networks.q_values(self.params, obs)
+
+    @property
+    def horizons_s(self) -> tuple[float, ...]:
+        """The manoeuvre horizons the agent learned values for (s; () for none)."""
+        return self.config.agent.manoeuvres.horizons_s if self.manoeuvre_params is not None else ()
+
+    def plan_gaps(self, obs, horizon_s: float) -> jax.Array:
+        """What the agent believes its plan gains over holding each action for `horizon_s`:
+        D_c(s, a, h) = V_c(s) - Q_c(s, a, h), [..., ensemble, actions, C]."""
+        mcfg = self.config.agent.manoeuvres
+        if horizon_s not in self.horizons_s:
+            have = ", ".join(f"{h:g}" for h in self.horizons_s) or "none"
+            raise ValueError(
+                f"the agent has learned no manoeuvre values at {horizon_s:g} s (its horizons: "
+                f"{have} s)"
+            )
+        steps = manoeuvres.horizon_steps(mcfg, self.spec.dt_s)
+        gaps = manoeuvres.plan_gaps(
+            mcfg, steps, float(self.spec.dt_s or 1.0), self.manoeuvre_params, self.params,
+            obs, len(self.action_names), len(self.reward_names),
+        )
+        return gaps[..., self.horizons_s.index(horizon_s), :, :]
 
     def greedy(self, obs) -> jax.Array:
         return drdqn.greedy_action(self.params, obs)
@@ -83,7 +110,8 @@ class TrainedAgent:
         return self.reward_names if self.decomposed else ("total",)
 
 
-def save_agent(path: str | Path, params, config: TrainConfig, meta: dict) -> Path:
+def save_agent(path: str | Path, params, config: TrainConfig, meta: dict,
+               manoeuvre_params=None) -> Path:
     spec = config.spec
     full_meta = {
         "format": checkpoint.AGENT_FORMAT,
@@ -92,7 +120,8 @@ def save_agent(path: str | Path, params, config: TrainConfig, meta: dict) -> Pat
         "action_names": list(spec.action_names),
         **meta,
     }
-    return checkpoint.save_npz(path, params, full_meta)
+    extra = {} if manoeuvre_params is None else {MANOEUVRE_TREE: manoeuvre_params}
+    return checkpoint.save_npz(path, params, full_meta, extra_trees=extra)
 
 
 def load_agent(path: str | Path | None = None) -> TrainedAgent:
@@ -118,8 +147,28 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
         ),
         jax.random.PRNGKey(0),
     )
+    m_arrays = checkpoint.split_prefix(arrays, MANOEUVRE_TREE)
     params = checkpoint.restore_tree(arrays, template, path)
-    bad = [k for k, v in arrays.items() if v.dtype.kind == "f" and not np.isfinite(v).all()]
+    m_params = None
+    mcfg = config.agent.manoeuvres
+    if mcfg.enabled:
+        if not m_arrays:
+            raise checkpoint.CheckpointError(
+                f"{path}: its configuration names manoeuvre heads but the file holds none"
+            )
+        m_template = jax.eval_shape(
+            lambda k: manoeuvres.init_params(
+                k, mcfg, int(first.shape[1]), len(action_names), len(reward_names)
+            ),
+            jax.random.PRNGKey(0),
+        )
+        m_params = checkpoint.restore_tree(m_arrays, m_template, path)
+    elif m_arrays:
+        raise checkpoint.CheckpointError(
+            f"{path}: manoeuvre heads that its configuration does not name"
+        )
+    every = arrays | {MANOEUVRE_TREE + k: v for k, v in m_arrays.items()}
+    bad = [k for k, v in every.items() if v.dtype.kind == "f" and not np.isfinite(v).all()]
     if bad:
         raise checkpoint.CheckpointError(
             f"{path}: corrupted agent file: non-finite weights in {', '.join(sorted(bad)[:3])}"
@@ -131,6 +180,7 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
         action_names=action_names,
         meta=meta,
         path=path,
+        manoeuvre_params=m_params,
     )
 
 

@@ -31,9 +31,13 @@ def _flatten(tree) -> dict[str, np.ndarray]:
     return {jax.tree_util.keystr(path): np.asarray(leaf) for path, leaf in leaves}
 
 
-def save_npz(path: str | Path, tree, meta: dict) -> Path:
+def save_npz(path: str | Path, tree, meta: dict, extra_trees: dict | None = None) -> Path:
+    """Write `tree` (keys: its paths) and `extra_trees` (name -> tree, keys: the name then
+    the path, e.g. "manoeuvre[0][0]") with `meta`, atomically."""
     path = Path(path)
     arrays = _flatten(tree)
+    for name, extra in (extra_trees or {}).items():
+        arrays |= {name + k: v for k, v in _flatten(extra).items()}
     arrays[_META] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
         np.savez(f, **arrays)
@@ -120,6 +124,12 @@ def read_npz_meta(path: str | Path, expected_format: str) -> dict:
         _open_npz(path, expected_format)
         raise
     return _meta_of(path, entry, expected_format)
+
+
+def split_prefix(arrays: dict[str, np.ndarray], name: str) -> dict[str, np.ndarray]:
+    """Remove and return the entries of extra tree `name` (see save_npz), keyed as a tree."""
+    keys = [k for k in arrays if k.startswith(name + "[")]
+    return {k[len(name):]: arrays.pop(k) for k in keys}
 
 
 def restore_tree(arrays: dict[str, np.ndarray], template, path: str | Path = "") -> Any:

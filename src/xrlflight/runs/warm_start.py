@@ -48,7 +48,7 @@ def with_digest(cfg: TrainConfig) -> TrainConfig:
     return cfg.replace(init_agent_sha256=digest)
 
 
-def _shapes(tree) -> list[tuple[str, tuple[int, ...]]]:
+def tree_shapes(tree) -> list[tuple[str, tuple[int, ...]]]:
     leaves = jax.tree_util.tree_leaves_with_path(tree)
     return [(jax.tree_util.keystr(p), tuple(np.shape(v))) for p, v in leaves]
 
@@ -68,7 +68,7 @@ def initial_agent(cfg: TrainConfig, template_params) -> TrainedAgent:
         problems.append(f"observation size {own.obs_dim} against {spec.obs_dim}")
     if agent.decomposed != cfg.agent.decomposed:
         problems.append("a decomposed agent against an undecomposed run, or the reverse")
-    if not problems and _shapes(agent.params) != _shapes(template_params):
+    if not problems and tree_shapes(agent.params) != tree_shapes(template_params):
         problems.append("network shapes differ (agent.hidden, agent.bounded_heads, method)")
     if problems:
         raise ValueError(f"init_agent {cfg.init_agent!r} does not fit this run: "

@@ -9,13 +9,17 @@ For each run folder of a study (or sweep) with an exported agent:
   continuations (`xrlflight verify`'s expected mode).
 
 Each run's result is written to `truth.json` in its folder (atomically; reused when the
-agent file and the settings are unchanged), and the table of group means and standard
-deviations over seeds to `truth.json` and `truth.md` in the study folder.
+contents of the agent file and of the suite, and the settings, are unchanged: keyed by their
+sha256, never by a name or a time), and the table of group means and standard deviations
+over seeds to `truth.json` and `truth.md` in the study folder.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -52,8 +56,42 @@ COLUMNS = (
 )
 
 
-def run_truth(run_dir: Path, settings: TruthSettings) -> dict:
-    """The figures of one run (computed, or read back from its truth.json)."""
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _valid_cache(old, stamp: dict) -> bool:
+    """A cached run result of these inputs whose figures are numbers or None (a damaged or
+    hand-edited file is computed anew, never read as figures)."""
+    if not isinstance(old, dict) or old.get("schema") != SCHEMA or old.get("stamp") != stamp:
+        return False
+    figures, per_type = old.get("figures"), old.get("per_type")
+    if not isinstance(figures, dict) or not isinstance(per_type, dict) or not per_type:
+        return False
+    if any(not _number_or_none(figures.get(k)) for k, _, _ in COLUMNS):
+        return False
+    for m in per_type.values():
+        cal = m.get("calibration") if isinstance(m, dict) else None
+        if not isinstance(cal, dict) or not all(_number_or_none(v) for v in (
+                m.get("named_rdx_sign_agreement"), m.get("impossible_sign_share"),
+                cal.get("slope"), cal.get("r2"))):
+            return False
+    return True
+
+
+def _number_or_none(x) -> bool:
+    return x is None or (isinstance(x, int | float) and not isinstance(x, bool)
+                         and math.isfinite(x))
+
+
+def run_truth(run_dir: Path, settings: TruthSettings, suite=None) -> dict:
+    """The figures of one run (computed, or read back from its truth.json). The cache is
+    keyed by content: the sha256 of the agent file and of the suite (its text and every
+    profile it flies), and the settings."""
     from xrlflight.common.files import write_text_atomic
     from xrlflight.flights.evaluate import flight_metrics
     from xrlflight.flights.flight import fly
@@ -62,18 +100,19 @@ def run_truth(run_dir: Path, settings: TruthSettings) -> dict:
     from xrlflight.runs import run_folder
     from xrlflight.runs.agent_file import load_agent
 
+    suite = suite or load_suite(settings.suite)
     agent_file = run_dir / run_folder.AGENT_FILE
-    stamp = {"agent_mtime_ns": agent_file.stat().st_mtime_ns, "settings": asdict(settings)}
+    stamp = {"agent_sha256": file_sha256(agent_file), "suite_sha256": suite.digest,
+             "settings": asdict(settings)}
     cached = run_dir / RUN_FILE
     if cached.is_file():
         try:
             old = json.loads(cached.read_text())
-            if old.get("stamp") == stamp:
+            if _valid_cache(old, stamp):
                 return old
-        except (json.JSONDecodeError, OSError):
+        except (json.JSONDecodeError, OSError, UnicodeDecodeError):
             pass  # unreadable: computed anew
     agent = load_agent(agent_file)
-    suite = load_suite(settings.suite)
     rows = [flight_metrics(fly(agent, p)) for p in suite.profiles]
     flights = suite_summary(rows)
     truth = verify_suite(agent, suite.profiles[: settings.verify_profiles], mode="expected",
@@ -96,21 +135,19 @@ def run_truth(run_dir: Path, settings: TruthSettings) -> dict:
 def study_truth(study_dir: Path, settings: TruthSettings, log=print) -> dict:
     """Every finished run of the study folder; the table per group, written beside it."""
     from xrlflight.common.files import write_text_atomic
-    from xrlflight.runs import run_folder
+    from xrlflight.flights.suites import load_suite
 
+    finished = finished_runs(study_dir, log)
+    suite = load_suite(settings.suite)
+    # Every file it writes, checked before the work: a read-only folder is refused now.
+    for path in [study_dir, *{run_dir for _, run_dir in finished}]:
+        if not os.access(path, os.W_OK):
+            raise PermissionError(f"{path}: cannot write {RUN_FILE} there (no permission); "
+                                  "give write access to the study folder and its runs")
     groups: dict[str, dict[str, dict]] = {}
-    runs_root = study_dir / "runs"
-    if not runs_root.is_dir():
-        raise FileNotFoundError(f"{study_dir}: not a study folder (no runs/)")
-    for group_dir in sorted(p for p in runs_root.iterdir() if p.is_dir()):
-        for run_dir in sorted(p for p in group_dir.iterdir() if p.is_dir()):
-            finished = all((run_dir / f).is_file()
-                           for f in (run_folder.AGENT_FILE, run_folder.RUN_FILE))
-            if not finished:
-                log(f"{group_dir.name}/{run_dir.name}: not finished, left out")
-                continue
-            log(f"{group_dir.name}/{run_dir.name} ...")
-            groups.setdefault(group_dir.name, {})[run_dir.name] = run_truth(run_dir, settings)
+    for group, run_dir in finished:
+        log(f"{group}/{run_dir.name} ...")
+        groups.setdefault(group, {})[run_dir.name] = run_truth(run_dir, settings, suite)
     table = {}
     for name, runs in groups.items():
         row = {"runs": len(runs)}
@@ -125,6 +162,27 @@ def study_truth(study_dir: Path, settings: TruthSettings, log=print) -> dict:
     out = {"schema": SCHEMA, "settings": asdict(settings), "groups": table}
     write_text_atomic(study_dir / TABLE_FILE, json.dumps(out, indent=2))
     write_text_atomic(study_dir / TABLE_MD, format_table(out))
+    return out
+
+
+def finished_runs(study_dir: Path, log=print) -> list[tuple[str, Path]]:
+    """(group, run folder) of every finished run of a study folder; an error where there is
+    none (an empty table is no answer)."""
+    from xrlflight.runs import run_folder
+
+    runs_root = study_dir / "runs"
+    if not runs_root.is_dir():
+        raise FileNotFoundError(f"{study_dir}: not a study folder (no runs/)")
+    out = []
+    for group_dir in sorted(p for p in runs_root.iterdir() if p.is_dir()):
+        for run_dir in sorted(p for p in group_dir.iterdir() if p.is_dir()):
+            if all((run_dir / f).is_file() for f in (run_folder.AGENT_FILE, run_folder.RUN_FILE)):
+                out.append((group_dir.name, run_dir))
+            else:
+                log(f"{group_dir.name}/{run_dir.name}: not finished, left out")
+    if not out:
+        raise FileNotFoundError(f"{study_dir}: no finished run (none has {run_folder.AGENT_FILE} "
+                                f"and {run_folder.RUN_FILE}); finish the study first")
     return out
 
 

@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from xrlflight.agents import manoeuvres
 from xrlflight.agents import trainer as trainer_mod
 from xrlflight.common import config_io
 from xrlflight.common.files import folder_lock
@@ -122,6 +123,10 @@ def _rows(m: dict, j: int, first_episode: int, steps_before: int, totals: list, 
                 float(ret.sum()),
                 float(np.mean(totals[-window:])),
                 *np.asarray(m["loss"][j, i], float).tolist(),
+                *(np.asarray(m["manoeuvre_loss"][j, i], float).tolist()
+                  if "manoeuvre_loss" in m else []),
+                *(np.asarray(m["manoeuvre_valid"][j, i], float).tolist()
+                  if "manoeuvre_valid" in m else []),
                 float(m["epsilon"][j, i]),
                 int(m["updates"][j, i]),
                 round(wall_s, 3),
@@ -223,16 +228,32 @@ def train_group(
 
 def _warm_started(carry, cfg: TrainConfig, tr, k: int):
     """The fresh carry of every seed with the init agent's weights (online and target), and a
-    fresh optimizer state for them (runs/warm_start.py)."""
+    fresh optimizer state for them (runs/warm_start.py). Manoeuvre heads the init agent has
+    are taken too; a run that adds them to an agent without starts them from the seed."""
     template = carry.params if k == 1 else trainer_mod.select(carry.params, 0)
     agent = warm_start.initial_agent(cfg, template)
     params = jax.tree_util.tree_map(lambda a, t: jnp.asarray(a, t.dtype), agent.params, template)
     opt_state = tr.optimizer.init(params)
     if k > 1:
         params, opt_state = (trainer_mod.stack([x] * k) for x in (params, opt_state))
+    extra = {}
+    if agent.manoeuvre_params is not None and carry.manoeuvre_params is not None:
+        m_template = (carry.manoeuvre_params if k == 1
+                      else trainer_mod.select(carry.manoeuvre_params, 0))
+        if warm_start.tree_shapes(agent.manoeuvre_params) != warm_start.tree_shapes(m_template):
+            raise ValueError(
+                f"init_agent {cfg.init_agent!r} does not fit this run: its manoeuvre heads "
+                "differ (agent.manoeuvres.horizons_s, hidden, ensemble)"
+            )
+        m_params = jax.tree_util.tree_map(lambda a, t: jnp.asarray(a, t.dtype),
+                                          agent.manoeuvre_params, m_template)
+        m_opt = manoeuvres.make_optimizer(cfg.agent.manoeuvres).init(m_params)
+        if k > 1:
+            m_params, m_opt = (trainer_mod.stack([x] * k) for x in (m_params, m_opt))
+        extra = {"manoeuvre_params": m_params, "manoeuvre_opt_state": m_opt}
     return dataclasses.replace(
         carry, params=params, target_params=jax.tree_util.tree_map(jnp.copy, params),
-        opt_state=opt_state,
+        opt_state=opt_state, **extra,
     )
 
 

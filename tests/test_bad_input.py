@@ -116,6 +116,52 @@ SETUPS = {
     "random_ckpt": lambda tmp, agent: _resume_folder_with(
         tmp, np.random.default_rng(1).bytes(500)
     ),
+    "json": lambda tmp, agent: (tmp / "r.json").write_text("{}\n"),
+    "hidden": lambda tmp, agent: (tmp / "hidden.toml").write_text(
+        "episodes = 2\n[agent]\nhidden = [100000, 100000]\n"
+    ),
+    "buffer": lambda tmp, agent: (tmp / "buffer.toml").write_text(
+        "episodes = 2\n[agent]\nbuffer_size = 100000000000\n"
+    ),
+    "dt_tiny": lambda tmp, agent: (tmp / "dt.toml").write_text(
+        "episodes = 2\n[env_config]\ndt_s = 1e-9\n"
+    ),
+    "dt_nan": lambda tmp, agent: (tmp / "dt.toml").write_text(
+        "episodes = 2\n[env_config]\ndt_s = nan\n"
+    ),
+    "deltas_nan": lambda tmp, agent: (tmp / "dt.toml").write_text(
+        "episodes = 2\n[env_config]\naction_deltas_deg = [nan, 0.0, 0.1]\n"
+    ),
+    "suite_family": lambda tmp, agent: (tmp / "s.toml").write_text(
+        'name = "s"\nprofiles = ["family"]\n'
+    ),
+    "suite_training": lambda tmp, agent: (tmp / "s.toml").write_text(
+        'name = "s"\nprofiles = ["scenario-1", "training"]\n'
+    ),
+    "suite_nan": lambda tmp, agent: (tmp / "s.toml").write_text(
+        'name = "s"\n[random]\nfirst_seed = 100000\nlast_seed = 100001\nduration_s = nan\n'
+    ),
+    "suite_long": lambda tmp, agent: (tmp / "s.toml").write_text(
+        'name = "s"\n[random]\nfirst_seed = 100000\nlast_seed = 100001\n'
+        "duration_s = 1e300\n"
+    ),
+    "suite_negative_segment": lambda tmp, agent: (tmp / "s.toml").write_text(
+        'name = "s"\n[random]\nfirst_seed = 100000\nlast_seed = 100001\n'
+        "min_segment_s = -5\n"
+    ),
+    "suite_training_seeds": lambda tmp, agent: (tmp / "s.toml").write_text(
+        'name = "s"\n[random]\nfirst_seed = 0\nlast_seed = 3\n'
+    ),
+    "suite_many": lambda tmp, agent: (tmp / "s.toml").write_text(
+        'name = "s"\n[random]\nfirst_seed = 100000\nlast_seed = 199999\n'
+    ),
+    "profile_15": lambda tmp, agent: (tmp / "p.csv").write_text(
+        "t_s,theta_ref_deg\n0,0\n5,15.0000001\n30,2\n"
+    ),
+    "dangling": lambda tmp, agent: (tmp / "link").symlink_to(tmp / "nowhere"),
+    "unfinished_study": lambda tmp, agent: (tmp / "st" / "runs" / "g" / "seed_0").mkdir(
+        parents=True
+    ),
 }
 
 
@@ -296,6 +342,168 @@ CASES = {
     "config-not-json": Case(
         ("train", "--config", "{tmp}/cfg.json", "--out", "{tmp}/r"),
         ("not valid JSON",), ("badjson",), once=("cfg.json",), absent=("r",),
+    ),
+    # issue 24: nothing overwritten without --overwrite, refused before any work
+    "jsbsim-export-exists": Case(
+        ("jsbsim", "--agent", "{agent}", "--export", "{tmp}/empty.npz"),
+        ("--export", "empty.npz exists", "--overwrite"), ("empty",),
+    ),
+    "jsbsim-export-any-suffix": Case(
+        ("jsbsim", "--agent", "{agent}", "--export", "{tmp}/agent.toml"),
+        ("--export", "ends in .npz", "'.toml'"),
+    ),
+    "jsbsim-export-a-folder": Case(
+        ("jsbsim", "--agent", "{agent}", "--export", "{tmp}", "--overwrite"),
+        ("--export", "is a folder"),
+    ),
+    "jsbsim-export-over-a-run-agent": Case(
+        ("jsbsim", "--agent", "{agent}", "--export", "{agent}", "--overwrite"),
+        ("is a file of the run",),
+    ),
+    "jsbsim-unknown-aircraft": Case(
+        ("jsbsim", "--agent", "{agent}", "--aircraft", "nosuch"),
+        ("--aircraft nosuch", "unknown JSBSim aircraft"),
+    ),
+    "report-out-exists": Case(
+        ("report", "--agent", "{agent}", "--out", "{tmp}/afile", "--no-verify"),
+        ("afile exists", "--overwrite"), ("file",),
+    ),
+    "robustness-out-exists": Case(
+        ("robustness", "--agent", "{agent}", "--out", "{tmp}/r.json", "--no-progress"),
+        ("r.json exists", "--overwrite"), ("json",),
+    ),
+    "tune-pid-out-a-folder": Case(
+        ("tune-pid", "--out", "{tmp}", "--overwrite", "--no-progress"), ("is a folder",),
+    ),
+    # bounds on size-like options, and on sizes in files
+    "verify-continuations-huge": Case(
+        ("verify", "--agent", "{agent}", "--continuations", "99999999999"),
+        ("--continuations", "at most 1024", "got 99999999999"), never=("MemoryError",),
+    ),
+    "explain-continuations-huge": Case(
+        ("explain", "--agent", "{agent}", "--continuations", "1000000"),
+        ("--continuations", "at most 1024"),
+    ),
+    "report-continuations-huge": Case(
+        ("report", "--agent", "{agent}", "--out", "{tmp}/r.html", "--continuations",
+         "99999999999"), ("--continuations", "at most 1024"),
+    ),
+    "truth-continuations-huge": Case(
+        ("truth", "{tmp}", "--continuations", "99999999999"), ("at most 1024",),
+    ),
+    "study-seeds-huge": Case(
+        ("study", *TINY, "--seeds", "2147483647", "--out", "{tmp}/st"),
+        ("--seeds 2147483647", "at most 1000 seeds"), ("tiny.toml",), absent=("st",),
+    ),
+    "train-network-huge": Case(
+        ("train", "--config", "{tmp}/hidden.toml", "--out", "{tmp}/r"),
+        ("agent.hidden [100000, 100000]", "parameters"), ("hidden",), absent=("r",),
+    ),
+    "train-buffer-huge": Case(
+        ("train", "--config", "{tmp}/buffer.toml", "--out", "{tmp}/r"),
+        ("agent.buffer_size 100000000000", "GiB"), ("buffer",), absent=("r",),
+    ),
+    "train-dt-tiny": Case(
+        ("train", "--config", "{tmp}/dt.toml", "--out", "{tmp}/r"),
+        ("dt.toml", "1e-09", "at most 100,000"), ("dt_tiny",), absent=("r",),
+    ),
+    "suite-of-training-profiles": Case(
+        ("evaluate", "--agent", "{agent}", "--suite", "{tmp}/s.toml"),
+        ("profiles[0]", "'family' names training profiles"), ("suite_family",),
+    ),
+    "suite-with-the-training-tasks": Case(
+        ("verify", "--agent", "{agent}", "--suite", "{tmp}/s.toml"),
+        ("profiles[1]", "'training' names training profiles"), ("suite_training",),
+    ),
+    "suite-of-training-seeds": Case(
+        ("evaluate", "--agent", "{agent}", "--suite", "{tmp}/s.toml"),
+        ("(0..3)", "must be evaluation seeds"), ("suite_training_seeds",),
+    ),
+    "suite-too-many-profiles": Case(
+        ("evaluate", "--agent", "{agent}", "--suite", "{tmp}/s.toml"),
+        ("100000 profiles", "at most 1000"), ("suite_many",),
+    ),
+    # tracebacks and silent acceptance of numbers that are not finite or not in range
+    "suite-duration-nan": Case(
+        ("evaluate", "--agent", "{agent}", "--suite", "{tmp}/s.toml"),
+        ("key 'random.duration_s' must be a finite number > 0", "got nan"), ("suite_nan",),
+    ),
+    "suite-duration-1e300": Case(
+        ("evaluate", "--agent", "{agent}", "--suite", "{tmp}/s.toml"),
+        ("random.duration_s", "<= 3600", "got 1e+300"), ("suite_long",),
+    ),
+    "suite-negative-segment": Case(
+        ("evaluate", "--agent", "{agent}", "--suite", "{tmp}/s.toml"),
+        ("random.min_segment_s", "got -5"), ("suite_negative_segment",),
+    ),
+    "train-dt-nan": Case(
+        ("train", "--config", "{tmp}/dt.toml", "--out", "{tmp}/r"),
+        ("dt_s must be a finite number > 0, got nan",), ("dt_nan",),
+        never=("cannot convert",), absent=("r",),
+    ),
+    "train-action-delta-nan": Case(
+        ("train", "--config", "{tmp}/dt.toml", "--out", "{tmp}/r"),
+        ("action_deltas_deg[0] must be a finite number, got nan",), ("deltas_nan",),
+        absent=("r",),
+    ),
+    "profile-value-shown-as-given": Case(
+        ("evaluate", "--agent", "{agent}", "--reference", "{tmp}/p.csv"),
+        ("theta_ref_deg = 15.0000001 is outside",), ("profile_15",), never=("= 15 is",),
+    ),
+    # silent wrong results refused up front
+    "verify-suite-and-reference": Case(
+        ("verify", "--agent", "{agent}", "--suite", "pitch-family", "--reference", "scenario-1"),
+        ("not allowed with",),
+    ),
+    "robustness-only-empty": Case(
+        ("robustness", "--agent", "{agent}", "--only", "", "--no-progress"),
+        ("--only wants case names",),
+    ),
+    "robustness-only-empty-item": Case(
+        ("robustness", "--agent", "{agent}", "--only", "nominal,,x", "--no-progress"),
+        ("--only wants case names", "'nominal,,x'"),
+    ),
+    "study-seeds-empty-item": Case(
+        ("study", *TINY, "--seeds", "1,,2", "--out", "{tmp}/st"),
+        ("--seeds '1,,2' has an empty item",), ("tiny.toml",), absent=("st",),
+    ),
+    "study-seeds-not-a-number": Case(
+        ("study", *TINY, "--seeds", "3,a", "--out", "{tmp}/st"),
+        ("--seeds", "'a' in '3,a' is not one"), ("tiny.toml",), never=("int()",),
+        absent=("st",),
+    ),
+    "study-methods-empty": Case(
+        ("study", *TINY, "--methods", "", "--seeds", "1", "--out", "{tmp}/st"),
+        ("--methods wants method names",), ("tiny.toml",), absent=("st",),
+    ),
+    "study-methods-unknown": Case(
+        ("study", *TINY, "--methods", "foo", "--seeds", "1", "--out", "{tmp}/st"),
+        ("--methods foo", "agent.method must be one of"), ("tiny.toml",), absent=("st",),
+    ),
+    "sweep-param-seed": Case(
+        ("sweep", *TINY, "--param", "seed=1,2", "--seeds", "1", "--out", "{tmp}/sw"),
+        ("--param seed", "--seeds"), ("tiny.toml",), absent=("sw",),
+    ),
+    "truth-no-finished-run": Case(
+        ("truth", "{tmp}/st"), ("no finished run",), ("unfinished_study",),
+    ),
+    # messages that name the option, and the right exit code
+    "verify-seed-negative": Case(
+        ("verify", "--agent", "{agent}", "--seed", "-1"),
+        ("argument --seed: must be at least 0, got -1",),
+    ),
+    "model-unknown-aircraft": Case(
+        ("model", "--aircraft", "nosuch", "--no-figures"),
+        ("--aircraft nosuch", "unknown JSBSim aircraft"),
+    ),
+    "evaluate-gains-missing": Case(
+        ("evaluate", "--agent", "{agent}", "--controller", "pid", "--gains", "{tmp}/no.toml"),
+        ("--gains", "gains file not found"), never=("configuration file",),
+    ),
+    "train-out-dangling-link": Case(
+        ("train", *TINY, "--out", "{tmp}/link"),
+        ("link is a link to", "which does not exist"), ("dangling", "tiny.toml"),
+        never=("File exists",),
     ),
     "out-holds-unrelated-files": Case(
         ("train", *TINY, "--out", "{tmp}/junk"),

@@ -77,7 +77,10 @@ def load_pid_gains(args: argparse.Namespace):
 
     if args.gains is None:
         return shipped_gains(), "shipped gains"
-    return load_gains(args.gains), f"gains {args.gains}"
+    try:
+        return load_gains(args.gains), f"gains {args.gains}"
+    except ValueError as err:
+        raise ValueError(f"--gains {args.gains}: {err}") from None
 
 
 def run(args: argparse.Namespace) -> int:

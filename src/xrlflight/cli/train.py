@@ -6,6 +6,7 @@ Thin argument parsing: the run is :func:`xrlflight.runs.training.train_run`.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from xrlflight.cli.common import add_no_progress_option
 
@@ -56,7 +57,9 @@ def load_train_config(args: argparse.Namespace):
     if getattr(args, "init_from", None):
         if args.resume:
             raise ValueError("--init-from starts a new run; a resumed run keeps its own start")
-        changes["init_agent"] = args.init_from
+        # A path is stored absolute: a resume from another folder reads the same file.
+        given = Path(args.init_from)
+        changes["init_agent"] = str(given.resolve()) if given.exists() else args.init_from
         changes["init_agent_sha256"] = ""
     if changes:
         if cfg is None:

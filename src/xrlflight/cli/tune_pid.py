@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from xrlflight.cli.common import add_no_progress_option
+from xrlflight.cli.common import add_no_progress_option, bounded_int
 
 DEFAULT_PRESET = "autopilot"
 DEFAULT_PROFILES = 64
@@ -29,13 +29,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    "whose environment and reference profiles the PID is tuned on")
     p.add_argument("--preset", metavar="NAME", help="a named training configuration instead "
                    f"(default: {DEFAULT_PRESET}, the random reference family)")
-    p.add_argument("--profiles", type=int, default=DEFAULT_PROFILES, metavar="N",
+    p.add_argument("--profiles", type=bounded_int(1), default=DEFAULT_PROFILES, metavar="N",
                    help="tune on the first N profiles of the configuration's reference "
                    f"(default: {DEFAULT_PROFILES})")
     p.add_argument("--out", metavar="FILE", default="pid.toml",
                    help="the gains file to write (.toml; default: pid.toml)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
-    p.add_argument("--top", type=int, default=DEFAULT_TOP, metavar="K",
+    p.add_argument("--top", type=bounded_int(0), default=DEFAULT_TOP, metavar="K",
                    help=f"print the grid's best K rows (default: {DEFAULT_TOP})")
     add_no_progress_option(p, "lines")
     p.set_defaults(func=run)
@@ -45,18 +45,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from xrlflight import __version__
     from xrlflight.common import config_io
+    from xrlflight.common.files import check_new_file
     from xrlflight.envs import registry
     from xrlflight.flights import pid_tuning
     from xrlflight.flights.pid import save_gains
     from xrlflight.runs import config as cfg_mod
 
-    out = Path(args.out)
-    if out.suffix.lower() != ".toml":
-        raise ValueError(f"--out {out}: a gains file is .toml")
-    if out.exists() and not args.overwrite:
-        raise ValueError(f"{out} exists; give --overwrite to replace it")
-    if args.top < 0:
-        raise ValueError(f"--top must be >= 0, got {args.top}")
+    # Every check of --out before the tuning (minutes): a folder, a suffix, an existing file.
+    out = check_new_file(args.out, option="--out", suffixes=(".toml",), overwrite=args.overwrite,
+                         what="gains file")
     if args.config and args.preset:
         raise ValueError("give either --config or --preset, not both")
     if args.config:

@@ -173,8 +173,11 @@ def _read_text(tp, text: str):
         if t.lower() in ("none", "()", "[]", ""):
             return []
         items = [a for a in args if a is not Ellipsis] or [str]
-        sep = r"[,:\s]+" if items[0] is str else r"[x,:\s]+"
-        parts = [p for p in re.split(sep, t.strip("[]()")) if p]
+        sep = r"\s*[,:]\s*|\s+" if items[0] is str else r"\s*[x,:]\s*|\s+"
+        parts = re.split(sep, t.strip("[]()").strip())
+        if not all(parts):  # "16x", "1,,2": an empty item is a slip, not one value fewer
+            raise ConfigError(f"expected values separated by {'x or ' * (items[0] is not str)}"
+                              f"commas, with none empty, got {t!r}")
         return [_read_text(items[min(i, len(items) - 1)], p) for i, p in enumerate(parts)]
     if tp is str:
         return t
@@ -185,7 +188,11 @@ def parse_value(tp, text: str, path: str = "value"):
     """A command-line value for a setting of type tp, checked like a configuration file's
     (errors name `path`): numbers, true/false, none, and tuples of integers written
     128x128x128 (or 128,128 inside a TOML-like [..]; an empty tuple: none)."""
-    return _convert(tp, _read_text(tp, text), path)
+    try:
+        value = _read_text(tp, text)
+    except ConfigError as err:
+        raise ConfigError(f"{path}: {err}") from None
+    return _convert(tp, value, path)
 
 
 def set_dotted(obj, name: str, text: str):

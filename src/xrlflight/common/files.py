@@ -121,6 +121,9 @@ def folder_lock(folder: str | Path) -> Iterator[Path]:
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise NotADirectoryError(f"{folder} is a file, not a folder: give a folder to write into")
+    if folder.is_symlink() and not folder.exists():
+        raise NotADirectoryError(f"{folder} is a link to {os.readlink(folder)}, which does not "
+                                 "exist: create that folder, or give another one")
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     lock_path = folder / LOCK_FILE

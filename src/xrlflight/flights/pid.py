@@ -97,6 +97,9 @@ def check_gains(gains: PIDGains, source: str = "PID gains") -> PIDGains:
 
 def load_gains(path: str | Path) -> PIDGains:
     """A gains file (.toml): every PIDGains field, no other key; errors name the file and key."""
+    if not Path(path).is_file() and not Path(path).is_dir():
+        raise config_io.ConfigError(f"gains file not found: {path} (give a gains file .toml, "
+                                    "written by xrlflight tune-pid)")
     data = config_io.read_file(path)
     missing = [f for f in PIDGains.__dataclass_fields__ if f not in data]
     if missing:

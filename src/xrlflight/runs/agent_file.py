@@ -133,7 +133,11 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
         config = config_io.from_dict(TrainConfig, meta["config"])
         reward_names = tuple(meta["reward_names"])
         action_names = tuple(meta["action_names"])
-    except (KeyError, TypeError, config_io.ConfigError) as err:
+    except KeyError as err:
+        raise checkpoint.CheckpointError(
+            f"{path}: not a complete agent file: its metadata has no key {err}"
+        ) from None
+    except (TypeError, config_io.ConfigError) as err:
         raise checkpoint.CheckpointError(
             f"{path}: bad configuration in agent file: {err}"
         ) from None

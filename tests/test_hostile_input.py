@@ -128,7 +128,7 @@ def test_paths_inside_a_suite_or_case_file_are_relative_to_that_file(tmp_path, m
 def test_a_closed_pipe_ends_quietly(monkeypatch, capsys):
     r, w = os.pipe()
     os.close(r)
-    stdout = open(w, "w", buffering=1)  # noqa: SIM115 - closed below
+    stdout = open(w, "w", buffering=1)  # closed below
     monkeypatch.setattr(sys, "stdout", stdout)
     try:
         rc = main(["model", "--no-figures", "--aircraft", "none"])

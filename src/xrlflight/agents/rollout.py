@@ -190,8 +190,10 @@ def discounted_returns(
     *,
     sum_rewards: bool = False,
     bootstrap: bool = True,
+    hold_steps: int = 1,
 ):
-    """Discounted returns [N, C] of taking first_actions[i] in states[i], then greedy.
+    """Discounted returns [N, C] of taking first_actions[i] in states[i] (held for
+    `hold_steps` steps: a manoeuvre, agents/manoeuvres.py), then greedy.
 
     At a time-limit truncation the agent's own greedy Q of the last state is added,
     discounted, exactly as the training target bootstraps (a true termination adds nothing):
@@ -219,6 +221,8 @@ def discounted_returns(
         total = total + (alive * discount)[:, None] * (reward + boot)
         ended = (term | trunc).astype(total.dtype)
         states = _mask(alive > 0, new, states)
+        if hold_steps > 1:  # the manoeuvre's action until it has been held hold_steps steps
+            greedy = jnp.where(k + 1 < hold_steps, first_actions, greedy)
         return k + 1, states, greedy, alive * (1.0 - ended), discount * gamma, total
 
     def running(carry):

@@ -216,3 +216,25 @@ def load_agent_with_hint(path):
                 "and give its agent.npz with --agent PATH)"
             ) from None
         raise
+
+
+def add_horizon_option(p: argparse.ArgumentParser) -> None:
+    """--horizon SECONDS|step: the manoeuvre an explanation compares (read by horizon_of)."""
+    p.add_argument(
+        "--horizon", metavar="SECONDS|step", default=None,
+        help="compare the agent's plan with holding each other action for this long, then "
+        "the plan (one of the agent's learned horizons; default: the agent's own, see "
+        "docs/manoeuvres.md); 'step' is the thesis's one-step comparison",
+    )
+
+
+def horizon_of(args: argparse.Namespace, agent) -> float | None:
+    """The horizon --horizon names for `agent` (None: the one-step comparison), checked
+    against the horizons it learned; the agent's default where none is given."""
+    from xrlflight.flights.manoeuvre_values import check_horizon, default_horizon, parse_horizon
+
+    if getattr(args, "horizon", None) is None:
+        return default_horizon(agent)
+    horizon = parse_horizon(args.horizon)
+    check_horizon(agent, horizon)
+    return horizon

@@ -11,6 +11,7 @@ import contextlib
 import sys
 
 from xrlflight.cli import (
+    calibrate,
     cliffworld,
     demo,
     evaluate,
@@ -54,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     for command in (model, train, tune_pid, evaluate, explain, verify, study, cliffworld, report,
-                    robustness, demo, jsbsim, truth):
+                    robustness, demo, jsbsim, truth, calibrate):
         command.add_parser(sub)
     return parser
 

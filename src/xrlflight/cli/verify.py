@@ -13,15 +13,18 @@ import sys
 
 from xrlflight.cli.common import (
     add_agent_option,
+    add_horizon_option,
     add_json_option,
     add_reference_option,
     add_thesis_switches,
     agent_label,
     agent_name,
     continuations_int,
+    horizon_of,
     reference_of,
     seed_int,
 )
+from xrlflight.flights.manoeuvre_values import horizon_name
 from xrlflight.flights.verify import DEFAULT_CONTINUATIONS, MODES
 
 DEFAULT_REFERENCE = "scenario-2"
@@ -52,6 +55,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=seed_int, default=0,
                    help="draws the continuations, 0 <= seed < 2**31 (default 0)")
+    add_horizon_option(p)
     add_json_option(p, "the summary")
     p.add_argument("--out", metavar="DIR", help="write the figures (PNG) into DIR")
     add_thesis_switches(p)
@@ -77,8 +81,9 @@ def run(args: argparse.Namespace) -> int:
     from xrlflight.runs.agent_file import load_agent
 
     agent = load_agent(args.agent)
+    horizon = horizon_of(args, agent)
     if args.suite is not None:
-        return run_suite(args, agent)
+        return run_suite(args, agent, horizon)
     import time
 
     from xrlflight.common.files import folder_lock
@@ -99,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         for mode in _modes(args, agent):
             t0 = time.perf_counter()
             v = verify_flight(agent, flight, mode=mode, continuations=args.continuations,
-                              seed=args.seed)
+                              seed=args.seed, horizon_s=horizon)
             elapsed = time.perf_counter() - t0
             summary = summarise(
                 v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule,
@@ -123,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
         print(
             format_summary(
                 s,
-                f"verification of {agent_label(agent)} on {flight.reference}, {s['mode']} mode "
+                f"verification of {agent_label(agent)} on {flight.reference}, {s['mode']} mode, "
+                f"manoeuvres of {horizon_name(horizon, agent.spec.dt_s)} "
                 f"({s['wall_time_s']:.2f} s of rollouts)",
             )
         )
@@ -133,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_suite(args: argparse.Namespace, agent) -> int:
+def run_suite(args: argparse.Namespace, agent, horizon) -> int:
     from xrlflight.flights.suites import load_suite
     from xrlflight.flights.verify_suite import format_suite, verify_suite
 
@@ -143,6 +149,7 @@ def run_suite(args: argparse.Namespace, agent) -> int:
         results[mode] = verify_suite(
             agent, suite.profiles, mode=mode, continuations=args.continuations, seed=args.seed,
             alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule,
+            horizon_s=horizon,
         )
         results[mode]["suite"] = suite.name
         results[mode]["agent"] = agent_name(agent)
@@ -154,6 +161,7 @@ def run_suite(args: argparse.Namespace, agent) -> int:
         return 0
     for mode, r in results.items():
         print(format_suite(r, f"verification of {agent_label(agent)} on suite {suite.name} "
-                              f"({len(suite.profiles)} profiles), {mode} mode"))
+                              f"({len(suite.profiles)} profiles), {mode} mode, manoeuvres of "
+                              f"{horizon_name(horizon, agent.spec.dt_s)}"))
         print()
     return 0

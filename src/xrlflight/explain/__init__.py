@@ -7,6 +7,7 @@ definition, the two thesis modifications and the edge cases.
 
 from .alarm import ALARM_REL_TOL, comparison_scale, equal_reward_alarm
 from .comparison import Comparison, explain_comparison
+from .confidence import StatedMasks, resolved, stated_masks
 from .drx import DRXResult, drx, drx_detail, greedy_actions
 from .msx import BOUNDARY_TOL, MSXDetail, MSXMasks, msx, msx_detail, msx_masks
 from .rdx import QBars, q_bars, rdx, rdx_all, totals
@@ -20,6 +21,7 @@ __all__ = [
     "MSXDetail",
     "MSXMasks",
     "QBars",
+    "StatedMasks",
     "comparison_scale",
     "comparison_sentence",
     "drx",
@@ -34,6 +36,8 @@ __all__ = [
     "q_bars",
     "rdx",
     "rdx_all",
+    "resolved",
     "sentence",
+    "stated_masks",
     "totals",
 ]

@@ -18,14 +18,19 @@ and `xrlflight verify`. The metrics judge what an explanation claims:
   forbidden sign (a penalty type predicted positive);
 - greedy_best_share and greedy_best_share_no_alarm: the share of decisions where the greedy
   action has the largest verified total, over all decisions and over the decisions none of
-  whose comparisons raises the equal-reward alarm.
+  whose comparisons raises the equal-reward alarm;
+- the stated metrics (explanations of manoeuvres, flights/manoeuvre_values.py): a comparison
+  is stated when it raises neither the alarm nor the agent's uncertainty, a decision when all
+  its comparisons are; stated_decision_share, contradicted_share_stated (among stated
+  comparisons), named_rdx_sign_agreement_stated (per type, among stated comparisons naming
+  it) and greedy_best_share_stated (among stated decisions).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from xrlflight.explain import comparison_scale, msx_masks
+from xrlflight.explain import comparison_scale, stated_masks
 
 SIGN_DECIMALS = 9  # signs of values within 1e-9 of zero count as zero (as in the verify summary)
 
@@ -44,10 +49,17 @@ def comparisons(q: np.ndarray, greedy: np.ndarray):
 def contradiction(
     rdx_predicted, rdx_realised, msx_plus_predicted, alarm_predicted: bool, names
 ) -> str | None:
-    """Why verified values contradict one comparison's explanation, or None (module doc)."""
+    """Why verified values contradict one comparison's explanation, or None (module doc).
+
+    The preference is wrong when the predicted total favours the chosen action and the
+    realised one does not, or (a manoeuvre the agent believes beats its own plan) the reverse.
+    """
     why = []
-    if float(np.sum(rdx_realised)) <= 0 and not alarm_predicted:
+    pred_total, real_total = float(np.sum(rdx_predicted)), float(np.sum(rdx_realised))
+    if not alarm_predicted and pred_total >= 0 and real_total <= 0:
         why.append("the realised values prefer the alternative")
+    elif not alarm_predicted and pred_total < 0 and real_total >= 0:
+        why.append("the agent prefers the alternative, the realised values its choice")
     bad = [names[int(c)] for c in msx_plus_predicted if rdx_realised[int(c)] <= 0]
     if bad:
         why.append(f"MSX+ names {', '.join(bad)}, which realised values do not support")
@@ -81,8 +93,15 @@ def truth_metrics(
     *,
     alarm: bool = True,
     boundary_rule: bool = True,
+    uncertain=None,
+    unresolved=None,
 ) -> dict:
-    """The metrics of the module doc for decisions [n] (any subset of a flight or a suite)."""
+    """The metrics of the module doc for decisions [n] (any subset of a flight or a suite).
+
+    uncertain [n, A] and unresolved [n, A, C] (flights/manoeuvre_values.py): comparisons and
+    types within the agent's uncertainty; MSX never names an unresolved type, and the
+    "stated" metrics count only comparisons without the alarm and without uncertainty.
+    """
     names = list(names)
     n = int(predicted.shape[0])
     out: dict = {"decisions": n, "comparisons": 0}
@@ -90,8 +109,11 @@ def truth_metrics(
         return out
     steps, alts, d_pred, s_pred = comparisons(predicted, greedy)
     _, _, d_real, _ = comparisons(verified, greedy)
-    m_pred = msx_masks(d_pred, equal_reward_alarm=alarm, boundary_rule=boundary_rule,
-                       scale=s_pred)
+    m_pred = stated_masks(
+        d_pred, scale=s_pred, equal_reward_alarm=alarm, boundary_rule=boundary_rule,
+        uncertain=None if uncertain is None else np.asarray(uncertain)[steps, alts],
+        unresolved=None if unresolved is None else np.asarray(unresolved)[steps, alts],
+    )
     wrong = np.array([
         contradiction(d_pred[k], d_real[k], np.flatnonzero(m_pred.plus[k]),
                       bool(m_pred.alarm[k]), names) is not None
@@ -99,6 +121,8 @@ def truth_metrics(
     ])
     agree = _sign(d_pred) == _sign(d_real)  # [K, C]
     named = m_pred.plus | m_pred.minus
+    stated = m_pred.stated
+    named_stated = named & stated[:, None]
     per_type = {}
     for c, name in enumerate(names):
         sign = float(signs[c])
@@ -108,6 +132,10 @@ def truth_metrics(
             "named_rdx_sign_agreement": (
                 float(agree[named[:, c], c].mean()) if named[:, c].any() else None
             ),
+            "named_stated_comparisons": int(named_stated[:, c].sum()),
+            "named_rdx_sign_agreement_stated": (
+                float(agree[named_stated[:, c], c].mean()) if named_stated[:, c].any() else None
+            ),
             "rdx_sign_agreement": float(agree[:, c].mean()),
             "calibration": calibration(predicted[..., c], verified[..., c]),
             "impossible_sign_share": float(forbidden.mean()) if sign != 0 else None,
@@ -116,12 +144,26 @@ def truth_metrics(
         }
     alarmed = np.zeros(n, bool)
     np.logical_or.at(alarmed, steps, m_pred.alarm)
+    unstated = np.zeros(n, bool)
+    np.logical_or.at(unstated, steps, ~stated)
     best = verified.sum(-1).argmax(-1) == greedy
     bounded = [t["impossible_sign_share"] for t in per_type.values()
                if t["impossible_sign_share"] is not None]
     named_shares = [t["named_rdx_sign_agreement"] for t in per_type.values()
                     if t["named_rdx_sign_agreement"] is not None]
+    named_stated_shares = [t["named_rdx_sign_agreement_stated"] for t in per_type.values()
+                           if t["named_rdx_sign_agreement_stated"] is not None]
+    share = lambda mask, of: float(mask[of].mean()) if of.any() else None  # noqa: E731
     out.update({
+        "stated_comparisons": int(stated.sum()),
+        "uncertain_comparisons": int(m_pred.uncertain.sum()),
+        "stated_decisions": int((~unstated).sum()),
+        "stated_decision_share": float((~unstated).mean()),
+        "contradicted_share_stated": share(wrong, stated),
+        "named_rdx_sign_agreement_stated_min": (
+            min(named_stated_shares) if named_stated_shares else None
+        ),
+        "greedy_best_share_stated": share(best, ~unstated),
         "comparisons": int(steps.size),
         "contradicted_share": float(wrong.mean()),
         "per_type": per_type,

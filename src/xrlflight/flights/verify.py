@@ -44,12 +44,13 @@ MODES = ("realised", "expected")
 DEFAULT_CONTINUATIONS = 16
 
 
-@partial(jax.jit, static_argnames=("static", "sum_rewards"))
+@partial(jax.jit, static_argnames=("static", "sum_rewards", "hold_steps"))
 def _realised(params, env_params, start_states, first_actions, gamma, horizon, *, static,
-              sum_rewards):
+              sum_rewards, hold_steps=1):
     env = FunctionalEnv.from_static(static, env_params)
     return rollout.discounted_returns(
-        env, params, start_states, first_actions, gamma, horizon, sum_rewards=sum_rewards
+        env, params, start_states, first_actions, gamma, horizon, sum_rewards=sum_rewards,
+        hold_steps=hold_steps,
     )
 
 
@@ -63,8 +64,10 @@ def realised_q(
     *,
     decomposed: bool = True,
     group_by=None,
+    hold_steps: int = 1,
 ) -> np.ndarray:
-    """Realised Q [N, C] of the greedy policy after taking first_actions[i] in start_states[i].
+    """Realised Q [N, C] of the greedy policy after taking first_actions[i] in start_states[i]
+    (held for `hold_steps` steps: the value of a manoeuvre).
 
     horizon: the most steps any rollout can need (e.g. the episode length). group_by: optional
     [N] remaining-steps bound per rollout; rollouts are then sorted by it and run in
@@ -78,7 +81,7 @@ def realised_q(
     def run(states, actions):
         total, alive = _realised(
             params, env.params, states, actions, gamma, horizon, static=env.static,
-            sum_rewards=not decomposed,
+            sum_rewards=not decomposed, hold_steps=int(hold_steps),
         )
         _check_finished(alive)
         return np.asarray(total)
@@ -126,6 +129,13 @@ class FlightVerification:
     # training profiles (True) or spliced (False); None in realised mode
     signs: tuple[float, ...] | None = None  # per Q-type: -1 never positive, +1 never
     # negative, 0 either (from the reward ranges of the spec); None: unknown
+    # The manoeuvre horizon compared (flights/manoeuvre_values.py): None is the thesis's
+    # one-step comparison; else entry [k, a] of predicted and realised is, at the greedy
+    # action, the plan's value and, at every other action a, that of holding a for
+    # horizon_s and then following the plan
+    horizon_s: float | None = None
+    uncertain: np.ndarray | None = None  # [n, A] comparisons within the agent's uncertainty
+    unresolved: np.ndarray | None = None  # [n, A, C] types whose difference lies within it
 
 
 def _signs(agent) -> tuple[float, ...]:
@@ -136,7 +146,7 @@ def _signs(agent) -> tuple[float, ...]:
 
 def verify_flight(
     agent, flight, *, mode: str = "realised", continuations: int = DEFAULT_CONTINUATIONS,
-    seed: int = 0,
+    seed: int = 0, horizon_s: float | None = None,
 ) -> FlightVerification:
     """Realised (or expected, `mode`) Q for every decision and action of a recorded flight.
 
@@ -144,14 +154,28 @@ def verify_flight(
     from the flight's rewards by the backward recursion Qreal(s_t, a*) = r_t + gamma
     Qreal(s_t+1, a*), ending in the time-limit bootstrap; only the other actions are rolled out
     (from the recorded environment states). The expected mode rolls out every action on
-    `continuations` futures drawn with `seed` (module doc).
+    `continuations` futures drawn with `seed` (module doc). With `horizon_s` the other actions
+    are held for that long before the policy takes over, and the predicted values are the
+    agent's learned manoeuvre values (flights/manoeuvre_values.py).
     """
     if mode not in MODES:
         raise ValueError(f"verification mode must be one of {', '.join(MODES)}, got {mode!r}")
+    from xrlflight.flights import manoeuvre_values
+
+    learned = manoeuvre_values.learned(agent, flight, horizon_s)
+    v = _verify(agent, flight, mode, continuations, seed, learned.horizon_steps)
+    unc = manoeuvre_values.uncertainty(agent, learned)
+    return dataclasses.replace(
+        v, predicted=learned.q[: flight.n_steps], horizon_s=learned.horizon_s,
+        uncertain=unc.comparison[: flight.n_steps], unresolved=unc.types[: flight.n_steps],
+    )
+
+
+def _verify(agent, flight, mode, continuations, seed, hold: int) -> FlightVerification:
     if mode == "expected":
         entry = registry.entry(agent.config.env)
         if entry.continuations is not None:
-            return _verify_expected(agent, flight, entry, continuations, seed)
+            return _verify_expected(agent, flight, entry, continuations, seed, hold)
         if flight.env.spec.references:  # a reference ahead that nothing here can draw
             raise ValueError(
                 f"the {flight.env.spec.name} environment draws no continuations of its "
@@ -174,6 +198,7 @@ def verify_flight(
         env.max_steps,
         decomposed=agent.decomposed,
         group_by=env.max_steps - steps,
+        hold_steps=hold,
     )
     real = np.zeros((n, n_act, others.shape[-1]))
     real[steps, actions] = others
@@ -194,7 +219,7 @@ def verify_flight(
     )
 
 
-def _verify_expected(agent, flight, entry, k: int, seed: int) -> FlightVerification:
+def _verify_expected(agent, flight, entry, k: int, seed: int, hold: int) -> FlightVerification:
     env = flight.env
     n, n_act = flight.n_steps, env.num_actions
     decisions = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], flight.states)
@@ -212,17 +237,17 @@ def _verify_expected(agent, flight, entry, k: int, seed: int) -> FlightVerificat
     draws = np.repeat(js, n_act - 1)
     env_k = dataclasses.replace(env, params=cont.params)
 
-    def roll(steps, draws, actions):
+    def roll(steps, draws, actions, hold_steps=1):
         states = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[steps, draws]),
                                         cont.states)
         return realised_q(
             env_k, agent.params, states, actions, agent.config.agent.gamma, env.max_steps,
-            decomposed=agent.decomposed, group_by=env.max_steps - steps,
+            decomposed=agent.decomposed, group_by=env.max_steps - steps, hold_steps=hold_steps,
         )
 
     values = np.zeros((pairs.shape[0], n_act, flight.q.shape[-1]))
     values[np.repeat(np.arange(pairs.shape[0]), n_act - 1), alts.reshape(-1)] = roll(
-        steps, draws, alts.reshape(-1)
+        steps, draws, alts.reshape(-1), hold
     )
     values[np.arange(pairs.shape[0]), greedy[pairs[:, 0]]] = _greedy_on_continuations(
         flight, agent, pairs, js, roll

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from xrlflight.explain import comparison_scale, msx_masks
+from xrlflight.explain import comparison_scale, msx_masks, stated_masks
 from xrlflight.flights.evaluate import envelope_summary, format_envelope
+from xrlflight.flights.manoeuvre_values import horizon_key
 from xrlflight.flights.truth_metrics import comparisons, contradiction, truth_metrics
 from xrlflight.flights.verify import FlightVerification
 
@@ -71,7 +72,16 @@ def _truth(v: FlightVerification, at=None, **options) -> dict:
     """truth_metrics of the decisions `at` (a [n] mask; None: all)."""
     at = np.ones(v.greedy.size, bool) if at is None else at
     return truth_metrics(v.predicted[at], v.realised[at], v.greedy[at], v.q_names,
-                         signs_of(v), **options)
+                         signs_of(v), **options, **confidence_of(v, at))
+
+
+def confidence_of(v: FlightVerification, at=None) -> dict:
+    """The uncertainty masks of `v` (decisions `at`) as truth_metrics' keyword arguments."""
+    at = slice(None) if at is None else at
+    return {
+        "uncertain": None if v.uncertain is None else v.uncertain[at],
+        "unresolved": None if v.unresolved is None else v.unresolved[at],
+    }
 
 
 def summarise(
@@ -88,7 +98,9 @@ def summarise(
     steps, alts, d_pred, s_pred = comparisons(pred, greedy)
     _, _, d_real, _ = comparisons(real, greedy)
     s_real = comparison_scale(real[steps], greedy[steps], alts)
-    m_pred = msx_masks(d_pred, equal_reward_alarm=alarm, boundary_rule=boundary_rule, scale=s_pred)
+    conf = {k: None if m is None else m[steps, alts] for k, m in confidence_of(v).items()}
+    m_pred = stated_masks(d_pred, equal_reward_alarm=alarm, boundary_rule=boundary_rule,
+                          scale=s_pred, **conf)
     m_real = msx_masks(d_real, equal_reward_alarm=alarm, boundary_rule=boundary_rule, scale=s_real)
 
     q_err = np.abs(pred - real)  # [n, A, C]
@@ -144,6 +156,7 @@ def summarise(
         "contradicted": listed,
         "mode": v.mode,
         "continuations": v.continuations,
+        "horizon": horizon_key(v.horizon_s),
         "truth": _truth(v, alarm=alarm, boundary_rule=boundary_rule),
     }
     if v.exact is not None:
@@ -184,6 +197,15 @@ def format_truth(t: dict, against: str = "realised") -> list[str]:
         f"without an equal-reward alarm; explanations contradicted: "
         f"{pct(t['contradicted_share']).strip()}"
     )
+    if "stated_decision_share" in t:
+        lines.append(
+            f"    stated explanations (no alarm, not uncertain): {t['stated_comparisons']} of "
+            f"{t['comparisons']} comparisons ({t['uncertain_comparisons']} uncertain), "
+            f"{pct(t['stated_decision_share']).strip()} of decisions; among them contradicted "
+            f"{pct(t['contradicted_share_stated']).strip()}, greedy best "
+            f"{pct(t['greedy_best_share_stated']).strip()}, named sign agrees (worst type) "
+            f"{pct(t['named_rdx_sign_agreement_stated_min']).strip()}"
+        )
     return lines
 
 

@@ -7,12 +7,16 @@ from __future__ import annotations
 import numpy as np
 
 from xrlflight.flights.flight import fly
+from xrlflight.flights.manoeuvre_values import horizon_key
 from xrlflight.flights.truth_metrics import truth_metrics
 from xrlflight.flights.verify import DEFAULT_CONTINUATIONS, verify_flight
-from xrlflight.flights.verify_report import ALTITUDE_BANDS_M, signs_of
+from xrlflight.flights.verify_report import ALTITUDE_BANDS_M, confidence_of, signs_of
 
 SCHEMA = "xrlflight-verify-suite/1"
 ROW_KEYS = (
+    ("stated_decision_share", "stated"),
+    ("contradicted_share_stated", "contradicted (stated)"),
+    ("greedy_best_share_stated", "greedy best (stated)"),
     ("contradicted_share", "contradicted"),
     ("greedy_best_share_no_alarm", "greedy best (no alarm)"),
     ("named_rdx_sign_agreement_min", "named sign agrees (worst type)"),
@@ -23,14 +27,18 @@ ROW_KEYS = (
 def verify_suite(
     agent, profiles, *, mode: str = "expected", continuations: int = DEFAULT_CONTINUATIONS,
     seed: int = 0, alarm: bool = True, boundary_rule: bool = True,
+    horizon_s: float | None = None,
 ) -> dict:
-    """Fly and verify `agent` on each profile; the rows and the pooled metrics."""
+    """Fly and verify `agent` on each profile; the rows and the pooled metrics (at the
+    manoeuvre horizon `horizon_s`; None: the one-step comparison)."""
     rows, pooled, heights = [], [], []
     options = dict(alarm=alarm, boundary_rule=boundary_rule)
     for profile in profiles:
         flight = fly(agent, profile)
-        v = verify_flight(agent, flight, mode=mode, continuations=continuations, seed=seed)
-        t = truth_metrics(v.predicted, v.realised, v.greedy, v.q_names, signs_of(v), **options)
+        v = verify_flight(agent, flight, mode=mode, continuations=continuations, seed=seed,
+                          horizon_s=horizon_s)
+        t = truth_metrics(v.predicted, v.realised, v.greedy, v.q_names, signs_of(v), **options,
+                          **confidence_of(v))
         rows.append({"name": flight.reference, **{k: t[k] for k, _ in ROW_KEYS}})
         pooled.append(v)
         h = flight.physical.get("h_m")
@@ -38,10 +46,13 @@ def verify_suite(
     first = pooled[0]
     cat = lambda name: np.concatenate([getattr(v, name) for v in pooled])  # noqa: E731
     pred, real, greedy = cat("predicted"), cat("realised"), cat("greedy")
+    conf = {k: None if first.uncertain is None else cat(k) for k in ("uncertain", "unresolved")}
+    options |= conf
     out = {
         "schema": SCHEMA,
         "mode": mode,
         "continuations": continuations if mode == "expected" else 1,
+        "horizon": horizon_key(horizon_s),
         "profiles": rows,
         "truth": truth_metrics(pred, real, greedy, first.q_names, signs_of(first), **options),
     }
@@ -50,11 +61,13 @@ def verify_suite(
         out["by_altitude"] = []
         for lo, hi in ALTITUDE_BANDS_M:
             at = (h_all >= lo) & (h_all < hi)
+            sub = {k: v if v is None or not isinstance(v, np.ndarray) else v[at]
+                   for k, v in options.items()}
             out["by_altitude"].append({
                 "h_min_m": None if np.isinf(lo) else lo,
                 "h_max_m": None if np.isinf(hi) else hi,
                 "truth": truth_metrics(pred[at], real[at], greedy[at], first.q_names,
-                                       signs_of(first), **options),
+                                       signs_of(first), **sub),
             })
     return out
 

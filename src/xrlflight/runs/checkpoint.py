@@ -44,6 +44,16 @@ def save_npz(path: str | Path, tree, meta: dict, extra_trees: dict | None = None
     return path
 
 
+def save_arrays(path: str | Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
+    """Write flat arrays (as read_npz returns them) with `meta`, atomically."""
+    path = Path(path)
+    arrays = dict(arrays)
+    arrays[_META] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez(f, **arrays)
+    return path
+
+
 def _kind(expected_format: str) -> str:
     return "agent" if expected_format == AGENT_FORMAT else "checkpoint"
 

@@ -8,7 +8,7 @@ from xrlflight.cli import build_parser
 from xrlflight.cli.common import AGENT_HELP
 
 COMMANDS = ("model", "train", "tune-pid", "evaluate", "explain", "verify", "study", "sweep",
-            "cliffworld", "report", "robustness", "demo", "jsbsim", "truth")
+            "cliffworld", "report", "robustness", "demo", "jsbsim", "truth", "calibrate")
 
 
 def _subparsers() -> dict[str, argparse.ArgumentParser]:

@@ -113,6 +113,7 @@ def add_explain_options(
         "--continuations", type=continuations_int, default=16, metavar="K",
         help="continuations of the expected verification (default 16)",
     )
+    add_horizon_option(p)
 
 
 def bounded_int(low: int, high: int | None = None, why: str = ""):

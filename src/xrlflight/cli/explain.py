@@ -15,6 +15,7 @@ from xrlflight.cli.common import (
     add_json_option,
     add_reference_option,
     explain_options,
+    horizon_of,
     load_agent_with_hint,
     reference_of,
     verify_options,
@@ -74,13 +75,15 @@ def run(args: argparse.Namespace) -> int:
     flight = fly(agent, reference)
     if times is None:
         times = er.default_times(flight.reference)
+    horizon = horizon_of(args, agent)
     verification = None
     if not args.no_verify:
         from xrlflight.flights.verify import verify_flight
 
-        verification = verify_flight(agent, flight, **verify_options(args))
+        verification = verify_flight(agent, flight, **verify_options(args), horizon_s=horizon)
     report = er.explain_flight(agent, flight, times, segments=segments, vs=vs, options=options,
-                               reference=reference, verification=verification)
+                               reference=reference, verification=verification,
+                               horizon_s=horizon)
     if args.out:
         from xrlflight.reports.explain_figures import write_figures
 

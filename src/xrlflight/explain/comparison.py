@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
+
+import numpy as np
 
 from ._validate import as_actions, as_q
 from .alarm import ALARM_REL_TOL, comparison_scale
@@ -26,11 +29,16 @@ class Comparison:
     just_insufficient: float  # v
     boundary_added: int | None  # type appended by the boundary rule
     scale: float  # (sum|Q(s,a1)| + sum|Q(s,a2)|) / 2, the alarm's yardstick
+    # the agent's own uncertainty (explain/confidence.py): the total difference lies within
+    # it (then no reason is stated), and the types whose difference does (never named)
+    uncertain: bool = False
+    unresolved: tuple[int, ...] = ()
+    uncertainty: float | None = None  # the bound on the total difference, where known
 
     def to_dict(self) -> dict:
         """JSON-ready dict of plain Python types (tuples become lists)."""
         out = asdict(self)
-        for key in ("delta", "plus", "minus", "totals"):
+        for key in ("delta", "plus", "minus", "totals", "unresolved"):
             out[key] = list(out[key])
         return out
 
@@ -44,11 +52,17 @@ def explain_comparison(
     boundary_rule: bool = True,
     rel_tol: float = ALARM_REL_TOL,
     boundary_tol: float = BOUNDARY_TOL,
+    unresolved=None,
+    uncertain: bool = False,
+    uncertainty: float | None = None,
 ) -> Comparison:
     """RDX, MSX and the alarm of a1 over a2 for q [A, C] of one state (both modifications on).
 
     The alarm uses the Q-based scale; when it fires, plus/minus are still the paper's sets
     (boundary rule skipped) and the sentence should say the actions are worth about the same.
+    unresolved [C] bool: types whose difference lies within the agent's uncertainty; MSX is
+    then computed with them set to zero (the alarm still on the full difference);
+    uncertain / uncertainty: the total difference lies within the bound `uncertainty`.
     """
     q = as_q(q)
     if q.ndim != 2:
@@ -57,6 +71,7 @@ def explain_comparison(
     i2 = int(as_actions(a2, q.shape[0], "a2"))
     delta = rdx(q, i1, i2)
     scale = float(comparison_scale(q, i1, i2))
+    skip = () if unresolved is None else tuple(int(c) for c in np.flatnonzero(unresolved))
     r = msx_detail(
         delta,
         equal_reward_alarm=equal_reward_alarm,
@@ -65,6 +80,15 @@ def explain_comparison(
         rel_tol=rel_tol,
         boundary_tol=boundary_tol,
     )
+    if skip:  # MSX of the resolved types; the alarm and preference of the full difference
+        alarm = r.alarm
+        r = msx_detail(
+            np.where(np.asarray(unresolved, bool), 0.0, delta),
+            boundary_rule=boundary_rule and not alarm,
+            rel_tol=rel_tol,
+            boundary_tol=boundary_tol,
+        )
+        r = dataclasses.replace(r, alarm=alarm)
     tot = totals(q)
     return Comparison(
         a1=i1,
@@ -79,4 +103,7 @@ def explain_comparison(
         just_insufficient=r.just_insufficient,
         boundary_added=r.boundary_added,
         scale=scale,
+        uncertain=bool(uncertain),
+        unresolved=skip,
+        uncertainty=None if uncertainty is None else float(uncertainty),
     )

@@ -16,6 +16,7 @@ import numpy as np
 from ._sums import seqsum
 from ._validate import as_finite
 from .alarm import ALARM_REL_TOL
+from .confidence import stated_masks
 from .msx import BOUNDARY_TOL, msx_masks
 
 
@@ -63,8 +64,17 @@ def drx_detail(
     boundary_rule: bool = False,
     rel_tol: float = ALARM_REL_TOL,
     boundary_tol: float = BOUNDARY_TOL,
+    chosen=None,
+    uncertain=None,
+    unresolved=None,
 ) -> DRXResult:
-    """DRX of q_segment [steps, A, C] with counts, shares and comparison tallies."""
+    """DRX of q_segment [steps, A, C] with counts, shares and comparison tallies.
+
+    chosen [steps]: the action compared with the others at each step (default: the greedy
+    one; a manoeuvre explanation's plan); uncertain [steps, A] and unresolved [steps, A, C]:
+    the agent's uncertainty (explain/confidence.py): an uncertain comparison adds no count,
+    as one under the alarm, and an unresolved type is never counted.
+    """
     q = as_finite(q_segment, "q_segment", min_ndim=3)
     if q.ndim != 3:
         raise ValueError(f"q_segment must have shape [steps, actions, types], got {q.shape}")
@@ -74,21 +84,30 @@ def drx_detail(
         zeros = np.zeros(n_types, dtype=np.int64)
         return DRXResult(zeros, np.zeros(n_types), n_steps, 0, 0, 0)
 
-    best = np.argmax(seqsum(q), axis=-1)  # [S]
+    best = np.argmax(seqsum(q), axis=-1) if chosen is None else np.asarray(chosen, int)
     q_best = np.take_along_axis(q, best[:, None, None], axis=1)  # [S, 1, C]
     delta = q_best - q  # [S, A, C]: RDX(s_t, a*, a_k) for every a_k
     size = seqsum(np.abs(q))  # [S, A]
     scale = 0.5 * (np.take_along_axis(size, best[:, None], axis=1) + size)
-    res = msx_masks(
-        delta,
-        equal_reward_alarm=equal_reward_alarm,
-        boundary_rule=boundary_rule,
-        scale=scale,
-        rel_tol=rel_tol,
-        boundary_tol=boundary_tol,
-    )
+    if uncertain is None and unresolved is None:
+        res = msx_masks(
+            delta,
+            equal_reward_alarm=equal_reward_alarm,
+            boundary_rule=boundary_rule,
+            scale=scale,
+            rel_tol=rel_tol,
+            boundary_tol=boundary_tol,
+        )
+        quiet = res.alarm
+    else:
+        res = stated_masks(
+            delta, scale=scale, uncertain=uncertain, unresolved=unresolved,
+            equal_reward_alarm=equal_reward_alarm, boundary_rule=boundary_rule,
+            rel_tol=rel_tol, boundary_tol=boundary_tol,
+        )
+        quiet = ~res.stated
     alt = np.arange(n_actions)[None, :] != best[:, None]  # [S, A]: a_k != a*
-    used = alt & ~res.alarm
+    used = alt & ~quiet
     counts = np.sum(res.plus & used[..., None], axis=(0, 1)).astype(np.int64)
     n_alarms = int(np.sum(res.alarm & alt))
     n_empty = int(np.sum(alt & ~(used & res.preferred)))

@@ -66,6 +66,8 @@ def sentence(
     alarm: bool = False,
     totals: tuple[float, float] | None = None,
     agent: str = "the autopilot",
+    uncertain: bool = False,
+    uncertainty: float | None = None,
 ) -> str:
     """One sentence explaining ``chosen`` (a1) over ``alternative`` (a2).
 
@@ -88,6 +90,13 @@ def sentence(
         body = (
             f"{agent} {verb} {chosen} over {alternative}, "
             f"but the two actions are worth about the same{tot}"
+        )
+    elif uncertain:
+        within = "" if uncertainty is None else f" (+-{format_plain(uncertainty)})"
+        body = (
+            f"{agent} {'chose' if sum(values) > 0 else 'would not choose'} {chosen} over "
+            f"{alternative}, but the difference ({format_signed(sum(values))}) lies within "
+            f"its uncertainty{within}: no reason is stated"
         )
     elif not plus:
         body = (
@@ -114,12 +123,19 @@ def comparison_sentence(
     type_names: Sequence[str],
     *,
     agent: str = "the autopilot",
+    horizon: str | None = None,
 ) -> str:
-    """:func:`sentence` for a :class:`Comparison`; action_names is indexed by action."""
+    """:func:`sentence` for a :class:`Comparison`; action_names is indexed by action.
+    horizon: the manoeuvre compared ('1 s'): a1 is then the agent's plan starting with it,
+    a2 the manoeuvre of holding a2 for that long."""
+    chosen, alternative = action_names[c.a1], action_names[c.a2]
+    if horizon is not None:
+        chosen = f"its plan (starting with {chosen})"
+        alternative = f"holding {alternative} for {horizon}"
     return sentence(
         time_s,
-        action_names[c.a1],
-        action_names[c.a2],
+        chosen,
+        alternative,
         type_names,
         c.delta,
         c.plus,
@@ -127,4 +143,6 @@ def comparison_sentence(
         alarm=c.alarm,
         totals=c.totals,
         agent=agent,
+        uncertain=c.uncertain,
+        uncertainty=c.uncertainty,
     )

@@ -30,6 +30,7 @@ from xrlflight.explain import (
     greedy_actions,
     q_bars,
 )
+from xrlflight.flights import manoeuvre_values
 from xrlflight.flights.flight import Flight, fly
 from xrlflight.runs.agent_file import TrainedAgent, agent_summary, shipped_name
 
@@ -53,8 +54,9 @@ class ExplainOptions:
     alarm_rel_tol: float = ALARM_REL_TOL
     boundary_tol: float = BOUNDARY_TOL
 
-    def compare(self, q, a1: int, a2: int):
-        """`explain_comparison` of a1 against a2 on q [actions, C] under these options."""
+    def compare(self, q, a1: int, a2: int, **confidence):
+        """`explain_comparison` of a1 against a2 on q [actions, C] under these options
+        (`confidence`: its unresolved, uncertain and uncertainty arguments)."""
         return explain_comparison(
             q,
             a1,
@@ -63,6 +65,7 @@ class ExplainOptions:
             boundary_rule=self.boundary_rule,
             rel_tol=self.alarm_rel_tol,
             boundary_tol=self.boundary_tol,
+            **confidence,
         )
 
     def to_dict(self) -> dict:
@@ -254,16 +257,25 @@ def explain_instant(
     vs: int | None = None,
     options: ExplainOptions | None = None,
     q_realised=None,
+    *,
+    chosen: int | None = None,
+    uncertain=None,
+    unresolved=None,
+    uncertainty: float | None = None,
+    horizon: str | None = None,
 ) -> dict:
     """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``).
 
     state: the reported quantities of that state, {key: value} in report order (the keys of
-    the environment's ``spec.state_keys`` that the flight records).
+    the environment's ``spec.state_keys`` that the flight records). For a manoeuvre
+    explanation (flights/manoeuvre_values.py) q_state holds the plan's value at `chosen` and
+    each held alternative's elsewhere; uncertain [A] / unresolved [A, C] / uncertainty are the
+    agent's uncertainty and `horizon` names the manoeuvre ('1 s').
     """
     options = options or ExplainOptions()
     q_state = np.asarray(q_state, dtype=np.float64)
     bars = q_bars(q_state)
-    greedy = int(greedy_actions(q_state))
+    greedy = int(greedy_actions(q_state)) if chosen is None else int(chosen)
     n_actions = q_state.shape[0]
     if vs is not None and int(vs) == greedy:
         raise ValueError(
@@ -273,7 +285,12 @@ def explain_instant(
     others = [int(vs)] if vs is not None else [a for a in range(n_actions) if a != greedy]
     comparisons = []
     for other in others:
-        c = options.compare(q_state, greedy, other)
+        c = options.compare(
+            q_state, greedy, other,
+            unresolved=None if unresolved is None else unresolved[other],
+            uncertain=False if uncertain is None else bool(uncertain[other]),
+            uncertainty=uncertainty,
+        )
         comparisons.append(
             {
                 "vs_action": other,
@@ -292,7 +309,10 @@ def explain_instant(
                 "boundary_added": None if c.boundary_added is None else q_names[c.boundary_added],
                 "boundary_added_idx": None if c.boundary_added is None else int(c.boundary_added),
                 "scale": float(c.scale),
-                "sentence": comparison_sentence(c, t_s, action_names, q_names),
+                "uncertain": bool(c.uncertain),
+                "unresolved": _names(c.unresolved, q_names),
+                "stated": not (c.alarm or c.uncertain),
+                "sentence": comparison_sentence(c, t_s, action_names, q_names, horizon=horizon),
             }
         )
         if q_realised is not None:
@@ -333,8 +353,10 @@ def explain_segment(
     q_names: Sequence[str],
     options: ExplainOptions | None = None,
     label: str = "",
+    **manoeuvre,
 ) -> dict:
-    """DRX of decisions [first, end) (q_segment [end - first, A, C])."""
+    """DRX of decisions [first, end) (q_segment [end - first, A, C]); `manoeuvre`: drx_detail's
+    chosen, uncertain and unresolved of a manoeuvre explanation."""
     options = options or ExplainOptions()
     r = drx_detail(
         q_segment,
@@ -342,6 +364,7 @@ def explain_segment(
         boundary_rule=options.boundary_rule,
         rel_tol=options.alarm_rel_tol,
         boundary_tol=options.boundary_tol,
+        **manoeuvre,
     )
     return {
         "label": label,
@@ -418,8 +441,14 @@ def explain_flight(
     options: ExplainOptions | None = None,
     reference: str | None = None,
     verification=None,
+    horizon_s: float | str | None = "default",
 ) -> dict:
     """The whole report (schema ``xrlflight-explain/1``) for a recorded flight.
+
+    horizon_s: the manoeuvre compared (flights/manoeuvre_values.py): seconds, None for the
+    thesis's one-step comparison, "default" for the agent's own (its configured horizon, or
+    one step for an agent without manoeuvre heads). A `verification` must be of the same
+    horizon.
 
     times_s: the requested instants; each maps to the nearest decision (Flight.step_at).
     segments: (t_start, t_end) pairs in seconds; DRX over decisions t_start <= t_k < t_end.
@@ -442,6 +471,13 @@ def explain_flight(
     if vs is not None and not 0 <= int(vs) < len(action_names):
         raise ValueError(f"--vs: no action index {vs}")
 
+    if horizon_s == "default":
+        horizon_s = manoeuvre_values.default_horizon(agent)
+    if verification is not None and verification.horizon_s != horizon_s:
+        raise ValueError("the verification is of another horizon than the explanation")
+    values = manoeuvre_values.learned(agent, flight, horizon_s)
+    unc = manoeuvre_values.uncertainty(agent, values)
+    label = None if horizon_s is None else manoeuvre_values.horizon_name(horizon_s, None)
     state_keys = [key for key in agent.spec.state_keys if key in flight.physical]
     instants = []
     for t in times_s:
@@ -449,7 +485,7 @@ def explain_flight(
         state = {key: flight.physical[key][k] for key in state_keys}
         instants.append(
             explain_instant(
-                flight.q[k],
+                values.q[k],
                 float(t),
                 float(flight.t_s[k]),
                 k,
@@ -459,14 +495,25 @@ def explain_flight(
                 vs=vs,
                 options=options,
                 q_realised=None if verification is None else verification.realised[k],
+                chosen=None if horizon_s is None else int(values.chosen[k]),
+                uncertain=unc.comparison[k] if unc.comparison.any() else None,
+                unresolved=unc.types[k] if unc.types.any() else None,
+                uncertainty=unc.bound_total,
+                horizon=label,
             )
         )
+        if horizon_s is not None:
+            instants[-1]["spread"] = _floats(values.spread[k])
 
     segs = []
     for i, (a, b) in enumerate(segments, start=1):
         first, end = segment_steps(flight, float(a), float(b))
+        manoeuvre = {} if horizon_s is None else {
+            "chosen": values.chosen[first:end], "uncertain": unc.comparison[first:end],
+            "unresolved": unc.types[first:end]}
         segs.append(
-            explain_segment(flight.q[first:end], a, b, first, end, q_names, options, label=roman(i))
+            explain_segment(values.q[first:end], a, b, first, end, q_names, options,
+                            label=roman(i), **manoeuvre)
         )
 
     summary = agent_summary(agent)
@@ -502,6 +549,15 @@ def explain_flight(
             "vs_action_name": None if vs is None else action_names[int(vs)],
         },
         "verified": verification is not None,
+        "horizon": {
+            "key": manoeuvre_values.horizon_key(horizon_s),
+            "seconds": float(flight.dt_s) if horizon_s is None else float(horizon_s),
+            "steps": int(values.horizon_steps),
+            "name": manoeuvre_values.horizon_name(horizon_s, flight.dt_s),
+            "learned": list(agent.horizons_s),
+            "uncertainty_total": unc.bound_total,
+            "uncertainty_per_type": None if unc.bound_types is None else list(unc.bound_types),
+        },
         "instants": instants,
         "segments": segs,
         "notes": notes,

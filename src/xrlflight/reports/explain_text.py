@@ -58,6 +58,20 @@ def format_report(report: dict) -> str:
         + ", MSX boundary rule "
         + (f"on ({100 * opt['boundary_tol']:g} %)" if opt["boundary_rule"] else "off"),
     ]
+    hz = report.get("horizon")
+    manoeuvre = hz is not None and hz["key"] != "step"
+    if hz is not None:
+        lines.append(
+            f"comparisons: the agent's plan against holding each other action for "
+            f"{hz['name']}, then the plan (learned manoeuvre values)" if manoeuvre else
+            f"comparisons: one step ({hz['seconds']:g} s, the thesis's): each action taken "
+            "once, then the plan"
+        )
+        if hz.get("uncertainty_total") is not None:
+            per = ", ".join(f"{n} {b:.3g}" for n, b in
+                            zip(q_names, hz["uncertainty_per_type"], strict=True))
+            lines.append("uncertainty (calibrated error bound): total "
+                         f"{hz['uncertainty_total']:.3g}; {per}")
     lines += [f"note: {n}" for n in report["notes"]]
     for inst in report["instants"]:
         lines.append("")
@@ -66,14 +80,20 @@ def format_report(report: dict) -> str:
         )
         lines.append(f"  state: {_state_line(inst['state'])}")
         lines.append(f"  greedy action: {inst['greedy_action_name']}")
-        lines.append(
-            "  Q-values (expected return per reward type):"
-            if len(q_names) > 1
-            else "  Q-values (expected total return; not decomposed):"
-        )
+        if manoeuvre:
+            lines.append(f"  values of the manoeuvres (* the plan; every other row: that action "
+                         f"held {hz['name']}, then the plan):")
+        else:
+            lines.append(
+                "  Q-values (expected return per reward type):"
+                if len(q_names) > 1
+                else "  Q-values (expected total return; not decomposed):"
+            )
         rows = []
         for a, name in enumerate(report["action_names"]):
             mark = " *" if a == inst["greedy_action"] else ""
+            if manoeuvre:
+                name = "plan, " + name if mark else f"hold {name}"
             row = [name + mark] + [_fmt_q(v) for v in inst["q"][a]]
             if len(q_names) > 1:
                 row.append(_fmt_q(inst["q_total"][a]))
@@ -81,7 +101,10 @@ def format_report(report: dict) -> str:
         header = ["action", *q_names] + (["total"] if len(q_names) > 1 else [])
         lines += _table(header, rows)
         for c in inst["comparisons"]:
-            lines.append(f"  {inst['greedy_action_name']} vs {c['vs_action_name']}:")
+            lines.append(
+                f"  plan vs holding {c['vs_action_name']} for {hz['name']}:" if manoeuvre
+                else f"  {inst['greedy_action_name']} vs {c['vs_action_name']}:"
+            )
             rdx = ", ".join(
                 f"{n} {format_signed(v)}" for n, v in zip(q_names, c["rdx"], strict=True)
             )
@@ -96,6 +119,11 @@ def format_report(report: dict) -> str:
                 else ("no" if opt["equal_reward_alarm"] else "off")
             )
             lines.append(f"    equal-reward alarm: {alarm}")
+            if c.get("uncertain"):
+                lines.append("    uncertain: the difference lies within the agent's uncertainty")
+            if c.get("unresolved"):
+                lines.append(f"    within the uncertainty (never named): "
+                             f"{', '.join(c['unresolved'])}")
             lines.append(f"    {c['sentence']}")
             if "rdx_realised" in c:
                 real = ", ".join(

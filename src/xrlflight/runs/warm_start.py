@@ -34,6 +34,11 @@ def file_sha256(path: Path) -> str:
 def with_digest(cfg: TrainConfig) -> TrainConfig:
     """`cfg` with the digest of its init agent filled in (checked if it is given already)."""
     if not cfg.init_agent:
+        if cfg.agent.manoeuvres.freeze_policy:
+            raise ValueError(
+                "agent.manoeuvres.freeze_policy keeps a trained policy's one-step heads: give "
+                "that agent with --init-from AGENT (config init_agent)"
+            )
         return cfg
     path = agent_path(cfg.init_agent)
     if not path.is_file():

@@ -8,6 +8,7 @@ docs/viewer.md is the manual.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from xrlflight.cli.common import (
@@ -15,6 +16,7 @@ from xrlflight.cli.common import (
     add_explain_options,
     add_reference_option,
     explain_options,
+    horizon_of,
     load_agent_with_hint,
     reference_of,
 )
@@ -37,7 +39,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "Fly the agent greedily through a reference and write one HTML file (no server, "
             "no network) with the time history, a time cursor over all decisions (action, "
             "Q-value bars, RDX against each alternative with the equal-reward alarm, MSX+ and "
-            "MSX-, the sentence, verified values), and DRX over preset or selected segments."
+            "MSX-, the sentence, verified values), and DRX over preset or selected segments. "
+            "The page carries every horizon the agent has (its learned manoeuvre horizons and "
+            "the one-step comparison) and opens on --horizon; a selector switches them."
         ),
     )
     add_agent_option(p)
@@ -81,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     # The folder it writes into is held from the start: a second writer is refused at once.
     with folder_lock(Path(args.out).parent if args.out else default_out("x").parent):
         agent = load_agent_with_hint(args.agent)
+        horizon = horizon_of(args, agent)  # checked before the flight
         reference = reference_of(args, agent)
         flight = fly(agent, reference)
         out = Path(args.out) if args.out else default_out(flight.reference)
@@ -105,16 +110,22 @@ def run(args: argparse.Namespace) -> int:
             verify=not args.no_verify,
             verify_mode=args.verify_mode,
             continuations=args.continuations,
+            horizon_s=horizon,
+            log=lambda s: print(s, file=sys.stderr, flush=True),
         )
     d = res.data
     check = (
         f"verified values ({d['verify_target']}) contradict {res.n_contradicted} of "
         f"{d['n_comparisons']} explanations"
+        + (f" at {d['horizon']['name']}" if len(d["horizons"]) > 1 else "")
         if res.verified
         else "verified values not computed (--no-verify)"
     )
+    names = [h["name"] for h in d["horizons"]]
+    horizons = (f"horizon {d['horizon']['name']}" if len(names) == 1 else
+                f"horizons {', '.join(names)}, opening on {d['horizon']['name']}")
     print(
         f"report: {res.path} ({res.n_bytes / 1e6:.2f} MB; {d['reference']['name']}, "
-        f"{d['n_decisions']} decisions; {check})"
+        f"{d['n_decisions']} decisions; {horizons}; {check})"
     )
     return 0

@@ -19,7 +19,7 @@ import functools
 import gzip
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -28,6 +28,7 @@ from xrlflight.common.files import write_bytes_atomic
 from xrlflight.common.plotting import TOTAL_COLOUR
 from xrlflight.flights.evaluate import envelope_summary
 from xrlflight.flights.flight import Flight, fly
+from xrlflight.flights.manoeuvre_values import default_horizon, horizon_key
 from xrlflight.reports.explain_figures import (
     INSTANT_COLOUR,
     LIMIT_COLOUR,
@@ -41,6 +42,13 @@ from xrlflight.reports.explain_report import (
     ExplainOptions,
     at_instants,
     explain_flight,
+)
+from xrlflight.viewer.horizons import (
+    checked_horizons,
+    horizon_record,
+    pack,
+    selector_entry,
+    verifications_by_horizon,
 )
 
 SCHEMA = "xrlflight-report/1"
@@ -102,6 +110,15 @@ LEGEND = (
         "alternative is worth at least as much (unless the alarm already called it a near-tie), "
         "or a reason named in MSX+ turns out to favour the alternative.",
     ),
+)
+
+# Shown too where the page carries manoeuvre horizons (docs/viewer.md repeats it).
+HORIZON_LEGEND = (
+    "Horizon and uncertainty",
+    "At a manoeuvre horizon h the chosen input is the start of the autopilot's plan, compared "
+    "with holding each other input for h and then following the plan. Where a difference lies "
+    "within the autopilot's own uncertainty the comparison is greyed and no reason is stated; "
+    "a concern whose difference does is marked unresolved and never named as a reason.",
 )
 
 
@@ -191,6 +208,7 @@ def _colours(agent) -> dict:
         "selection": "#F0E442",
         "contradiction": "#D55E00",
         "alarm": "#999999",
+        "uncertain": "#56B4E9",  # comparisons within the agent's uncertainty (flags strip)
     }
 
 
@@ -279,69 +297,59 @@ def build_report_data(
     segments: Sequence[tuple[float, float]] = (),
     options: ExplainOptions | None = None,
     verification=None,
+    horizon_s: float | str | None = "default",
+    horizons: Sequence[float | None] | None = None,
 ) -> tuple[dict, dict | None]:
     """(page data, explain report of the marked instants or None) for a recorded flight.
 
-    Every decision is explained once (:func:`explain_flight`); the report of the marked
-    instants is cut from that (:func:`xrlflight.reports.explain_report.at_instants`), so it is
-    what ``xrlflight explain --at`` gives for them. The time history, its colours and its limit
-    lines come from ``agent.spec`` (see :func:`_time_history`).
+    Every decision is explained once per horizon (:func:`explain_flight`); the report of the
+    marked instants is cut from that of the horizon the page opens on
+    (:func:`xrlflight.reports.explain_report.at_instants`), so it is what ``xrlflight explain
+    --at --horizon`` gives for them. The time history, its colours and its limit lines come
+    from ``agent.spec`` (see :func:`_time_history`).
 
-    verification: the flight's FlightVerification (verify_flight) or None; as in
-    `xrlflight explain`, it adds the realised RDX, the realised MSX+ and the contradiction
-    (xrlflight.flights.verify_report.contradiction) to every comparison.
+    horizon_s: the horizon the page opens on (seconds, None for the one-step comparison,
+    "default" for the agent's own); horizons: those the page carries (default: every one the
+    agent has, :func:`xrlflight.viewer.horizons.report_horizons`). The opening horizon's
+    record (viewer/horizons.py) is in the data itself, the others under "other_horizons"
+    (:func:`render_html` packs them).
+
+    verification: None, the flight's FlightVerification (verify_flight) where the page
+    carries one horizon, or {horizon (seconds or None): FlightVerification} of every horizon
+    it carries; as in `xrlflight explain`, it adds the realised RDX, the realised MSX+ and the
+    contradiction (xrlflight.flights.verify_report.contradiction) to every comparison.
     """
     options = options or ExplainOptions()
+    if horizon_s == "default":
+        horizon_s = default_horizon(agent)
+    carried = checked_horizons(agent, horizons, horizon_s)
+    verifications = verifications_by_horizon(verification, carried)
     n = flight.n_steps
     q_names = list(agent.q_names)
     action_names = list(agent.action_names)
-    index = {name: i for i, name in enumerate(q_names)}
     all_times = [float(flight.t_s[k]) for k in range(n)]
-    full = explain_flight(
-        agent,
-        flight,
-        all_times,
-        segments=segments,
-        options=options,
-        reference=reference,
-        verification=verification,
-    )
-    # The marked instants' report is cut from the full one: each time's nearest decision.
-    instants = at_instants(full, flight, list(instants_s)) if instants_s else None
-
-    steps = []
-    n_contradicted = 0
-    for k, inst in enumerate(full["instants"]):
-        comps = []
-        for cmp in inst["comparisons"]:
-            c = {
-                "vs": int(cmp["vs_action"]),
-                "rdx": cmp["rdx"],
-                "sum": cmp["rdx_sum"],
-                "p": cmp["msx_plus_idx"],
-                "m": cmp["msx_minus_idx"],
-                "al": int(cmp["alarm"]),
-                "pref": int(cmp["preferred"]),
-                "tot": cmp["totals"],
-                "ba": cmp["boundary_added_idx"],
-                "s": cmp["sentence"],
-            }
-            if verification is not None:
-                c["r"] = cmp["rdx_realised"]
-                c["rp"] = [index[name] for name in cmp["msx_plus_realised"]]
-                c["x"] = cmp["contradiction"] if cmp["contradicted"] else ""
-                n_contradicted += bool(cmp["contradicted"])
-            comps.append(c)
-        steps.append(
-            {
-                "t": inst["t_s"],
-                "g": int(inst["greedy_action"]),
-                "f": int(flight.action[k]),
-                "q": inst["q"],
-                "qt": inst["q_total"],
-                "c": comps,
-            }
+    records, instants = {}, None
+    for h in carried:
+        full = explain_flight(
+            agent,
+            flight,
+            all_times,
+            segments=segments,
+            options=options,
+            reference=reference,
+            verification=verifications.get(h),
+            horizon_s=h,
         )
+        v = verifications.get(h)
+        records[horizon_key(h)] = horizon_record(
+            full, flight.action, None if v is None else verify_target(v))
+        if h == horizon_s:
+            opening = full
+            # The marked instants' report is cut from the full one: each time's nearest decision.
+            instants = at_instants(full, flight, list(instants_s)) if instants_s else None
+    full = opening
+    listed = [selector_entry(r) for r in records.values()]  # in the order carried
+    record = records.pop(horizon_key(horizon_s))
 
     series_meta, limits_meta, panels = _time_history(agent.spec, flight, full["limits"])
     series = {"t_s": [_sig(t, 8) for t in flight.t_s]}
@@ -356,24 +364,6 @@ def build_report_data(
         ]
     )
     initial = marked[-1]["step"] if marked else 0
-    segs = [
-        {
-            k: s[k]
-            for k in (
-                "label",
-                "t_start_s",
-                "t_end_s",
-                "first_step",
-                "end_step",
-                "steps",
-                "counts",
-                "n_comparisons",
-                "n_alarms",
-                "n_empty",
-            )
-        }
-        for s in full["segments"]
-    ]
     from xrlflight import __version__
 
     data = {
@@ -392,19 +382,17 @@ def build_report_data(
         "series_meta": series_meta,
         "limits_meta": limits_meta,
         "panels": panels,
-        "steps": steps,
         "instants": marked,
-        "segments": segs,
         "initial_step": int(initial),
-        "verified": verification is not None,
-        "verify_target": None if verification is None else verify_target(verification),
-        "n_contradicted": int(n_contradicted),
-        "n_comparisons": int(sum(len(s["c"]) for s in steps)),
-        "notes": full["notes"],
+        # the opening horizon's record (viewer/horizons.py), then what the selector lists
+        **record,
+        "horizons": listed,
+        "other_horizons": records,
         # Where the flight leaves the model's envelope (spec.envelope): the banner says so.
         "envelope": _envelope(flight),
         "colours": _colours(agent),
-        "legend": [{"term": t, "text": x} for t, x in LEGEND],
+        "legend": [{"term": t, "text": x} for t, x in
+                   (*LEGEND, *((HORIZON_LEGEND,) if carried != (None,) else ()))],
     }
     return data, instants
 
@@ -433,8 +421,11 @@ def _escape(text: str) -> str:
 
 
 def render_html(data: dict) -> str:
-    """The complete page for `data` (from :func:`build_report_data`)."""
+    """The complete page for `data` (from :func:`build_report_data`); its "other_horizons"
+    are packed into their own script element (viewer/horizons.py)."""
     version, packed = plotly_bundle()
+    data = dict(data)
+    others = data.pop("other_horizons", None) or {}
     title = f"xrlflight report: {data['agent']['method']} agent on {data['reference']['name']}"
     parts = {
         "__TITLE__": _escape(title),
@@ -444,6 +435,7 @@ def render_html(data: dict) -> str:
         "__APP__": _asset("viewer.js"),
         "__DATA__": _json_for_script(data),
         "__PLOTLY_GZ__": packed,
+        "__HORIZONS_GZ__": pack(others) if others else "",
     }
     html = _asset("template.html")
     # One pass, in template order, so no inserted text is scanned for placeholders again.
@@ -473,6 +465,9 @@ def write_report(
     verify: bool = True,
     verify_mode: str = "expected",
     continuations: int | None = None,
+    horizon_s: float | str | None = "default",
+    horizons: Sequence[float | None] | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> ReportResult:
     """Fly (unless `flight` is given), explain every decision and write the HTML report.
 
@@ -480,9 +475,14 @@ def write_report(
     segments: the preset DRX segments (default: ours for a built-in scenario, see
     :data:`PRESET_SEGMENTS_S`). verify: add verified values by simulation, in `verify_mode`
     (default "expected": over `continuations` futures the agent cannot tell apart; the
-    verdicts the viewer shows; see `xrlflight.flights.verify`).
+    verdicts the viewer shows; see `xrlflight.flights.verify`), once per horizon carried.
+    horizon_s: the horizon the page opens on ("default": the agent's own); horizons: those it
+    carries (default: every one the agent has; viewer/horizons.py). `log`: progress lines.
     """
     plotly_bundle()  # fail early (before the simulation) without plotly
+    if horizon_s == "default":
+        horizon_s = default_horizon(agent)
+    carried = checked_horizons(agent, horizons, horizon_s)  # before the simulation
     if flight is None:
         flight = fly(agent, reference)
     name = flight.reference
@@ -492,10 +492,15 @@ def write_report(
     if verify:
         from xrlflight.flights.verify import DEFAULT_CONTINUATIONS, verify_flight
 
-        verification = verify_flight(
-            agent, flight, mode=verify_mode,
-            continuations=DEFAULT_CONTINUATIONS if continuations is None else continuations,
-        )
+        verification = {}
+        for h in carried:  # each horizon's rollouts once (about 10-15 s a flight on one core)
+            if log and len(carried) > 1:
+                log(f"{name}: verifying at horizon {horizon_key(h)} ...")
+            verification[h] = verify_flight(
+                agent, flight, mode=verify_mode,
+                continuations=DEFAULT_CONTINUATIONS if continuations is None else continuations,
+                horizon_s=h,
+            )
     data, instants = build_report_data(
         agent,
         flight,
@@ -504,6 +509,8 @@ def write_report(
         segments=segments,
         options=options,
         verification=verification,
+        horizon_s=horizon_s,
+        horizons=carried,
     )
     n_bytes = write_bytes_atomic(Path(out), render_html(data).encode("utf-8"))
     return ReportResult(

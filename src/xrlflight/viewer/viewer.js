@@ -1,6 +1,8 @@
 /* xrlflight flight report: displays the explanations precomputed in Python (report-data).
  * The only computation here is the DRX of a segment, from the per-step MSX+ sets, by the rule
- * of xrlflight.explain.drx_detail; it is checked against the preset segments on load. */
+ * of xrlflight.explain.drx_detail; it is checked against the preset segments on load.
+ * Every horizon the page carries is one record of the data (viewer/horizons.py): the opening
+ * one in report-data, the others packed in horizons-gz; the selector swaps D's record. */
 "use strict";
 (function () {
   const D = JSON.parse(document.getElementById("report-data").textContent);
@@ -21,6 +23,13 @@
   let segment = null; // {a, b, first, end, label}
   let decisionDirty = false;
   let segmentDirty = false;
+  // The horizons' records by key (viewer/horizons.py RECORD_KEYS); the packed ones once unpacked.
+  const RECORD_KEYS = ["horizon", "steps", "segments", "verified", "verify_target", "n_contradicted",
+    "n_comparisons", "notes"];
+  const HZ = {};
+  HZ[D.horizon.key] = Object.fromEntries(RECORD_KEYS.map((k) => [k, D[k]]));
+  let chartError = "";
+  const isStep = () => D.horizon.key === "step";
 
   // ---- formatting: ports of xrlflight.explain.sentences -----------------------------------
   function fmtSigned(x) {
@@ -73,8 +82,9 @@
     let nAlarms = 0, nEmpty = 0;
     for (let k = first; k < end; k++) {
       for (const c of D.steps[k].c) {
-        if (c.al) { nAlarms++; nEmpty++; continue; }
-        if (!c.pref) { nEmpty++; continue; }
+        // the alarm and the agent's uncertainty (c.u) state no reason: no count
+        if (c.al || c.u) { if (c.al) nAlarms++; nEmpty++; continue; }
+        if (!(c.pf === undefined ? c.pref : c.pf)) { nEmpty++; continue; }
         for (const i of c.p) counts[i]++;
       }
     }
@@ -98,12 +108,35 @@
         : "realised values: not computed (--no-verify)",
     ];
     $("meta").textContent = parts.join(" · ");
+    renderHorizonLine();
     const warnings = [];
     if (!ag.decomposed) warnings.push("This agent is not decomposed: it has one Q component, 'total', so its explanations show totals only, not which reward type drives a decision.");
     if (D.envelope && D.envelope.outside_envelope) warnings.push(D.envelope.text + " From there on the model, and so its explanations, no longer describe a real aircraft.");
     const mismatch = checkPresets();
     if (mismatch) warnings.push(mismatch);
-    if (warnings.length) { $("banner").textContent = warnings.join(" "); $("banner").hidden = false; }
+    if (chartError) warnings.push(chartError);
+    $("banner").textContent = warnings.join(" ");
+    $("banner").hidden = !warnings.length;
+  }
+  function renderHorizonLine() {
+    const h = D.horizon, line = $("horizon-line");
+    line.textContent = "";
+    const name = el("strong", { "data-testid": "horizon-name" }, h.name);
+    let nU = 0, nR = 0;
+    for (const st of D.steps) for (const c of st.c) { if (c.u) nU++; if (c.ur && c.ur.length) nR++; }
+    const what = isStep()
+      ? ": the action taken against taking each other action once, then the agent's policy (the thesis's comparison)."
+      : ": the agent's plan against holding each other action for " + h.name + ", then the plan (its learned manoeuvre values).";
+    const unc = h.uncertainty_total !== null && h.uncertainty_total !== undefined
+      ? " Its uncertainty on a difference: ±" + fmtQ(h.uncertainty_total) + " (calibrated against simulation)." : "";
+    const flagged = nU || nR
+      ? " " + nU + " of " + D.n_comparisons + " comparisons lie within the agent's uncertainty (greyed: no reason stated), " +
+        nR + " leave reward types unresolved (never named as reasons)." : "";
+    line.append((D.horizons.length > 1 ? "" : "Comparison: "), name, what + unc + flagged);
+    line.dataset.horizon = h.key;
+    line.dataset.uncertain = String(nU);
+    line.dataset.unresolved = String(nR);
+    document.body.dataset.horizon = h.key;
   }
   function checkPresets() {
     for (const s of D.segments) {
@@ -131,7 +164,8 @@
     const S = D.series, t = S.t_s;
     const rows = D.panels.map((p) => ({ title: p.title, weight: p.weight }));
     const nPanels = rows.length;
-    const flags = D.verified || D.options.equal_reward_alarm;
+    const uncertain = D.steps.some((s) => s.c.some((c) => c.u));
+    const flags = D.verified || D.options.equal_reward_alarm || uncertain;
     if (flags) rows.push({ title: "flags", weight: 0.45 });
     const doms = rowDomains(rows);
     const ax = (i) => (i === 0 ? "y" : "y" + (i + 1));
@@ -162,6 +196,7 @@
         zmin: 0, zmax: A - 1, colorscale: [[0, "rgba(255,255,255,0)"], [1, colour]], showscale: false,
         hovertemplate: name + ": %{z} of " + (A - 1) + "<extra></extra>", xgap: 0, name });
       if (D.options.equal_reward_alarm) { traces.push(strip("alarms", COL.alarm, D.steps.map((s) => s.c.filter((c) => c.al).length))); flagRows.push("alarms"); }
+      if (uncertain) { traces.push(strip("uncertain", COL.uncertain || COL.alarm, D.steps.map((s) => s.c.filter((c) => c.u).length))); flagRows.push("uncertain"); }
       if (D.verified) { traces.push(strip("contradicted", COL.contradiction, D.steps.map((s) => s.c.filter((c) => c.x.length).length))); flagRows.push("contradicted"); }
     }
     const layout = {
@@ -239,6 +274,12 @@
     line.addEventListener("pointercancel", stop);
   }
 
+  function redrawTimeHistory() {
+    if (!P) return;
+    const { traces, layout } = timeHistory();
+    const config = Object.assign({}, PLOT_CONFIG, { modeBarButtonsToRemove: ["lasso2d", "autoScale2d"] });
+    P.react($("ts-plot"), traces, layout, config);
+  }
   function initTimeHistory() {
     const gd = $("ts-plot");
     const { traces, layout } = timeHistory();
@@ -276,8 +317,10 @@
       const title = el("span", { "data-testid": "cmp-title-" + a });
       const alarm = el("span", { class: "badge alarm", "data-testid": "alarm-" + a }, "equal-reward alarm");
       const check = el("span", { class: "badge", "data-testid": "verify-badge-" + a });
-      h.append(title, alarm, check);
+      const unsure = el("span", { class: "badge unsure", "data-testid": "uncertain-" + a }, "within the agent's uncertainty");
+      h.append(title, alarm, unsure, check);
       const sentence = el("p", { class: "sentence", "data-testid": "sentence-" + a });
+      const note = el("p", { class: "note", "data-testid": "uncertain-note-" + a });
       const plot = el("div", { class: "plot small", id: "rdx-plot-" + a });
       const table = el("table", { class: "numbers", "data-testid": "rdx-table-" + a });
       const sets = el("p");
@@ -285,9 +328,9 @@
       const minus = el("span", { class: "set", "data-testid": "msx-minus-" + a });
       sets.append("MSX+: ", plus, " · MSX−: ", minus);
       const verify = el("div", { class: "verify", "data-testid": "verify-" + a });
-      card.append(h, sentence, plot, table, sets, verify);
+      card.append(h, sentence, note, plot, table, sets, verify);
       box.append(card);
-      cards.push({ card, title, alarm, check, sentence, plot, table, plus, minus, verify, plotted: false });
+      cards.push({ card, title, alarm, unsure, check, sentence, note, plot, table, plus, minus, verify, plotted: false });
     }
   }
 
@@ -338,8 +381,8 @@
     for (let a = 0; a < A; a++) {
       const tr = el("tr", { class: a === st.g ? "taken" : null });
       const name = el("td");
-      name.append(el("span", { class: "nowrap" }, D.action_names[a]));
-      if (a === st.g) name.append(" ", el("span", { class: "nowrap" }, "(taken)"));
+      name.append(el("span", { class: "nowrap" }, isStep() || a === st.g ? D.action_names[a] : "hold " + D.action_names[a]));
+      if (a === st.g) name.append(" ", el("span", { class: "nowrap" }, isStep() ? "(taken)" : "(the plan)"));
       tr.append(name);
       for (let c = 0; c < C; c++) tr.append(el("td", { "data-testid": "q-" + a + "-" + c, "data-value": String(st.q[a][c]), title: String(st.q[a][c]) }, fmtQ(st.q[a][c])));
       if (C > 1) tr.append(el("td", { "data-testid": "qtotal-" + a, "data-value": String(st.qt[a]) }, fmtQ(st.qt[a])));
@@ -348,26 +391,46 @@
     t.append(body);
   }
 
+  // How an action is named at a decision: the action itself (one step), or the plan starting
+  // with it and the manoeuvre of holding another for the horizon.
+  function actionLabel(a, g) {
+    const n = D.action_names[a];
+    if (isStep()) return a === g ? n + " (taken)" : n;
+    return a === g ? "plan (" + n + ")" : "hold " + n;
+  }
   function renderComparison(card, st, c) {
     const g = st.g, a = c.vs;
-    setText(card.title, D.action_names[g] + " vs " + D.action_names[a]);
+    setText(card.title, isStep() ? D.action_names[g] + " vs " + D.action_names[a]
+      : "plan (starting " + D.action_names[g] + ") vs holding " + D.action_names[a] + " for " + D.horizon.name);
     card.alarm.hidden = !c.al;
+    card.unsure.hidden = !c.u;
+    const ur = c.ur || [];
+    card.card.classList.toggle("uncertain", !!c.u);
+    card.card.dataset.uncertain = c.u ? "1" : "0";
+    card.card.dataset.unresolved = ur.join(",");
+    const notes = [];
+    if (c.u) notes.push("The difference lies within the agent's own uncertainty" +
+      (D.horizon.uncertainty_total !== null && D.horizon.uncertainty_total !== undefined ? " (±" + fmtQ(D.horizon.uncertainty_total) + ")" : "") +
+      ": no reason is stated, and DRX counts nothing here.");
+    if (ur.length) notes.push("Unresolved (their differences lie within the uncertainty, so they are never named as reasons): " + names(ur).join(", ") + ".");
+    setText(card.note, notes.join(" "));
+    card.note.hidden = !notes.length;
     setText(card.sentence, c.s);
     const t = card.table;
     t.textContent = "";
     const head = el("tr");
-    head.append(el("th", null, "reward type"), el("th", null, "RDX"));
-    if (D.verified) head.append(el("th", null, "realised"));
+    head.append(el("th", null, "reward type"), el("th", null, D.verified ? "RDX: the agent believes" : "RDX"));
+    if (D.verified) head.append(el("th", null, "simulation shows"));
     head.append(el("th", null, "role"));
     const thead = el("thead"); thead.append(head); t.append(thead);
     const body = el("tbody");
     for (let i = 0; i < C; i++) {
-      const tr = el("tr");
+      const tr = el("tr", { class: ur.includes(i) ? "unresolved" : null, "data-testid": "rdx-row-" + a + "-" + i });
       const name = el("td"); name.append(swatch(COL.types[i]), D.q_names[i]);
       tr.append(name);
       tr.append(el("td", { "data-testid": "rdx-" + a + "-" + i, "data-value": String(c.rdx[i]), title: String(c.rdx[i]) }, fmtSigned(c.rdx[i])));
       if (D.verified) tr.append(el("td", { "data-testid": "rdx-real-" + a + "-" + i, "data-value": String(c.r[i]), title: String(c.r[i]) }, fmtSigned(c.r[i])));
-      let role = c.p.includes(i) ? (c.ba === i ? "MSX+ (boundary rule)" : "MSX+") : (c.m.includes(i) ? "MSX−" : "");
+      let role = c.p.includes(i) ? (c.ba === i ? "MSX+ (boundary rule)" : "MSX+") : (c.m.includes(i) ? "MSX−" : (ur.includes(i) ? "unresolved" : ""));
       tr.append(el("td", null, role));
       body.append(tr);
     }
@@ -402,7 +465,7 @@
   }
 
   function qBarsFigure(st) {
-    const labels = D.action_names.map((n, a) => (a === st.g ? n + " (taken)" : n));
+    const labels = D.action_names.map((n, a) => actionLabel(a, st.g));
     const traces = D.q_names.map((n, c) => ({ type: "bar", name: n, x: labels, y: st.q.map((r) => r[c]),
       marker: { color: COL.types[c] }, hovertemplate: n + ": %{y:.5g}<extra></extra>" }));
     if (C > 1) traces.push({ type: "scatter", mode: "markers", name: "total", x: labels, y: st.qt,
@@ -411,7 +474,8 @@
     const layout = { font: FONT, margin: { l: 62, r: 8, t: 34, b: 46 }, barmode: "group", showlegend: true,
       legend: { orientation: "h", x: 0, y: 1.02, yanchor: "bottom", font: { size: 11 } },
       yaxis: { title: { text: "expected return Q [-]" }, zeroline: true, zerolinecolor: "#444", gridcolor: "#eee" },
-      xaxis: { title: { text: "action: elevator increment Δδe" }, fixedrange: true }, hovermode: "closest" };
+      xaxis: { title: { text: isStep() ? "action: elevator increment Δδe" : "the plan, or holding an increment Δδe for " + D.horizon.name },
+        fixedrange: true }, hovermode: "closest" };
     layout.yaxis.fixedrange = true;
     return { traces, layout };
   }
@@ -420,10 +484,13 @@
     const x = D.q_names;
     const lineW = x.map((_, i) => (c.p.includes(i) ? 3 : 0));
     const text = x.map((_, i) => (c.p.includes(i) ? "MSX+" : c.m.includes(i) ? "MSX−" : ""));
-    const traces = [{ type: "bar", name: "predicted RDX", x, y: c.rdx, text, textposition: "outside",
-      marker: { color: COL.types, line: { color: "#000", width: lineW } },
+    const ur = c.ur || [];
+    const opacity = x.map((_, i) => (c.u || ur.includes(i) ? 0.3 : 1));
+    const traces = [{ type: "bar", name: D.verified ? "the agent believes (RDX)" : "predicted RDX", x, y: c.rdx,
+      text: text.map((t, i) => (ur.includes(i) ? "unresolved" : t)), textposition: "outside",
+      marker: { color: COL.types, opacity, line: { color: "#000", width: lineW } },
       hovertemplate: "%{x}: %{y:.4g} (predicted)<extra></extra>", cliponaxis: false }];
-    if (D.verified) traces.push({ type: "bar", name: "realised RDX", x, y: c.r,
+    if (D.verified) traces.push({ type: "bar", name: "simulation shows (realised RDX)", x, y: c.r,
       marker: { color: "#fff", line: { color: COL.types, width: 1.5 }, pattern: { shape: "/", fgcolor: COL.types, solidity: 0.45 } },
       hovertemplate: "%{x}: %{y:.4g} (realised)<extra></extra>" });
     const layout = { font: FONT, margin: { l: 62, r: 8, t: 34, b: 46 }, barmode: "group", showlegend: D.verified,
@@ -600,20 +667,61 @@
     const inst = el("span"); inst.append(swatch(COL.instant), "instants the thesis explains (dotted)"); key.append(inst);
     const sel = el("span"); sel.append(swatch(COL.selection), "selected segment"); key.append(sel);
     if (D.verified) { const x = el("span"); x.append(swatch(COL.contradiction), "contradicted by realised values"); key.append(x); }
+    if (Object.keys(HZ).length > 1 || D.horizons.length > 1) { const u = el("span"); u.append(swatch(COL.uncertain), "within the agent's uncertainty (flags strip)"); key.append(u); }
   }
 
+  // ---- horizons ------------------------------------------------------------------------------
+  function buildHorizonSelector() {
+    const sel = $("horizon-select");
+    $("horizon-pick").hidden = D.horizons.length < 2;
+    if (D.horizons.length < 2) return;
+    for (const h of D.horizons) {
+      const o = el("option", { value: h.key }, h.key === "step" ? h.name + " (the thesis's)" : h.name);
+      o.disabled = !HZ[h.key]; // until unpacked
+      sel.append(o);
+    }
+    sel.value = D.horizon.key;
+    sel.addEventListener("change", () => setHorizon(sel.value));
+  }
+  // Every panel follows: header, decision, cards, flags strip, DRX of the presets and the selection.
+  function setHorizon(key) {
+    const rec = HZ[key];
+    if (!rec || key === D.horizon.key) return false;
+    Object.assign(D, rec);
+    $("horizon-select").value = key;
+    renderHeader();
+    renderDecision();
+    scheduleDecision();
+    if (segment) { segment.r = drx(segment.first, segment.end); renderSegment(); }
+    redrawTimeHistory();
+    scheduleSegment();
+    return true;
+  }
+  async function loadHorizons() {
+    const packed = document.getElementById("horizons-gz").textContent.trim();
+    if (!packed) return;
+    if (typeof DecompressionStream === "undefined") {
+      $("horizon-select").title = "this browser cannot unpack the other horizons (it needs DecompressionStream)";
+      return;
+    }
+    Object.assign(HZ, JSON.parse(await gunzipBase64(packed)));
+    for (const o of $("horizon-select").options) o.disabled = !HZ[o.value];
+    document.body.dataset.horizons = String(Object.keys(HZ).length);
+  }
+  window.xrlflightHorizon = (key) => setHorizon(String(key)); // for tests and the console
+
   // ---- start ----------------------------------------------------------------------------------
+  async function gunzipBase64(b64) {
+    const bin = atob(b64);
+    const bytes = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+    return new Response(stream).text();
+  }
   async function loadPlotly() {
     if (window.Plotly) return window.Plotly;
     if (typeof DecompressionStream === "undefined") throw new Error("this browser cannot unpack the embedded chart library (it needs DecompressionStream: Chrome 80, Firefox 113, Safari 16.4 or newer)");
-    const b64 = document.getElementById("plotly-gz").textContent.trim();
-    const bin = atob(b64);
-    window.xrlflightTiming.atob = performance.now();
-    const bytes = new Uint8Array(bin.length);
-    for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
-    window.xrlflightTiming.bytes = performance.now();
-    const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
-    const text = await new Response(stream).text();
+    const text = await gunzipBase64(document.getElementById("plotly-gz").textContent.trim());
     window.xrlflightTiming.unpacked = performance.now();
     (0, eval)(text); // defines window.Plotly
     return window.Plotly;
@@ -623,12 +731,17 @@
     renderHeader();
     buildCards();
     buildControls();
+    buildHorizonSelector();
     renderLegend();
     renderDecision();
     const presetIndex = D.segments.findIndex((s) => s.first_step <= cursor && cursor < s.end_step);
     if (presetIndex >= 0) { const s = D.segments[presetIndex]; selectSegment(s.t_start_s, s.t_end_s, "preset segment " + s.label); }
     else selectSegment(0, roundT(N * DT), "the whole flight");
     const timing = (window.xrlflightTiming = { start: performance.now() });
+    const horizonsLoaded = loadHorizons().catch((err) => {
+      console.error(err && err.stack ? err.stack : String(err));
+      $("horizon-select").title = "the other horizons could not be unpacked: " + err.message;
+    });
     loadPlotly().then((plotly) => {
       timing.plotly = performance.now();
       P = plotly;
@@ -640,10 +753,9 @@
       document.body.dataset.charts = "1";
     }).catch((err) => {
       console.error(err && err.stack ? err.stack : String(err));
-      const b = $("banner");
-      b.textContent = "The charts could not be drawn: " + err.message + ". The numbers and sentences below are complete.";
-      b.hidden = false;
-    }).finally(() => { document.body.dataset.ready = "1"; });
+      chartError = "The charts could not be drawn: " + err.message + ". The numbers and sentences below are complete.";
+      renderHeader();
+    }).finally(() => horizonsLoaded.then(() => { document.body.dataset.ready = "1"; }));
   }
   start();
 })();

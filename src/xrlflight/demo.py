@@ -13,6 +13,11 @@ moved agent is exported into the output folder and flown from that file, and the
 it flew. Verification there compares with expected values, as on the Citation; on the
 nonlinear aircraft it is off unless asked for, since every check re-simulates the flight from
 the trim up to its decision (`demo_verification`).
+
+The explanations are at one horizon (xrlflight.flights.manoeuvre_values), by default the
+agent's own: the one-step comparison of the thesis for an agent without manoeuvre heads (the
+shipped ones), else its default manoeuvre horizon; the printed verdicts and explain.json are of
+that horizon, and each report carries every horizon the agent has, opening on that one.
 """
 
 from __future__ import annotations
@@ -72,6 +77,8 @@ class DemoOutput:
     trained_on: str | None = None  # on another aircraft: the agent's own environment's title
     moved_from: str | None = None  # on another aircraft: the agent given (shipped name or path)
     verify_note: str | None = None  # why the verdicts were not checked (None: they were)
+    horizon: dict | None = None  # the explain report's horizon record of the explanations
+    horizons: list[str] = field(default_factory=list)  # the names of those the reports carry
 
 
 def within_flight(flight, instants_s, segments):
@@ -135,6 +142,7 @@ def run_demo(
     options: ExplainOptions | None = None,
     log: Callable[[str], None] | None = None,
     scenarios: Sequence[str] = SCENARIOS,
+    horizon_s: float | str | None = "default",
 ) -> DemoOutput:
     """Fly, explain and write everything for each scenario into out_dir/<scenario>/.
 
@@ -142,7 +150,8 @@ def run_demo(
     preset segments are those of :func:`xrlflight.viewer.marked_instants` and
     :func:`xrlflight.viewer.preset_segments` (none for other references).
     out_dir: default `default_out(aircraft)`. aircraft: an AIRCRAFT name (module doc);
-    verify_mode None: the aircraft's default (`demo_verification`).
+    verify_mode None: the aircraft's default (`demo_verification`). horizon_s: the horizon of
+    the explanations (seconds, None for the one-step comparison, "default": the agent's own).
     """
     from xrlflight.viewer import marked_instants, preset_segments, write_report
 
@@ -168,6 +177,10 @@ def run_demo(
         agent = load_agent(
             jsbsim_transfer.export_moved(agent, out_dir / MOVED_AGENT_FILE, aircraft)
         )
+    if horizon_s == "default":
+        from xrlflight.flights.manoeuvre_values import default_horizon
+
+        horizon_s = default_horizon(agent)
     outputs = []
     for ref in scenarios:
         if log:
@@ -191,6 +204,8 @@ def run_demo(
             verify=verify,
             verify_mode=verify_mode,
             continuations=continuations,
+            horizon_s=horizon_s,
+            log=log,
         )
         report = res.explain
         figs: list[Path] = []
@@ -224,6 +239,8 @@ def run_demo(
         aircraft=aircraft, aircraft_title=agent.spec.title, trained_on=trained_on,
         moved_from=moved_from,
         verify_note=verify_note,
+        horizon=outputs[0].explain["horizon"] if outputs else None,
+        horizons=[h["name"] for h in res.data["horizons"]] if outputs else [],
     )
 
 
@@ -273,7 +290,7 @@ def key_decisions(sc: ScenarioOutput) -> list[str]:
                     *[format_signed(x) for x in cmp["rdx"]],
                     ", ".join(cmp["msx_plus"]) or "none",
                     ", ".join(cmp["msx_minus"]) or "none",
-                    "yes" if cmp["alarm"] else "no",
+                    "yes" if cmp["alarm"] else ("uncertain" if cmp.get("uncertain") else "no"),
                     _verdict(sc, inst["step"], cmp["vs_action"]),
                 ]
             )
@@ -332,14 +349,30 @@ def _aircraft_lines(out: DemoOutput) -> list[str]:
     return lines
 
 
+def horizon_line(out: DemoOutput) -> str:
+    """Which horizon the explanations compare, in a line."""
+    h = out.horizon
+    if h is None:
+        return "horizon: not known"
+    others = [name for name in out.horizons if name != h["name"]]
+    also = f" (the reports also carry {', '.join(others)})" if others else ""
+    if h["key"] == "step":
+        why = ("the agent has no manoeuvre heads" if not h["learned"] else "as asked")
+        return f"horizon: {h['name']}, the thesis's one-step comparison ({why}){also}"
+    return (f"horizon: {h['name']}: the agent's plan against holding each other action for "
+            f"{h['name']}, then the plan{also}")
+
+
 def format_demo(out: DemoOutput) -> str:
     """The demo's printed summary."""
     first = out.scenarios[0].explain
+    step = out.horizon is None or out.horizon["key"] == "step"
     ag = first["agent"]
     opt = first["options"]
     lines = [
         f"agent: {ag.get('name') or ag['path']} ({ag['method']}, seed {ag['seed']}, "
         f"{ag['episodes']} episodes)",
+        horizon_line(out),
         "explanations: equal-reward alarm "
         + ("on" if opt["equal_reward_alarm"] else "off")
         + ", MSX boundary rule "
@@ -351,7 +384,7 @@ def format_demo(out: DemoOutput) -> str:
         *_aircraft_lines(out),
         "",
         "Key decisions: the instants the thesis explains, the action taken against each other "
-        "action",
+        + ("action" if step else f"action held for {out.horizon['name']} (then the plan)"),
         "(RDX > 0 is a reason for the action taken; 'verified': whether the simulated values "
         "agree with the explanation)",
     ]

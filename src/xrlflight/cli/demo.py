@@ -14,6 +14,7 @@ from xrlflight.cli.common import (
     add_explain_options,
     add_no_figures_option,
     explain_options,
+    horizon_of,
     load_agent_with_hint,
 )
 
@@ -65,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
     # bad combinations (an expected mode on JSBSim) are refused before anything is loaded
     demo_verification(args.aircraft, not args.no_verify, args.verify_mode)
     agent = load_agent_with_hint(args.agent)
+    horizon = horizon_of(args, agent)  # the agent's default unless --horizon names one
     out_dir = default_out(args.aircraft) if args.out is None else args.out
     with folder_lock(out_dir):  # a second demo writing the same folder is refused
         out = run_demo(
@@ -77,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
             figures=not args.no_figures,
             options=options,
             log=lambda s: print(s, file=sys.stderr, flush=True),
+            horizon_s=horizon,
         )
     print(format_demo(out))
     return 0

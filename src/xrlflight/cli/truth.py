@@ -23,6 +23,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="verify on the suite's first N profiles (default 6)")
     p.add_argument("--continuations", type=continuations_int, default=8, metavar="K",
                    help="continuations of the expected mode (default 8)")
+    p.add_argument("--horizon", default="default", metavar="SECONDS|step",
+                   help="the manoeuvre horizon of the explanations judged (default: each "
+                   "agent's own; 'step': the one-step comparison)")
     add_json_option(p, "the table")
     p.set_defaults(func=run)
     return p
@@ -32,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from xrlflight.studies.truth import TruthSettings, format_table, study_truth
 
     settings = TruthSettings(suite=args.suite, verify_profiles=args.verify_profiles,
-                             continuations=args.continuations)
+                             continuations=args.continuations, horizon=str(args.horizon))
     folder = Path(args.study)
     if not folder.is_dir():
         raise FileNotFoundError(f"{folder}: no such study folder")

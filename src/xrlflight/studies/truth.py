@@ -37,10 +37,17 @@ class TruthSettings:
     verify_profiles: int = 6  # the first N profiles of the suite are verified
     continuations: int = 8
     seed: int = 0
+    # the manoeuvre horizon of the explanations judged: "default" (each agent's own), "step"
+    # (the one-step comparison) or seconds ("1")
+    horizon: str = "default"
 
     def __post_init__(self):
         if self.verify_profiles < 1 or self.continuations < 1:
             raise ValueError("verify_profiles and continuations must be at least 1")
+        if self.horizon != "default":
+            from xrlflight.flights.manoeuvre_values import parse_horizon
+
+            parse_horizon(self.horizon)
 
 
 # (key in a run's figures, heading, format) in table order
@@ -49,6 +56,10 @@ COLUMNS = (
     ("theta_nmae", "nMAE", ".3f"),
     ("load_factor_outside_share", "n outside band", ".2%"),
     ("altitude_min_m", "h min [m]", ".1f"),
+    ("stated_decision_share", "stated decisions", ".1%"),
+    ("contradicted_share_stated", "contradicted (stated)", ".1%"),
+    ("greedy_best_share_stated", "greedy best (stated)", ".1%"),
+    ("named_rdx_sign_agreement_stated_min", "named sign agrees (stated, worst type)", ".1%"),
     ("contradicted_share", "contradicted", ".1%"),
     ("greedy_best_share_no_alarm", "greedy best (no alarm)", ".1%"),
     ("named_rdx_sign_agreement_min", "named sign agrees (worst type)", ".1%"),
@@ -93,6 +104,7 @@ def run_truth(run_dir: Path, settings: TruthSettings, suite=None) -> dict:
     keyed by content: the sha256 of the agent file and of the suite (its text and every
     profile it flies), and the settings."""
     from xrlflight.common.files import write_text_atomic
+    from xrlflight.flights import manoeuvre_values
     from xrlflight.flights.evaluate import flight_metrics
     from xrlflight.flights.flight import fly
     from xrlflight.flights.suites import load_suite, suite_summary
@@ -115,15 +127,21 @@ def run_truth(run_dir: Path, settings: TruthSettings, suite=None) -> dict:
     agent = load_agent(agent_file)
     rows = [flight_metrics(fly(agent, p)) for p in suite.profiles]
     flights = suite_summary(rows)
+    horizon = (manoeuvre_values.default_horizon(agent) if settings.horizon == "default"
+               else manoeuvre_values.parse_horizon(settings.horizon))
+    manoeuvre_values.check_horizon(agent, horizon)
     truth = verify_suite(agent, suite.profiles[: settings.verify_profiles], mode="expected",
-                         continuations=settings.continuations, seed=settings.seed)
+                         continuations=settings.continuations, seed=settings.seed,
+                         horizon_s=horizon)
     t = truth["truth"]
     figures = {**flights["mean"], **{k: t[k] for k in (
         "contradicted_share", "greedy_best_share_no_alarm", "named_rdx_sign_agreement_min",
-        "impossible_sign_share")}}
+        "impossible_sign_share", "stated_decision_share", "contradicted_share_stated",
+        "greedy_best_share_stated", "named_rdx_sign_agreement_stated_min")}}
     out = {
         "schema": SCHEMA,
         "stamp": stamp,
+        "horizon": manoeuvre_values.horizon_key(horizon),
         "figures": figures,
         "per_type": t["per_type"],
         "worst_profile_theta_error_deg": flights["worst"]["theta_error_mean_deg"],
@@ -215,7 +233,8 @@ def format_table(t: dict) -> str:
     lines = [
         f"Flight figures on suite {s['suite']} (all profiles) and truth of the explanations on "
         f"its first {s['verify_profiles']} profiles (expected mode, {s['continuations']} "
-        "continuations); mean +- standard deviation over seeds.",
+        f"continuations, horizon {s.get('horizon', 'default')}); mean +- standard deviation "
+        "over seeds.",
         "",
         "| group | runs | " + " | ".join(h for _, h, _ in COLUMNS) + " |",
         "| --- | --- |" + " --- |" * len(COLUMNS),

@@ -16,6 +16,7 @@ from xrlflight.reports import explain_report as er
 from xrlflight.runs.agent_file import load_agent
 from xrlflight.viewer import LEGEND, MAX_REPORT_BYTES, build_report_data, render_html
 from xrlflight.viewer import report as viewer
+from xrlflight.viewer.horizons import RECORD_KEYS, unpack
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -183,11 +184,11 @@ def js_drx(data: dict, first: int, end: int) -> dict:
     n_alarms = n_empty = 0
     for st in data["steps"][first:end]:
         for c in st["c"]:
-            if c["al"]:
-                n_alarms += 1
+            if c["al"] or c.get("u"):  # the alarm, or within the agent's uncertainty
+                n_alarms += c["al"]
                 n_empty += 1
                 continue
-            if not c["pref"]:
+            if not c.get("pf", c["pref"]):
                 n_empty += 1
                 continue
             for i in c["p"]:
@@ -274,6 +275,8 @@ def test_custom_instants_and_segments(tiny_agent_path, tmp_path, capsys):
         (["--segments", "5-3"], "must start before it ends"),
         (["--segments", "0-31"], "ends after the flight"),
         (["--reference", "nowhere.csv"], "nowhere.csv"),
+        (["--horizon", "1"], "no manoeuvre heads"),
+        (["--horizon", "soon"], "give seconds"),
     ],
 )
 def test_bad_arguments_are_errors(tiny_agent_path, tmp_path, capsys, argv, message):
@@ -343,7 +346,7 @@ def test_render_html_escapes_the_data():
 def test_docs_give_the_legend_texts():
     doc = (ROOT / "docs" / "viewer.md").read_text(encoding="utf-8")
     flat = " ".join(doc.split())
-    for term, text in LEGEND:
+    for term, text in (*LEGEND, viewer.HORIZON_LEGEND):
         assert term in doc
         assert " ".join(text.split()) in flat, term
 
@@ -462,3 +465,166 @@ def test_the_banner_says_where_the_flight_leaves_the_envelope(tmp_path):
     assert inside.data["envelope"]["outside_envelope"] is False
     assert inside.data["envelope"]["text"] == ""
     assert "D.envelope.outside_envelope" in (Path(viewer.__file__).parent / "viewer.js").read_text()
+
+
+# ---- horizons: every one the agent has, the reader chooses ---------------------------------
+
+
+def packed_records(html: str) -> dict:
+    """The records of the horizons the page does not open on (viewer/horizons.py)."""
+    m = re.search(r'<script type="application/octet-stream" id="horizons-gz">(.*?)</script>',
+                  html, re.S)
+    assert m, "no horizons-gz script in the page"
+    return unpack(m.group(1))
+
+
+def page_records(html: str) -> dict:
+    """Every horizon's record over the page data (what viewer.js switches to)."""
+    data = page_data(html)
+    return {data["horizon"]["key"]: data} | {
+        key: data | rec for key, rec in packed_records(html).items()}
+
+
+@pytest.fixture(scope="module")
+def manoeuvre_report(manoeuvre_agent_path, tmp_path_factory):
+    """(page, stdout) of the CLI's report of an agent with manoeuvre heads (0.25, 0.5 s),
+    opening on 0.25 s, verified in the realised mode (the quicker one)."""
+    import contextlib
+    import io
+
+    from xrlflight.cli import main
+
+    out = tmp_path_factory.mktemp("manoeuvre-report") / "report.html"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["report", "--agent", str(manoeuvre_agent_path), "--reference",
+                     "scenario-2", "--out", str(out), "--verify-mode", "realised",
+                     "--horizon", "0.25"]) == 0
+    return out.read_text(encoding="utf-8"), buf.getvalue()
+
+
+def test_the_page_carries_every_horizon_and_opens_on_the_one_asked_for(manoeuvre_report):
+    html, stdout = manoeuvre_report
+    data = page_data(html)
+    assert data["horizon"]["key"] == "0.25" and data["horizon"]["name"] == "0.25 s"
+    assert data["horizon"]["learned"] == [0.25, 0.5]
+    assert [h["key"] for h in data["horizons"]] == ["step", "0.25", "0.5"]
+    assert [h["name"] for h in data["horizons"]] == ["one step (0.05 s)", "0.25 s", "0.5 s"]
+    assert "other_horizons" not in data
+    records = packed_records(html)
+    assert sorted(records) == ["0.5", "step"]
+    for key, rec in records.items():
+        assert tuple(rec) == RECORD_KEYS
+        assert rec["horizon"]["key"] == key and rec["verified"] is True
+        assert len(rec["steps"]) == 600 and rec["n_comparisons"] == 1200
+    assert len(html.encode("utf-8")) < MAX_REPORT_BYTES
+    assert [item["term"] for item in data["legend"]][-1] == viewer.HORIZON_LEGEND[0]
+    # the ensemble's spread leaves some comparisons uncertain and some types unresolved
+    comps = [c for st in data["steps"] for c in st["c"]]
+    assert any(c.get("u") for c in comps) and any(c.get("ur") for c in comps)
+    assert "horizons one step (0.05 s), 0.25 s, 0.5 s, opening on 0.25 s" in stdout
+    assert "explanations at 0.25 s" in stdout
+
+
+@pytest.mark.parametrize("horizon", ["step", "0.25", "0.5"])
+def test_every_horizon_equals_explain_json_at_that_horizon(
+        manoeuvre_agent_path, manoeuvre_report, capsys, horizon):
+    """Each horizon's record, packed or not, is `explain --horizon H --json` of every
+    decision, its realised values, uncertain and unresolved marks and preset segments
+    included; the page's DRX rule reproduces those segments."""
+    rec = page_records(manoeuvre_report[0])[horizon]
+    presets = ",".join(f"{a:g}-{b:g}" for a, b in viewer.PRESET_SEGMENTS_S["scenario-2"])
+    rc, out, err = run_cli(
+        ["explain", "--agent", str(manoeuvre_agent_path), "--reference", "scenario-2",
+         "--at", ",".join(f"{k * 0.05:.2f}" for k in range(600)), "--segments", presets,
+         "--horizon", horizon, "--verify-mode", "realised", "--json"], capsys)
+    assert rc == 0, err
+    rep = json.loads(out)
+    assert rec["horizon"] == rep["horizon"] and rec["notes"] == rep["notes"]
+    q_names = rep["q_names"]
+    n_contradicted = 0
+    for inst in rep["instants"]:
+        st = rec["steps"][inst["step"]]
+        assert st["t"] == inst["t_s"] and st["g"] == inst["greedy_action"]
+        assert st["q"] == inst["q"] and st["qt"] == inst["q_total"]
+        for c, cmp in zip(st["c"], inst["comparisons"], strict=True):
+            assert c["vs"] == cmp["vs_action"] and c["rdx"] == cmp["rdx"]
+            assert c["p"] == cmp["msx_plus_idx"] and c["m"] == cmp["msx_minus_idx"]
+            assert bool(c["al"]) == cmp["alarm"] and c["s"] == cmp["sentence"]
+            assert bool(c.get("u")) == cmp["uncertain"]
+            assert [q_names[i] for i in c.get("ur", [])] == cmp["unresolved"]
+            assert c["r"] == cmp["rdx_realised"]
+            assert c["x"] == (cmp["contradiction"] if cmp["contradicted"] else "")
+            n_contradicted += cmp["contradicted"]
+    assert rec["n_contradicted"] == n_contradicted
+    for mine, theirs in zip(rec["segments"], rep["segments"], strict=True):
+        assert mine == {k: theirs[k] for k in mine}
+        got = js_drx(rec, theirs["first_step"], theirs["end_step"])
+        assert got["counts"] == [theirs["counts"][n] for n in q_names], theirs["label"]
+        assert got["n_alarms"] == theirs["n_alarms"] and got["n_empty"] == theirs["n_empty"]
+
+
+def test_the_page_drx_rule_holds_at_every_horizon(manoeuvre_agent_path):
+    """js_drx (viewer.js drx) on a manoeuvre record equals drx_detail with the plan, the
+    uncertain comparisons and the unresolved types, on any segment."""
+    from xrlflight.flights import manoeuvre_values
+
+    agent = load_agent(manoeuvre_agent_path)
+    flight = fly(agent, "scenario-2")
+    data, _ = build_report_data(agent, flight, reference="scenario-2")
+    assert data["horizon"]["key"] == "0.5"  # the agent's default: its longest
+    records = {data["horizon"]["key"]: data} | {
+        key: data | rec for key, rec in data["other_horizons"].items()}
+    rng = np.random.default_rng(1)
+    cuts = [(0, 600), (412, 413)] + [
+        tuple(sorted(rng.choice(601, size=2, replace=False))) for _ in range(12)]
+    for h in agent.horizons_s:
+        values = manoeuvre_values.learned(agent, flight, h)
+        unc = manoeuvre_values.uncertainty(agent, values)
+        rec = records[manoeuvre_values.horizon_key(h)]
+        for first, end in cuts:
+            want = drx_detail(values.q[first:end], equal_reward_alarm=True, boundary_rule=True,
+                              chosen=values.chosen[first:end],
+                              uncertain=unc.comparison[first:end],
+                              unresolved=unc.types[first:end])
+            got = js_drx(rec, first, end)
+            assert got["counts"] == [int(x) for x in want.counts], (h, first, end)
+            assert got["n_alarms"] == want.n_alarms and got["n_empty"] == want.n_empty
+
+
+def test_the_horizons_a_page_carries(manoeuvre_agent_path):
+    from types import SimpleNamespace
+
+    agent = load_agent(manoeuvre_agent_path)
+    flight = fly(agent, "scenario-1")
+    data, _ = build_report_data(agent, flight, horizon_s=None, horizons=(None,))
+    assert [h["key"] for h in data["horizons"]] == ["step"] and data["other_horizons"] == {}
+    data, _ = build_report_data(agent, flight, horizons=(0.5, None))
+    assert [h["key"] for h in data["horizons"]] == ["step", "0.5"]
+    with pytest.raises(ValueError, match="does not carry"):
+        build_report_data(agent, flight, horizons=(0.25,))  # opens on 0.5, the default
+    with pytest.raises(ValueError, match="learned no manoeuvre values at 0.3"):
+        build_report_data(agent, flight, horizon_s=0.3)
+    with pytest.raises(ValueError, match="verify each of them once"):
+        build_report_data(agent, flight, verification=SimpleNamespace(horizon_s=None))
+
+
+def test_an_agent_without_manoeuvre_heads_has_one_horizon(html):
+    """The shipped kind of agent: the one-step comparison only, nothing packed, and the
+    comparisons as they were."""
+    data = page_data(html)
+    assert data["horizons"] == [{"key": "step", "name": "one step (0.05 s)", "seconds": 0.05}]
+    assert data["horizon"]["key"] == "step" and data["horizon"]["learned"] == []
+    assert packed_records(html) == {}
+    assert [item["term"] for item in data["legend"]] == [term for term, _ in LEGEND]
+    for st in data["steps"]:
+        for c in st["c"]:
+            assert not {"u", "ur", "pf"} & set(c)
+
+
+def test_report_refuses_a_horizon_the_agent_did_not_learn(manoeuvre_agent_path, tmp_path,
+                                                          capsys):
+    rc, _, err = run_cli(["report", "--agent", str(manoeuvre_agent_path), "--out",
+                          str(tmp_path / "r.html"), "--no-verify", "--horizon", "0.3"], capsys)
+    assert rc == 2 and "its horizons: 0.25, 0.5 s, or 'step'" in err
+    assert not (tmp_path / "r.html").exists()

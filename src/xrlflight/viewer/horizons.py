@@ -40,6 +40,7 @@ def checked_horizons(agent, horizons: Iterable[float | None] | None,
                      opening: float | None) -> tuple[float | None, ...]:
     """`horizons` (default: report_horizons) checked against the agent, each once, in the
     order report_horizons gives; `opening` must be among them."""
+    manoeuvre_values.check_horizon(agent, opening)
     if horizons is None:
         chosen = report_horizons(agent)
     else:

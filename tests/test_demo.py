@@ -151,3 +151,77 @@ def test_demo_needs_an_environment_that_flies_references(tmp_path):
     with pytest.raises(ValueError, match="reference profiles"):
         run_demo(agent, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_demo_names_the_one_step_comparison_of_an_agent_without_heads(demo):
+    out, text, _ = demo
+    assert text.splitlines()[1] == (
+        "horizon: one step (0.05 s), the thesis's one-step comparison (the agent has no "
+        "manoeuvre heads)")
+    rep = json.loads((out / "scenario-1" / "explain.json").read_text())
+    assert rep["horizon"]["key"] == "step"
+
+
+@pytest.fixture(scope="module")
+def manoeuvre_demo(manoeuvre_agent_path, tmp_path_factory):
+    """The demo on an agent with manoeuvre heads (0.25, 0.5 s), verified in the realised mode
+    (the quicker one): (out dir, stdout)."""
+    import contextlib
+    import io
+
+    from xrlflight.cli import main
+
+    out = tmp_path_factory.mktemp("manoeuvre-demo") / "demo"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["demo", "--agent", str(manoeuvre_agent_path), "--out", str(out),
+                     "--no-figures", "--verify-mode", "realised"]) == 0
+    return out, buf.getvalue()
+
+
+def test_demo_explains_at_the_agents_default_horizon(manoeuvre_demo):
+    out, text = manoeuvre_demo
+    assert text.splitlines()[1] == (
+        "horizon: 0.5 s: the agent's plan against holding each other action for 0.5 s, then "
+        "the plan (the reports also carry one step (0.05 s), 0.25 s)")
+    assert "each other action held for 0.5 s (then the plan)" in text
+    for ref in SCENARIOS:
+        rep = json.loads((out / ref / "explain.json").read_text())
+        assert rep["horizon"]["key"] == "0.5" and rep["verified"] is True
+        for inst in rep["instants"]:
+            for cmp in inst["comparisons"]:
+                assert cmp["sentence"] in text and "for 0.5 s" in cmp["sentence"]
+        page = (out / ref / "report.html").read_text(encoding="utf-8")
+        data = json.loads(re.search(r'id="report-data">(.*?)</script>', page, re.S).group(1))
+        assert data["horizon"]["key"] == "0.5"
+        assert [h["key"] for h in data["horizons"]] == ["step", "0.25", "0.5"]
+
+
+def test_demo_verdicts_are_those_of_explain_at_that_horizon(manoeuvre_demo,
+                                                            manoeuvre_agent_path, capsys):
+    out, _ = manoeuvre_demo
+    segs = ",".join(f"{a:g}-{b:g}" for a, b in PRESET_SEGMENTS_S["scenario-2"])
+    rc, stdout, err = run_cli(
+        ["explain", "--agent", str(manoeuvre_agent_path), "--reference", "scenario-2",
+         "--segments", segs, "--verify-mode", "realised", "--json"], capsys)
+    assert rc == 0, err
+    mine = json.loads((out / "scenario-2" / "explain.json").read_text())
+    theirs = json.loads(stdout)
+    mine.pop("figures")
+    theirs.pop("figures")
+    assert mine == theirs
+
+
+def test_demo_at_a_horizon_asked_for(manoeuvre_agent_path, tmp_path, capsys):
+    rc, text, err = run_cli(
+        ["demo", "--agent", str(manoeuvre_agent_path), "--out", str(tmp_path), "--no-verify",
+         "--no-figures", "--horizon", "step"], capsys)
+    assert rc == 0, err
+    assert text.splitlines()[1] == (
+        "horizon: one step (0.05 s), the thesis's one-step comparison (as asked) (the reports "
+        "also carry 0.25 s, 0.5 s)")
+    rep = json.loads((tmp_path / "scenario-2" / "explain.json").read_text())
+    assert rep["horizon"]["key"] == "step"
+    rc, _, err = run_cli(["demo", "--agent", str(manoeuvre_agent_path), "--out",
+                          str(tmp_path / "x"), "--horizon", "2"], capsys)
+    assert rc == 2 and "its horizons: 0.25, 0.5 s" in err

@@ -8,6 +8,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from tiny_configs import tiny_agent
 
 from xrlflight.agents import drdqn, networks
@@ -125,7 +127,9 @@ def test_expected_mode_at_a_horizon_runs_and_keeps_the_plan(agent):
 def test_calibration_bounds_mark_uncertain_explanations(agent, tmp_path):
     bounds = calibration.measure_bounds(agent, profiles=2, continuations=2)
     assert set(bounds["horizons"]) == {"step", "0.25", "0.5"}
-    assert all(len(b["per_type"]) == 3 and b["total"] >= 0 for b in bounds["horizons"].values())
+    for b in bounds["horizons"].values():  # a size, or None: no size made the sign trustworthy
+        assert len(b["per_type"]) == 3 and (b["total"] is None or b["total"] >= 0)
+        assert b["abs_error_quantile_total"] >= 0
     path = tmp_path / "agent.npz"
     path.write_bytes(agent.path.read_bytes())
     calibration.calibrate_agent(path, bounds)
@@ -181,3 +185,19 @@ def test_stated_metrics_against_a_brute_force_count():
             wrong += bad
     assert t["stated_comparisons"] == count
     assert t["contradicted_share_stated"] == pytest.approx(wrong / count)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(-6, 6), st.integers(-6, 6)), min_size=1, max_size=30),
+       st.sampled_from([0.0, 0.1, 0.25, 0.5]))
+def test_sign_threshold_is_the_smallest_trustworthy_size(pairs, alpha):
+    p = np.array([a for a, _ in pairs], float) / 4
+    v = np.array([b for _, b in pairs], float) / 4
+    wrong = np.sign(p) != np.sign(v)
+    best = None
+    for tau in sorted(set(np.abs(p).tolist())):
+        above = np.abs(p) >= tau
+        if wrong[above].mean() <= alpha:
+            best = tau
+            break
+    assert calibration.sign_threshold(p, v, alpha) == best

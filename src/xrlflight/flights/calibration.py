@@ -2,12 +2,16 @@
 
 For every horizon the agent can explain (its learned manoeuvre horizons and the one-step
 comparison), `measure_bounds` flies profiles of the agent's own training family (never an
-evaluation profile), verifies them in the expected mode, and takes, over every comparison of
-the plan with an alternative, the `quantile` of the absolute error of the learned difference
-per reward type and of its total. An explanation whose difference is smaller than that bound
-cannot be told from the agent's error and is marked uncertain
-(flights/manoeuvre_values.py). `calibrate_agent` writes the bounds into the agent file's
-metadata (atomically), so that every command that loads the agent reads them.
+evaluation profile) and verifies them in the expected mode. Over every comparison of the plan
+with an alternative it then finds, for the total difference and for each reward type's, the
+smallest size tau such that among the comparisons whose learned difference is at least tau in
+size, the learned sign disagrees with the simulated one on at most a share `alpha` (a
+selective-prediction threshold: below it the agent's sign cannot be trusted to that level).
+A difference smaller than its threshold lies within the agent's uncertainty: the comparison is
+marked uncertain (total) or the type unresolved (flights/manoeuvre_values.py). The
+`quantile` of the absolute errors is recorded beside, for reading. `calibrate_agent` writes
+the bounds into the agent file's metadata (atomically), so every command that loads the
+agent reads them.
 """
 
 from __future__ import annotations
@@ -39,13 +43,28 @@ def training_profiles(agent: TrainedAgent, count: int):
     return profiles[: max(1, count)]
 
 
+def sign_threshold(predicted: np.ndarray, verified: np.ndarray, alpha: float) -> float | None:
+    """The smallest tau >= 0 such that the comparisons with |predicted| >= tau have a sign
+    different from `verified` on at most a share alpha; None where no tau qualifies (the
+    agent's sign is never trusted to that level)."""
+    size = np.abs(np.asarray(predicted, float)).ravel()
+    wrong = (np.sign(np.round(predicted, 9)) != np.sign(np.round(verified, 9))).ravel()
+    levels, inverse = np.unique(-size, return_inverse=True)  # distinct sizes, largest first
+    n_at = np.bincount(inverse, minlength=levels.size)
+    wrong_at = np.bincount(inverse, weights=wrong, minlength=levels.size)
+    rate = np.cumsum(wrong_at) / np.cumsum(n_at)  # over every comparison of size >= level
+    ok = np.flatnonzero(rate <= alpha)
+    return None if ok.size == 0 else float(-levels[ok[-1]])
+
+
 def measure_bounds(agent: TrainedAgent, *, profiles: int = 8, continuations: int = 8,
-                   quantile: float = 0.9, seed: int = 0) -> dict:
+                   alpha: float = 0.02, quantile: float = 0.9, seed: int = 0) -> dict:
     """The error bounds of every horizon of `agent` (module doc), as stored in its file."""
     if not 1 <= profiles <= MAX_PROFILES:
         raise ValueError(f"--profiles must be between 1 and {MAX_PROFILES}, got {profiles}")
-    if not 0 < quantile < 1:
-        raise ValueError(f"--quantile must lie strictly between 0 and 1, got {quantile}")
+    for name, x in (("--alpha", alpha), ("--quantile", quantile)):
+        if not 0 < x < 1:
+            raise ValueError(f"{name} must lie strictly between 0 and 1, got {x}")
     # bounds first unset: the errors are those of the raw learned values
     raw = dataclasses.replace(
         agent, meta={k: v for k, v in agent.meta.items() if k != ERROR_BOUNDS_KEY}
@@ -53,22 +72,26 @@ def measure_bounds(agent: TrainedAgent, *, profiles: int = 8, continuations: int
     flights = [fly(raw, p) for p in training_profiles(agent, profiles)]
     out = {}
     for horizon in (None, *agent.horizons_s):
-        errors = []
+        pred, real = [], []
         for flight in flights:
             v = verify_flight(raw, flight, mode="expected", continuations=continuations,
                               seed=seed, horizon_s=horizon)
-            _, _, d_pred, _ = comparisons(v.predicted, v.greedy)
-            _, _, d_real, _ = comparisons(v.realised, v.greedy)
-            errors.append(np.concatenate([d_pred - d_real,
-                                          (d_pred - d_real).sum(-1, keepdims=True)], -1))
-        err = np.abs(np.concatenate(errors))
-        bounds = np.quantile(err, quantile, axis=0)
+            for values, into in ((v.predicted, pred), (v.realised, real)):
+                _, _, d, _ = comparisons(values, v.greedy)
+                into.append(np.concatenate([d, d.sum(-1, keepdims=True)], -1))
+        pred, real = np.concatenate(pred), np.concatenate(real)  # [K, C + 1]: types, total
+        tau = [sign_threshold(pred[:, c], real[:, c], alpha) for c in range(pred.shape[1])]
+        err = np.quantile(np.abs(pred - real), quantile, axis=0)
         out[horizon_key(horizon)] = {
-            "per_type": [float(b) for b in bounds[:-1]],
-            "total": float(bounds[-1]),
-            "comparisons": int(err.shape[0]),
+            "per_type": tau[:-1],
+            "total": tau[-1],
+            "abs_error_quantile_per_type": [float(e) for e in err[:-1]],
+            "abs_error_quantile_total": float(err[-1]),
+            "comparisons": int(pred.shape[0]),
         }
     return {
+        "method": "sign threshold",
+        "alpha": alpha,
         "quantile": quantile,
         "profiles": [f.reference for f in flights],
         "continuations": continuations,

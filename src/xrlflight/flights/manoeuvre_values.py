@@ -132,8 +132,11 @@ def uncertainty(agent, values: ManoeuvreValues) -> Uncertainty:
     rows = np.arange(q.shape[0])
     delta = q[rows, chosen][:, None, :] - q  # [n + 1, A, C]
     bounds = error_bounds(agent, values.horizon_s)
-    b_total = 0.0 if bounds is None else float(bounds["total"])
-    b_types = np.zeros(q.shape[-1]) if bounds is None else np.asarray(bounds["per_type"], float)
+    # a bound of None: no size of difference made the agent's sign trustworthy
+    trust = lambda b: np.inf if b is None else float(b)  # noqa: E731
+    b_total = 0.0 if bounds is None else trust(bounds["total"])
+    b_types = (np.zeros(q.shape[-1]) if bounds is None
+               else np.array([trust(b) for b in bounds["per_type"]]))
     if b_types.shape != (q.shape[-1],):
         raise ValueError(
             f"the agent file's {ERROR_BOUNDS_KEY} name {b_types.size} types, the agent "

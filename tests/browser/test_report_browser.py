@@ -354,6 +354,16 @@ def test_preset_segment_buttons(page, agent_path, capsys):
     assert page.get_attribute("body", "data-drx-mismatch") is None
 
 
+def test_one_horizon_needs_no_selector(page):
+    horizons = page.evaluate(
+        "() => JSON.parse(document.getElementById('report-data').textContent).horizons.length")
+    if horizons > 1:
+        pytest.skip("an agent with manoeuvre heads: test_report_horizons_browser.py")
+    assert by_id(page, "horizon-select").is_hidden()
+    assert by_id(page, "horizon-name").text_content() == "one step (0.05 s)"
+    assert page.get_attribute("body", "data-horizon") == "step"
+
+
 def test_screenshot(page, explained, tmp_path):
     page.locator("h1").click()
     page.keyboard.press("Home")

@@ -91,8 +91,9 @@ def test_learned_values_in_the_one_step_layout(agent):
     for k in (0, 37, n):
         for a in range(3):
             if a != v.chosen[k]:
-                np.testing.assert_allclose(v.q[k, a], q[k, v.chosen[k]] - gaps[k, :, a].mean(0),
-                                           rtol=1e-6, atol=1e-6)
+                # every type of the pitch task is a penalty: a held value is never positive
+                want = np.minimum(q[k, v.chosen[k]] - gaps[k, :, a].mean(0), 0.0)
+                np.testing.assert_allclose(v.q[k, a], want, rtol=1e-6, atol=1e-6)
                 np.testing.assert_allclose(v.spread[k, a], gaps[k, :, a].std(0), atol=1e-9)
     step = manoeuvre_values.learned(agent, flight, None)
     np.testing.assert_array_equal(step.q, q)

@@ -247,22 +247,10 @@ def _names(idx: Sequence[int], names: Sequence[str]) -> list[str]:
 
 
 def explain_instant(
-    q_state,
-    t_requested_s: float,
-    t_s: float,
-    step: int,
-    state: dict,
-    q_names: Sequence[str],
-    action_names: Sequence[str],
-    vs: int | None = None,
-    options: ExplainOptions | None = None,
-    q_realised=None,
-    *,
-    chosen: int | None = None,
-    uncertain=None,
-    unresolved=None,
-    uncertainty: float | None = None,
-    horizon: str | None = None,
+    q_state, t_requested_s: float, t_s: float, step: int, state: dict, q_names: Sequence[str],
+    action_names: Sequence[str], vs: int | None = None, options: ExplainOptions | None = None,
+    q_realised=None, *, chosen: int | None = None, uncertain=None, unresolved=None,
+    uncertainty: float | None = None, horizon: str | None = None,
 ) -> dict:
     """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``).
 
@@ -384,21 +372,9 @@ def explain_segment(
 def roman(k: int) -> str:
     """1 -> 'I', 4 -> 'IV' (segment labels as in the thesis's DRX figures)."""
     out = ""
-    for value, sym in (
-        (1000, "M"),
-        (900, "CM"),
-        (500, "D"),
-        (400, "CD"),
-        (100, "C"),
-        (90, "XC"),
-        (50, "L"),
-        (40, "XL"),
-        (10, "X"),
-        (9, "IX"),
-        (5, "V"),
-        (4, "IV"),
-        (1, "I"),
-    ):
+    for value, sym in ((1000, "M"), (900, "CM"), (500, "D"), (400, "CD"), (100, "C"),
+                       (90, "XC"), (50, "L"), (40, "XL"), (10, "X"), (9, "IX"), (5, "V"),
+                       (4, "IV"), (1, "I")):
         while k >= value:
             out += sym
             k -= value

@@ -8,6 +8,9 @@ writes one HTML file: the data as JSON, the page's own script and style, and the
 bundle of the ``plotly`` Python package, all inline. The page's script only displays; the one
 thing it computes is the DRX of a segment the reader selects, from the per-step MSX+ sets, by
 the rule of :func:`xrlflight.explain.drx_detail` (checked against the preset segments on load).
+All of this at every horizon the agent has (its learned manoeuvre horizons and the one-step
+comparison, :mod:`xrlflight.viewer.horizons`), each explained and verified once; the page
+opens on one and a selector switches them.
 
 docs/viewer.md is the manual.
 """

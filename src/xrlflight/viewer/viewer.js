@@ -326,11 +326,12 @@
       const sets = el("p");
       const plus = el("span", { class: "set", "data-testid": "msx-plus-" + a });
       const minus = el("span", { class: "set", "data-testid": "msx-minus-" + a });
-      sets.append("MSX+: ", plus, " · MSX−: ", minus);
+      const unstated = el("span", { class: "muted", "data-testid": "msx-unstated-" + a }, " (neither is stated: the comparison lies within the agent's uncertainty)");
+      sets.append("MSX+: ", plus, " · MSX−: ", minus, unstated);
       const verify = el("div", { class: "verify", "data-testid": "verify-" + a });
       card.append(h, sentence, note, plot, table, sets, verify);
       box.append(card);
-      cards.push({ card, title, alarm, unsure, check, sentence, note, plot, table, plus, minus, verify, plotted: false });
+      cards.push({ card, title, alarm, unsure, check, sentence, note, plot, table, plus, minus, unstated, verify, plotted: false });
     }
   }
 
@@ -442,6 +443,7 @@
     foot.append(fr); t.append(foot);
     setText(card.plus, c.p.length ? names(c.p).join(", ") : "none");
     setText(card.minus, c.m.length ? names(c.m).join(", ") : "none");
+    card.unstated.hidden = !c.u;
     const v = card.verify;
     v.textContent = "";
     v.className = "verify";
@@ -474,7 +476,7 @@
     const layout = { font: FONT, margin: { l: 62, r: 8, t: 34, b: 46 }, barmode: "group", showlegend: true,
       legend: { orientation: "h", x: 0, y: 1.02, yanchor: "bottom", font: { size: 11 } },
       yaxis: { title: { text: "expected return Q [-]" }, zeroline: true, zerolinecolor: "#444", gridcolor: "#eee" },
-      xaxis: { title: { text: isStep() ? "action: elevator increment Δδe" : "the plan, or holding an increment Δδe for " + D.horizon.name },
+      xaxis: { title: { text: isStep() ? "action: elevator increment Δδe" : "the plan, or holding Δδe for " + D.horizon.name },
         fixedrange: true }, hovermode: "closest" };
     layout.yaxis.fixedrange = true;
     return { traces, layout };

@@ -196,8 +196,6 @@ def _autopilot(method: str = "drdqn") -> TrainConfig:
 
 def _manoeuvres(form: str = "advantage", ensemble: int = 1, episodes: int = 1000,
                 freeze: bool = True) -> TrainConfig:
-    # (the shipped default is the advantage form with an ensemble of 3 for 1500 episodes:
-    # docs/manoeuvres.md has the ablation that chose it)
     # Learned manoeuvre values (docs/manoeuvres.md) for the autopilot's policy: its one-step
     # heads taken from the shipped autopilot (`--init-from autopilot`) and frozen, so that
     # the values belong to the policy that flies, and heads for holding each action 0.25,
@@ -267,7 +265,7 @@ PRESETS = {
     "jsbsim-finetune": _jsbsim_finetune(),
     # Manoeuvre values for the autopilot's policy (docs/manoeuvres.md): the shipped default
     # (advantage form), and the levers of its ablation at a shorter budget.
-    "autopilot-manoeuvres": _manoeuvres(ensemble=3, episodes=1500),
+    "autopilot-manoeuvres": _manoeuvres(),
     "manoeuvres-direct": _manoeuvres("direct", episodes=300),
     "manoeuvres-advantage": _manoeuvres("advantage", episodes=300),
     "manoeuvres-ensemble": _manoeuvres("advantage", ensemble=3, episodes=300),

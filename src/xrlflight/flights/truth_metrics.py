@@ -47,13 +47,17 @@ def comparisons(q: np.ndarray, greedy: np.ndarray):
 
 
 def contradiction(
-    rdx_predicted, rdx_realised, msx_plus_predicted, alarm_predicted: bool, names
+    rdx_predicted, rdx_realised, msx_plus_predicted, alarm_predicted: bool, names,
+    uncertain: bool = False,
 ) -> str | None:
     """Why verified values contradict one comparison's explanation, or None (module doc).
 
     The preference is wrong when the predicted total favours the chosen action and the
     realised one does not, or (a manoeuvre the agent believes beats its own plan) the reverse.
+    An uncertain comparison (within the agent's uncertainty) claims nothing to contradict.
     """
+    if uncertain:
+        return None
     why = []
     pred_total, real_total = float(np.sum(rdx_predicted)), float(np.sum(rdx_realised))
     if not alarm_predicted and pred_total >= 0 and real_total <= 0:
@@ -116,7 +120,7 @@ def truth_metrics(
     )
     wrong = np.array([
         contradiction(d_pred[k], d_real[k], np.flatnonzero(m_pred.plus[k]),
-                      bool(m_pred.alarm[k]), names) is not None
+                      bool(m_pred.alarm[k]), names, bool(m_pred.uncertain[k])) is not None
         for k in range(steps.size)
     ])
     agree = _sign(d_pred) == _sign(d_real)  # [K, C]

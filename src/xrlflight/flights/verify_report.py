@@ -109,7 +109,8 @@ def summarise(
     best_real = real.sum(-1).argmax(-1)
     reasons = [
         contradiction(
-            d_pred[k], d_real[k], np.flatnonzero(m_pred.plus[k]), bool(m_pred.alarm[k]), names
+            d_pred[k], d_real[k], np.flatnonzero(m_pred.plus[k]), bool(m_pred.alarm[k]), names,
+            bool(m_pred.uncertain[k]),
         )
         for k in range(steps.size)
     ]

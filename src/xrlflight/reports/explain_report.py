@@ -323,7 +323,8 @@ def _realised_fields(q_realised, greedy: int, other: int, predicted, q_names, op
     from xrlflight.flights.verify_report import contradiction
 
     real = options.compare(np.asarray(q_realised, np.float64), greedy, other)
-    why = contradiction(predicted.delta, real.delta, predicted.plus, bool(predicted.alarm), q_names)
+    why = contradiction(predicted.delta, real.delta, predicted.plus, bool(predicted.alarm), q_names,
+                        predicted.uncertain)
     return {
         "rdx_realised": list(real.delta),
         "msx_plus_realised": _names(real.plus, q_names),

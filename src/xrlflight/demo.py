@@ -15,9 +15,11 @@ nonlinear aircraft it is off unless asked for, since every check re-simulates th
 the trim up to its decision (`demo_verification`).
 
 The explanations are at one horizon (xrlflight.flights.manoeuvre_values), by default the
-agent's own: the one-step comparison of the thesis for an agent without manoeuvre heads (the
-shipped ones), else its default manoeuvre horizon; the printed verdicts and explain.json are of
-that horizon, and each report carries every horizon the agent has, opening on that one.
+agent's own: the one-step comparison of the thesis for an agent without manoeuvre heads
+(`autopilot`, `thesis`), else its default manoeuvre horizon (1 s for the default agent); the
+printed verdicts and explain.json are of that horizon, and each report carries it and the
+thesis's one-step comparison, opening on that one (`xrlflight report` carries every horizon
+the agent has).
 """
 
 from __future__ import annotations
@@ -205,6 +207,9 @@ def run_demo(
             verify_mode=verify_mode,
             continuations=continuations,
             horizon_s=horizon_s,
+            # the demo's horizon and the thesis's one-step comparison (each verified costs
+            # a flight's rollouts; `xrlflight report` carries every horizon)
+            horizons=[None] if horizon_s is None else [None, horizon_s],
             log=log,
         )
         report = res.explain

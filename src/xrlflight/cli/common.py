@@ -9,8 +9,9 @@ import argparse
 import dataclasses
 
 AGENT_HELP = (
-    "a shipped agent (autopilot, the default; thesis: the thesis's agent), an exported agent "
-    "file (agent.npz) or its run folder"
+    "a shipped agent (manoeuvres, the default: the autopilot with learned manoeuvre values; "
+    "autopilot: the same policy, one-step explanations only; thesis: the thesis's agent), an "
+    "exported agent file (agent.npz) or its run folder"
 )
 
 

@@ -242,6 +242,10 @@ def _lsum(values) -> float:
     return total
 
 
+def _finite(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
 def _names(idx: Sequence[int], names: Sequence[str]) -> list[str]:
     return [names[int(i)] for i in idx]
 
@@ -475,7 +479,7 @@ def explain_flight(
                 chosen=None if horizon_s is None else int(values.chosen[k]),
                 uncertain=unc.comparison[k] if unc.comparison.any() else None,
                 unresolved=unc.types[k] if unc.types.any() else None,
-                uncertainty=unc.bound_total,
+                uncertainty=_finite(unc.bound_total),
                 horizon=label,
             )
         )
@@ -532,8 +536,12 @@ def explain_flight(
             "steps": int(values.horizon_steps),
             "name": manoeuvre_values.horizon_name(horizon_s, flight.dt_s),
             "learned": list(agent.horizons_s),
-            "uncertainty_total": unc.bound_total,
-            "uncertainty_per_type": None if unc.bound_types is None else list(unc.bound_types),
+            # the calibrated bounds (docs/manoeuvres.md); null where the agent is not
+            # calibrated, or where no size of difference made its sign trustworthy
+            "calibrated": unc.bound_types is not None,
+            "uncertainty_total": _finite(unc.bound_total),
+            "uncertainty_per_type": (None if unc.bound_types is None
+                                     else [_finite(b) for b in unc.bound_types]),
         },
         "instants": instants,
         "segments": segs,

@@ -67,11 +67,12 @@ def format_report(report: dict) -> str:
             f"comparisons: one step ({hz['seconds']:g} s, the thesis's): each action taken "
             "once, then the plan"
         )
-        if hz.get("uncertainty_total") is not None:
-            per = ", ".join(f"{n} {b:.3g}" for n, b in
+        if hz.get("calibrated"):
+            cell = lambda b: "never trusted" if b is None else f"{b:.3g}"  # noqa: E731
+            per = ", ".join(f"{n} {cell(b)}" for n, b in
                             zip(q_names, hz["uncertainty_per_type"], strict=True))
-            lines.append("uncertainty (calibrated error bound): total "
-                         f"{hz['uncertainty_total']:.3g}; {per}")
+            lines.append("uncertainty (calibrated sign bounds, docs/manoeuvres.md): total "
+                         f"{cell(hz['uncertainty_total'])}; {per}")
     lines += [f"note: {n}" for n in report["notes"]]
     for inst in report["instants"]:
         lines.append("")

@@ -21,13 +21,16 @@ from xrlflight.runs import checkpoint
 from xrlflight.runs.config import TrainConfig
 
 _AGENTS = Path(__file__).resolve().parents[1] / "data" / "agents"
-# The shipped agents by name; every --agent option takes a name or a path. "autopilot" (the
-# default) flies any reference of the family; "thesis" reproduces the thesis's agent.
+# The shipped agents by name; every --agent option takes a name or a path. "manoeuvres" (the
+# default) is the autopilot's policy with learned manoeuvre values (docs/manoeuvres.md), so its
+# explanations compare manoeuvres; "autopilot" is that policy as first shipped (one-step
+# comparisons only); "thesis" reproduces the thesis's agent.
 SHIPPED_AGENTS = {
+    "manoeuvres": _AGENTS / "autopilot-manoeuvres" / "agent.npz",
     "autopilot": _AGENTS / "autopilot-drdqn" / "agent.npz",
     "thesis": _AGENTS / "citation-drdqn" / "agent.npz",
 }
-DEFAULT_AGENT = "autopilot"
+DEFAULT_AGENT = "manoeuvres"
 SHIPPED_AGENT = SHIPPED_AGENTS[DEFAULT_AGENT]
 THESIS_AGENT = SHIPPED_AGENTS["thesis"]
 
@@ -125,8 +128,8 @@ def save_agent(path: str | Path, params, config: TrainConfig, meta: dict,
 
 
 def load_agent(path: str | Path | None = None) -> TrainedAgent:
-    """Load an exported agent: a shipped agent's name ("autopilot", the default, or
-    "thesis"), an agent file or its run folder."""
+    """Load an exported agent: a shipped agent's name ("manoeuvres", the default,
+    "autopilot" or "thesis"), an agent file or its run folder."""
     path = agent_path(path)
     arrays, meta = checkpoint.read_npz(path, checkpoint.AGENT_FORMAT)
     try:

@@ -1,16 +1,21 @@
-"""The shipped default agent (`--agent autopilot`): produced by the autopilot preset, flying
-the family's references it never trained on, and carrying its provenance."""
+"""The shipped agents: the autopilot (`--agent autopilot`), produced by the autopilot preset,
+flying the family's references it never trained on, and the default agent (`--agent
+manoeuvres`), that autopilot's frozen policy with learned manoeuvre values; each carries its
+provenance."""
 
 import json
 
+import jax
 import numpy as np
 import pytest
 
 from xrlflight.cli import main
 from xrlflight.flights.evaluate import flight_metrics
 from xrlflight.flights.flight import fly
+from xrlflight.flights.manoeuvre_values import default_horizon, error_bounds
 from xrlflight.flights.suites import load_suite
 from xrlflight.runs.agent_file import (
+    DEFAULT_AGENT,
     SHIPPED_AGENT,
     SHIPPED_AGENTS,
     THESIS_AGENT,
@@ -19,21 +24,42 @@ from xrlflight.runs.agent_file import (
     shipped_name,
 )
 from xrlflight.runs.config import preset
+from xrlflight.runs.warm_start import file_sha256
+
+RUN_FILES = ("config.toml", "metrics.csv", "learning_curve.png", "run.json", "evaluation.json",
+             "README.md")
 
 
 @pytest.fixture(scope="module")
 def agent():
-    return load_agent()
+    return load_agent("autopilot")
 
 
-def test_the_default_agent_is_the_autopilot_run(agent):
-    assert agent.path == SHIPPED_AGENT == SHIPPED_AGENTS["autopilot"]
+def test_the_autopilot_is_the_autopilot_run(agent):
+    assert agent.path == SHIPPED_AGENTS["autopilot"]
     assert agent.config == preset("autopilot").replace(seed=0)
     assert agent.meta["episodes"] == preset("autopilot").episodes
-    for name in ("config.toml", "metrics.csv", "learning_curve.png", "run.json",
-                 "evaluation.json", "README.md"):
-        assert (SHIPPED_AGENT.parent / name).is_file(), name
+    for name in RUN_FILES:
+        assert (agent.path.parent / name).is_file(), name
     assert agent.config.env_config.observation == "tracking"
+
+
+def test_the_default_agent_is_the_autopilot_with_manoeuvre_values(agent):
+    default = load_agent()
+    assert DEFAULT_AGENT == "manoeuvres" and default.path == SHIPPED_AGENT
+    want = preset("autopilot-manoeuvres").replace(seed=0, init_agent="autopilot")
+    assert default.config.replace(init_agent_sha256="") == want
+    # it started from the shipped autopilot's file, and its policy is that agent's
+    assert default.config.init_agent_sha256 == file_sha256(SHIPPED_AGENTS["autopilot"])
+    for x, y in zip(jax.tree_util.tree_leaves(default.params),
+                    jax.tree_util.tree_leaves(agent.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert default.horizons_s == (0.25, 0.5, 1.0) and default_horizon(default) == 1.0
+    assert default.meta["episodes"] == want.episodes
+    for h in (None, *default.horizons_s):  # calibrated at every horizon it explains
+        assert error_bounds(default, h) is not None
+    for name in RUN_FILES:
+        assert (SHIPPED_AGENT.parent / name).is_file(), name
 
 
 def test_shipped_agents_by_name():
@@ -60,10 +86,12 @@ def test_it_flies_unseen_family_profiles(agent, index):
     assert m["outside_envelope"] is False
 
 
-def test_evaluate_json_matches_the_shipped_evaluation(capsys):
-    assert main(["evaluate", "--reference", "scenario-1", "--json"]) == 0
+@pytest.mark.parametrize("name", ["autopilot", "manoeuvres"])
+def test_evaluate_json_matches_the_shipped_evaluation(capsys, name):
+    assert main(["evaluate", "--agent", name, "--reference", "scenario-1", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
-    shipped = json.loads((SHIPPED_AGENT.parent / "evaluation.json").read_text())["scenario-1"]
+    shipped = json.loads((SHIPPED_AGENTS[name].parent / "evaluation.json").read_text())[
+        "scenario-1"]
     for key in ("theta_error_mean_deg", "load_factor_outside_share", "altitude_min_m"):
         assert got[key] == pytest.approx(shipped[key], rel=1e-6), key
     assert np.isfinite(got["theta_nmae"])

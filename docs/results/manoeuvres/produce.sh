@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# How the files of docs/results/manoeuvres/ were made, from the repository root:
+#   bash docs/results/manoeuvres/produce.sh STAGE...   (stages in the order below; `all` runs all)
+# Every figure in docs/manoeuvres.md's results is read from these files (tables.py prints them).
+set -euo pipefail
+R=docs/results/manoeuvres
+X="./run xrlflight"
+AGENT=src/xrlflight/data/agents/autopilot-manoeuvres
+RUN_FILES="config.toml metrics.csv run.json learning_curve.png agent.npz"
+
+train() {  # the default agent: the autopilot's frozen policy with manoeuvre heads
+  $X train --preset autopilot-manoeuvres --init-from autopilot --seed 0 --out runs/am --no-progress
+}
+
+calibrate() {  # its error bounds on the first 8 profiles of its training family
+  $X calibrate runs/am --profiles 8 --json > "$R/calibration.json"
+}
+
+ship() {  # the run folder's files (not the checkpoint: it holds the replay buffer)
+  for f in $RUN_FILES; do cp "runs/am/$f" "$AGENT/$f"; done
+}
+
+verify() {  # the pitch-family suite at every horizon, expected mode, K = 16
+  for h in 1 0.5 0.25 step; do
+    $X verify --agent manoeuvres --suite pitch-family --mode expected --continuations 16 \
+      --horizon "$h" --json > "$R/verify-suite-$h.json"
+  done
+}
+
+ablation() {  # the levers: 3 seeds x {advantage, direct, advantage with an ensemble of 3}
+  for seed in 0 1 2; do
+    for p in manoeuvres-advantage manoeuvres-direct manoeuvres-ensemble; do
+      out=runs/manoeuvre-ablation/runs/$p/seed$seed
+      $X train --preset "$p" --init-from autopilot --seed "$seed" --out "$out" --no-progress
+      $X calibrate "$out" --profiles 4 --continuations 8
+    done
+  done
+  $X truth runs/manoeuvre-ablation --horizon 1 --verify-profiles 4 --continuations 8 --json \
+    > "$R/ablation-truth-1s.json"
+  cp runs/manoeuvre-ablation/truth.md "$R/ablation-truth-1s.md"
+}
+
+benchmark() {  # a flight's verification at the default horizon on one core
+  ./run python benchmarks/verify_manoeuvres.py --agent manoeuvres > "$R/benchmark.txt"
+}
+
+stages=("$@")
+[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship verify ablation benchmark)
+for s in "${stages[@]}"; do "$s"; done

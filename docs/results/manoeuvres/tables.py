@@ -1,0 +1,86 @@
+"""Print the tables of docs/manoeuvres.md from the files beside this script.
+
+Run: ./run python docs/results/manoeuvres/tables.py
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+HERE = Path(__file__).parent
+HORIZONS = ("step", "0.25", "0.5", "1")
+
+
+def pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def num(x) -> str:
+    return "never" if x is None else f"{x:.3g}"
+
+
+def calibration() -> None:
+    c = json.loads((HERE / "calibration.json").read_text())
+    names = c["q_names"]
+    print(f"Calibrated sign bounds (alpha {c['alpha']:g}, {len(c['profiles'])} training-family "
+          f"flights, K = {c['continuations']}); in brackets the {c['quantile']:g} quantile of "
+          "the absolute errors:\n")
+    print("| horizon | " + " | ".join(names) + " | total |")
+    print("|---" * (len(names) + 2) + "|")
+    for key in HORIZONS:
+        b = c["horizons"][key]
+        cells = [f"{num(t)} ({e:.3g})" for t, e in
+                 zip(b["per_type"], b["abs_error_quantile_per_type"], strict=True)]
+        cells.append(f"{num(b['total'])} ({b['abs_error_quantile_total']:.3g})")
+        print(f"| {key} | " + " | ".join(cells) + " |")
+    print()
+
+
+def suite() -> None:
+    print("The default agent on the pitch-family suite (22 profiles), expected mode, K = 16:\n")
+    print("| horizon | decisions stated | comparisons stated | contradicted (stated) | "
+          "greedy best (stated) | named sign agrees (stated, worst type) | "
+          "contradicted (all) | impossible sign |")
+    print("|---|---|---|---|---|---|---|---|")
+    for key in HORIZONS:
+        path = HERE / f"verify-suite-{key}.json"
+        if not path.is_file():
+            continue
+        t = json.loads(path.read_text())["truth"]
+        print(f"| {key} | {pct(t['stated_decision_share'])} | "
+              f"{t['stated_comparisons']} of {t['comparisons']} | "
+              f"{pct(t['contradicted_share_stated'])} | {pct(t['greedy_best_share_stated'])} | "
+              f"{pct(t['named_rdx_sign_agreement_stated_min'])} | "
+              f"{pct(t['contradicted_share'])} | {pct(t['impossible_sign_share'])} |")
+    print()
+    path = HERE / "verify-suite-1.json"
+    if path.is_file():
+        t = json.loads(path.read_text())["truth"]
+        print("Per type at 1 s, among stated comparisons naming the type:\n")
+        print("| type | named (stated) | sign agrees |")
+        print("|---|---|---|")
+        for name, m in t["per_type"].items():
+            print(f"| {name} | {m['named_stated_comparisons']} | "
+                  f"{pct(m['named_rdx_sign_agreement_stated'])} |")
+        print()
+        rows = json.loads(path.read_text())["profiles"]
+        print("Per profile at 1 s:\n")
+        print("| profile | stated | contradicted (stated) | greedy best (stated) |")
+        print("|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['name']} | {pct(r['stated_decision_share'])} | "
+                  f"{pct(r['contradicted_share_stated'])} | {pct(r['greedy_best_share_stated'])} |")
+        print()
+
+
+def ablation() -> None:
+    path = HERE / "ablation-truth-1s.md"
+    if path.is_file():
+        print(path.read_text())
+
+
+if __name__ == "__main__":
+    calibration()
+    suite()
+    ablation()

@@ -183,7 +183,7 @@ def test_demo_explains_at_the_agents_default_horizon(manoeuvre_demo):
     out, text = manoeuvre_demo
     assert text.splitlines()[1] == (
         "horizon: 0.5 s: the agent's plan against holding each other action for 0.5 s, then "
-        "the plan (the reports also carry one step (0.05 s), 0.25 s)")
+        "the plan (the reports also carry one step (0.05 s))")
     assert "each other action held for 0.5 s (then the plan)" in text
     for ref in SCENARIOS:
         rep = json.loads((out / ref / "explain.json").read_text())
@@ -194,7 +194,8 @@ def test_demo_explains_at_the_agents_default_horizon(manoeuvre_demo):
         page = (out / ref / "report.html").read_text(encoding="utf-8")
         data = json.loads(re.search(r'id="report-data">(.*?)</script>', page, re.S).group(1))
         assert data["horizon"]["key"] == "0.5"
-        assert [h["key"] for h in data["horizons"]] == ["step", "0.25", "0.5"]
+        # the demo's horizon and the one-step comparison (`report` carries every one)
+        assert [h["key"] for h in data["horizons"]] == ["step", "0.5"]
 
 
 def test_demo_verdicts_are_those_of_explain_at_that_horizon(manoeuvre_demo,
@@ -218,8 +219,7 @@ def test_demo_at_a_horizon_asked_for(manoeuvre_agent_path, tmp_path, capsys):
          "--no-figures", "--horizon", "step"], capsys)
     assert rc == 0, err
     assert text.splitlines()[1] == (
-        "horizon: one step (0.05 s), the thesis's one-step comparison (as asked) (the reports "
-        "also carry 0.25 s, 0.5 s)")
+        "horizon: one step (0.05 s), the thesis's one-step comparison (as asked)")
     rep = json.loads((tmp_path / "scenario-2" / "explain.json").read_text())
     assert rep["horizon"]["key"] == "step"
     rc, _, err = run_cli(["demo", "--agent", str(manoeuvre_agent_path), "--out",

@@ -167,3 +167,31 @@ def test_freeze_without_a_start_is_refused(tmp_path):
     with pytest.raises(ValueError, match="init_agent"):
         train_run(cfg, tmp_path / "r", **QUIET)
     assert not (tmp_path / "r" / "config.toml").exists()
+
+
+def test_plan_windows_are_greedy_stretches_inside_an_episode():
+    buf = replay.init_replay(16, 3, 2, holds=True, greedy=True)
+    greedy = [1, 1, 1, 0, 1, 1, 1, 1, 1, 1, 0, 1]
+    for i, g in enumerate(greedy):
+        buf = replay.add(buf, jnp.full(3, i, jnp.float32), jnp.int32(0), jnp.zeros(2),
+                         jnp.zeros(3), jnp.int32(0), jnp.asarray(False),
+                         episode_end=jnp.asarray(i == 6), greedy=jnp.asarray(bool(g)))
+    for h in (1, 2, 3, 4):
+        valid, _ = manoeuvres.windows(buf, jnp.arange(12), h, plan=True)
+        for i in range(12):
+            want = (i + h <= 12 and all(greedy[i: i + h])
+                    and not any(j == 6 for j in range(i, i + h - 1)))
+            assert bool(valid[i]) == want, (h, i)
+
+
+def test_plan_heads_give_gaps_between_two_learned_values():
+    cfg = ManoeuvreConfig(horizons_s=(0.25, 0.5), plan_heads=True)
+    params = manoeuvres.init_params(jax.random.PRNGKey(0), cfg, 5, 3, 2)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (4, 5))
+    out = manoeuvres.raw_outputs(params, obs, 4, 2)  # 3 held actions and the plan
+    gaps = manoeuvres.plan_gaps(cfg, (5, 10), 0.05, params, None, obs, 3, 2)
+    scale = jnp.asarray([0.25, 0.5])[:, None, None]
+    np.testing.assert_allclose(gaps, (out[..., :3, :] - out[..., 3:, :]) * scale, rtol=1e-6)
+    direct = dataclasses.replace(cfg, form="direct")
+    np.testing.assert_allclose(manoeuvres.plan_gaps(direct, (5, 10), 0.05, params, None, obs,
+                                                    3, 2), out[..., 3:, :] - out[..., :3, :])

@@ -67,6 +67,10 @@ class ManoeuvreConfig:
     # the horizon an explanation uses when none is asked for (None: the longest); chosen by
     # the measurements of docs/manoeuvres.md
     default_horizon_s: float | None = None
+    # plan heads (a lever): also learn the plan's own H-step value from stored stretches in
+    # which every action was the greedy one, so that a gap is the difference of two H-step
+    # values with the same kind of bootstrap, not of the held value and V(s)
+    plan_heads: bool = False
 
     def __post_init__(self):
         bad = [h for h in self.horizons_s if not (h > 0 and h < 1e4)]
@@ -123,9 +127,15 @@ def num_nets(cfg: ManoeuvreConfig, num_types: int) -> int:
     return cfg.ensemble * num_types
 
 
+def num_outputs(cfg: ManoeuvreConfig, num_actions: int) -> int:
+    """Outputs per horizon: one per held action, and the plan's with plan heads."""
+    return num_actions + int(cfg.plan_heads)
+
+
 def init_params(key, cfg: ManoeuvreConfig, obs_dim: int, num_actions: int, num_types: int):
-    """The manoeuvre ensemble: ensemble x C MLPs, each with outputs [horizons x actions]."""
-    sizes = (obs_dim, *cfg.hidden, len(cfg.horizons_s) * num_actions)
+    """The manoeuvre ensemble: ensemble x C MLPs, each with outputs [horizons x actions] (and
+    the plan's value per horizon, with plan heads, as an extra last "action")."""
+    sizes = (obs_dim, *cfg.hidden, len(cfg.horizons_s) * num_outputs(cfg, num_actions))
     return networks.init_ensemble(key, num_nets(cfg, num_types), sizes, init_std=None)
 
 
@@ -150,7 +160,13 @@ def plan_gaps(cfg: ManoeuvreConfig, steps: tuple[int, ...], dt_s: float, params,
               obs, num_actions: int, num_types: int) -> jax.Array:
     """D_c(s, a, H) = V_c(s) - Q_c(s, a, H) of every ensemble member:
     [..., ensemble, horizons, actions, C] (positive: the plan beats holding a, for type c)."""
-    out = raw_outputs(params, obs, num_actions, num_types)
+    out = raw_outputs(params, obs, num_outputs(cfg, num_actions), num_types)
+    if cfg.plan_heads:  # gaps between the plan's H-step value and each held action's
+        held, plan = out[..., :num_actions, :], out[..., num_actions:, :]
+        if cfg.form == "advantage":  # both outputs are (V(s) - value) / (H dt)
+            scale = jnp.asarray([k * dt_s for k in steps], out.dtype)
+            return (held - plan) * scale[:, None, None]
+        return plan - held
     if cfg.form == "advantage":
         scale = jnp.asarray([k * dt_s for k in steps], out.dtype)
         return out * scale[:, None, None]
@@ -182,26 +198,33 @@ def behaviour(key, greedy_or_eps_action, hold_action, hold_left, cfg: ManoeuvreC
 # ---- learning ----------------------------------------------------------------------------
 
 
-def windows(buf, idx, h: int):
+def windows(buf, idx, h: int, plan: bool = False):
     """Validity and sums of the H-step windows starting at rows idx of a replay `buf`.
 
     A window is valid when its first row's action stays committed for h steps (`hold_left`),
-    it lies inside one episode (no episode end before its last row) and within the rows
-    written. Returns (valid [B], the window's last row [B])."""
+    or with `plan` when every action in it was the greedy one (`Replay.greedy`), it lies inside
+    one episode (no episode end before its last row) and within the rows written. Returns
+    (valid [B], the window's last row [B])."""
     cap = buf.capacity
     available = jnp.mod(buf.pos - 1 - idx, cap) + 1
-    valid = (buf.hold_left[idx] >= h) & (available >= h) & (idx < buf.size)
+    valid = (available >= h) & (idx < buf.size)
+    if plan:
+        for j in range(h):
+            valid = valid & buf.greedy[jnp.mod(idx + j, cap)]
+    else:
+        valid = valid & (buf.hold_left[idx] >= h)
     for j in range(h - 1):
         valid = valid & ~buf.episode_end[jnp.mod(idx + j, cap)]
     return valid, jnp.mod(idx + h - 1, cap)
 
 
-def targets(target_q, buf, idx, h: int, gamma: float, cfg: ManoeuvreConfig, dt_s: float):
+def targets(target_q, buf, idx, h: int, gamma: float, cfg: ManoeuvreConfig, dt_s: float,
+            plan: bool = False):
     """(valid [B], target [B, C] in the network's output units) for horizon h at rows idx:
     y_c = sum_j gamma^j r_c,j + gamma^h (1 - done) V_c(s_h), and for the advantage form
     (V_c(s) - y_c) / (h dt). V comes from the buffer where it stores a frozen policy's values,
     else from the target networks `target_q`."""
-    valid, last = windows(buf, idx, h)
+    valid, last = windows(buf, idx, h, plan)
     cap = buf.capacity
     rows = jnp.mod(idx[:, None] + jnp.arange(h)[None, :], cap)  # [B, h]
     disc = gamma ** jnp.arange(h, dtype=buf.reward.dtype)
@@ -216,28 +239,42 @@ def targets(target_q, buf, idx, h: int, gamma: float, cfg: ManoeuvreConfig, dt_s
     return valid, jax.lax.stop_gradient(y)
 
 
-def sample_targets(buf, key, target_q, cfg: ManoeuvreConfig, steps, gamma, dt_s):
+def sample_targets(buf, key, target_q, cfg: ManoeuvreConfig, steps, gamma, dt_s,
+                   num_actions: int = 0):
     """One minibatch for every horizon: the first `batch_size` rows of `oversample x
     batch_size` uniform draws that start a valid window of the shortest horizon (valid ones
     first, in draw order), with each horizon's targets and weights (1 where its own window
     is valid, else 0): a dict of obs [B, obs_dim], action [B], weight [H, B], target
-    [H, B, C]."""
+    [H, B, C]. With plan heads a second minibatch of greedy stretches follows, with the plan's
+    output index `num_actions` as its action."""
     n = cfg.batch_size * cfg.oversample
-    idx = jax.random.randint(key, (n,), 0, jnp.maximum(buf.size, 1))
-    valid, _ = windows(buf, idx, min(steps))
-    idx = idx[jnp.argsort(~valid, stable=True)[: cfg.batch_size]]
-    weights, ys = [], []
-    for h in steps:
-        ok, y = targets(target_q, buf, idx, h, gamma, cfg, dt_s)
-        weights.append(ok.astype(y.dtype))
-        ys.append(y)
-    return {"obs": buf.obs[idx], "action": buf.action[idx], "weight": jnp.stack(weights),
-            "target": jnp.stack(ys)}
+
+    def draw(k, plan: bool):
+        idx = jax.random.randint(k, (n,), 0, jnp.maximum(buf.size, 1))
+        valid, _ = windows(buf, idx, min(steps), plan)
+        idx = idx[jnp.argsort(~valid, stable=True)[: cfg.batch_size]]
+        weights, ys = [], []
+        for h in steps:
+            ok, y = targets(target_q, buf, idx, h, gamma, cfg, dt_s, plan)
+            weights.append(ok.astype(y.dtype))
+            ys.append(y)
+        # the plan's outputs follow the held actions' (num_outputs)
+        action = jnp.full_like(buf.action[idx], num_actions) if plan else buf.action[idx]
+        return {"obs": buf.obs[idx], "action": action, "weight": jnp.stack(weights),
+                "target": jnp.stack(ys)}
+
+    batch = draw(key, False)
+    if not cfg.plan_heads:
+        return batch
+    plan = draw(jax.random.fold_in(key, 1), True)
+    return {k: jnp.concatenate([batch[k], plan[k]], axis=-1 if k == "weight" else (
+        1 if k == "target" else 0)) for k in batch}
 
 
 def losses(params, batch, num_actions: int, num_types: int):
     """Mean squared error per horizon [H] over its valid samples, all ensemble members and
-    types (every member learns from the same samples)."""
+    types (every member learns from the same samples); num_actions: the outputs per horizon
+    (num_outputs)."""
     out = raw_outputs(params, batch["obs"], num_actions, num_types)  # [B, E, H, A, C]
     a = batch["action"][:, None, None, None, None]
     pred = jnp.take_along_axis(out, a, axis=3)[:, :, :, 0]  # [B, E, H, C]

@@ -33,6 +33,9 @@ class Replay:
     # (they never change, so targets need no network pass). None: not stored
     value_obs: jax.Array | None = None
     value_next: jax.Array | None = None
+    # [N] bool: the row's action was the greedy one (the plan's, for plan heads); None: not
+    # recorded
+    greedy: jax.Array | None = None
 
     @property
     def capacity(self) -> int:
@@ -40,7 +43,7 @@ class Replay:
 
 
 def init_replay(capacity: int, obs_dim: int, num_rewards: int, holds: bool = False,
-                values: bool = False) -> Replay:
+                values: bool = False, greedy: bool = False) -> Replay:
     """An empty buffer; `holds`: also record each row's `hold_left`; `values`: also store a
     frozen policy's values (`value_obs`, `value_next`)."""
     return Replay(
@@ -56,19 +59,20 @@ def init_replay(capacity: int, obs_dim: int, num_rewards: int, holds: bool = Fal
         hold_left=jnp.ones((capacity,), jnp.int32) if holds else None,
         value_obs=jnp.zeros((capacity, num_rewards), jnp.float32) if values else None,
         value_next=jnp.zeros((capacity, num_rewards), jnp.float32) if values else None,
+        greedy=jnp.zeros((capacity,), bool) if greedy else None,
     )
 
 
 def add(
     buf: Replay, obs, action, reward, next_obs, next_action, terminated, mask=None,
-    episode_end=None, hold_left=None, values=None,
+    episode_end=None, hold_left=None, values=None, greedy=None,
 ) -> Replay:
     """Write one transition at `pos`, overwriting the oldest when full.
 
     episode_end: the episode ended with this step (terminated or truncated at a time limit);
     default `terminated` (right for a caller without time limits). hold_left: the row's
     commitment (`Replay.hold_left`), for a buffer that records it; values: (V(obs),
-    V(next_obs)) for a buffer that stores them.
+    V(next_obs)) for a buffer that stores them; greedy: the action was the greedy one.
 
     mask: optional bool scalar. Where False, `pos` and `size` stay as they are: the row at
     `pos` is written anyway but is not a transition of the buffer. It is either past the valid
@@ -96,6 +100,8 @@ def add(
         ),
         value_obs=None if buf.value_obs is None else buf.value_obs.at[i].set(values[0]),
         value_next=None if buf.value_next is None else buf.value_next.at[i].set(values[1]),
+        greedy=None if buf.greedy is None else buf.greedy.at[i].set(
+            False if greedy is None else greedy),
     )
 
 

@@ -68,7 +68,8 @@ class EpisodeCarry:
     obs: jax.Array
     action: jax.Array  # the action to take next
     hold_left: jax.Array  # the steps `action` stays committed, this one included (1: free)
-    value: Any  # [C] a frozen policy's V(obs), stored with the transition (else None)
+    value: Any  # (V(obs) [C] of a frozen policy or None, the action is the greedy one) with
+    # manoeuvre heads, else None
     active: jax.Array  # bool: the episode has not ended
     eps: jax.Array  # epsilon of this episode (shared)
     ret: jax.Array  # [C] summed reward vector so far
@@ -145,7 +146,7 @@ def make_trainer(
             target_params=jax.tree_util.tree_map(jnp.copy, params),
             opt_state=optimizer.init(params),
             replay=replay.init_replay(cfg.buffer_size, env.obs_dim, n_types, holds=use_m,
-                                      values=frozen),
+                                      values=frozen, greedy=use_m and mcfg.plan_heads),
             key=k_run,
             global_step=jnp.zeros((), jnp.int32),
             episode=jnp.zeros((), jnp.int32),
@@ -167,8 +168,9 @@ def make_trainer(
             jax.random.fold_in(k_act, 1), action, hold_action, hold_left, mcfg, longest,
             env.num_actions,
         )
-        value = jnp.take_along_axis(q, jnp.argmax(q.sum(-1))[None, None], axis=0)[0]
-        return action, left, value if frozen else None
+        best = jnp.argmax(q.sum(-1))
+        value = jnp.take_along_axis(q, best[None, None], axis=0)[0]
+        return action, left, (value if frozen else None, action == best)
 
     def begin_one(key, params, eps):
         key, k_reset, k_act = jax.random.split(key, 3)
@@ -186,10 +188,12 @@ def make_trainer(
         next_action, next_left, value2 = choose_one(
             k_act, params, obs2, eps, action, jnp.where(done, 0, hold_left)
         )
+        # value: (V(obs) of a frozen policy or None, whether `action` was the greedy one)
         buf = replay.add(
             buf, obs, action, drdqn.agent_reward(reward, cfg), obs2, next_action, term,
             mask=active, episode_end=done, hold_left=hold_left if use_m else None,
-            values=(value, value2) if frozen else None,
+            values=(value[0], value2[0]) if frozen else None,
+            greedy=value[1] if use_m and mcfg.plan_heads else None,
         )
         return (key, k_sample, env_state2, obs2, next_action, next_left, value2, reward, done,
                 buf)
@@ -207,10 +211,11 @@ def make_trainer(
         if use_m:
             batch = manoeuvres.sample_targets(
                 buf, jax.random.fold_in(k_sample, 1), target_params, mcfg, m_steps, cfg.gamma,
-                dt_s,
+                dt_s, env.num_actions,
             )
             new_m, new_m_opt, m_loss, m_valid = manoeuvres.update(
-                m_params, m_opt, batch, m_optimizer, env.num_actions, n_types
+                m_params, m_opt, batch, m_optimizer,
+                manoeuvres.num_outputs(mcfg, env.num_actions), n_types,
             )
         if shared_flow:  # the cond around this call is do_update itself
             return new_params, new_opt, new_m, new_m_opt, loss, m_loss, m_valid

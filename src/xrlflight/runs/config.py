@@ -195,7 +195,7 @@ def _autopilot(method: str = "drdqn") -> TrainConfig:
 
 
 def _manoeuvres(form: str = "advantage", ensemble: int = 1, episodes: int = 1000,
-                freeze: bool = True) -> TrainConfig:
+                freeze: bool = True, plan_heads: bool = False) -> TrainConfig:
     # Learned manoeuvre values (docs/manoeuvres.md) for the autopilot's policy: its one-step
     # heads taken from the shipped autopilot (`--init-from autopilot`) and frozen, so that
     # the values belong to the policy that flies, and heads for holding each action 0.25,
@@ -203,7 +203,7 @@ def _manoeuvres(form: str = "advantage", ensemble: int = 1, episodes: int = 1000
     base = _autopilot()
     manoeuvres = ManoeuvreConfig(
         horizons_s=(0.25, 0.5, 1.0), form=form, ensemble=ensemble, freeze_policy=freeze,
-        hold_probability=0.03, oversample=8, default_horizon_s=1.0,
+        hold_probability=0.03, oversample=8, default_horizon_s=1.0, plan_heads=plan_heads,
     )
     agent = dataclasses.replace(
         base.agent, epsilon_start=0.05, epsilon_end=0.05, epsilon_decay_episodes=1,
@@ -269,11 +269,13 @@ PRESETS = {
     "manoeuvres-direct": _manoeuvres("direct", episodes=300),
     "manoeuvres-advantage": _manoeuvres("advantage", episodes=300),
     "manoeuvres-ensemble": _manoeuvres("advantage", ensemble=3, episodes=300),
+    # the plan heads lever at the default agent's budget (docs/manoeuvres.md)
+    "autopilot-manoeuvres-plan": _manoeuvres(plan_heads=True),
 }
 # Presets that continue another agent: they need its weights (`init_agent`, --init-from).
 PRESETS_NEEDING_INIT = (
     "jsbsim-finetune", "autopilot-manoeuvres", "manoeuvres-direct", "manoeuvres-advantage",
-    "manoeuvres-ensemble",
+    "manoeuvres-ensemble", "autopilot-manoeuvres-plan",
 )
 
 

@@ -269,13 +269,12 @@ PRESETS = {
     "manoeuvres-direct": _manoeuvres("direct", episodes=300),
     "manoeuvres-advantage": _manoeuvres("advantage", episodes=300),
     "manoeuvres-ensemble": _manoeuvres("advantage", ensemble=3, episodes=300),
-    # the plan heads lever at the default agent's budget (docs/manoeuvres.md)
-    "autopilot-manoeuvres-plan": _manoeuvres(plan_heads=True),
+    "manoeuvres-plan": _manoeuvres("advantage", plan_heads=True, episodes=300),
 }
 # Presets that continue another agent: they need its weights (`init_agent`, --init-from).
 PRESETS_NEEDING_INIT = (
     "jsbsim-finetune", "autopilot-manoeuvres", "manoeuvres-direct", "manoeuvres-advantage",
-    "manoeuvres-ensemble", "autopilot-manoeuvres-plan",
+    "manoeuvres-ensemble", "manoeuvres-plan",
 )
 
 

@@ -20,16 +20,20 @@ ship() {  # the run folder's files (not the checkpoint: it holds the replay buff
   for f in $RUN_FILES; do cp "runs/am/$f" "$AGENT/$f"; done
 }
 
-verify() {  # the pitch-family suite at every horizon, expected mode, K = 16
-  for h in 1 0.5 0.25 step; do
+evaluate() {  # its flight figures on the suite beside the PID (its policy is the autopilot's)
+  $X evaluate --agent manoeuvres --suite pitch-family --json > "$R/evaluate-suite.json"
+}
+
+verify() {  # the pitch-family suite at the horizons compared, expected mode, K = 16
+  for h in 1 0.5; do
     $X verify --agent manoeuvres --suite pitch-family --mode expected --continuations 16 \
       --horizon "$h" --json > "$R/verify-suite-$h.json"
   done
 }
 
-ablation() {  # the levers: 3 seeds x {advantage, direct, advantage with an ensemble of 3}
+ablation() {  # the levers: 3 seeds x {advantage, direct, an ensemble of 3, plan heads}
   for seed in 0 1 2; do
-    for p in manoeuvres-advantage manoeuvres-direct manoeuvres-ensemble; do
+    for p in manoeuvres-advantage manoeuvres-direct manoeuvres-ensemble manoeuvres-plan; do
       out=runs/manoeuvre-ablation/runs/$p/seed$seed
       $X train --preset "$p" --init-from autopilot --seed "$seed" --out "$out" --no-progress
       $X calibrate "$out" --profiles 4 --continuations 8
@@ -45,5 +49,5 @@ benchmark() {  # a flight's verification at the default horizon on one core
 }
 
 stages=("$@")
-[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship verify ablation benchmark)
+[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship evaluate verify ablation benchmark)
 for s in "${stages[@]}"; do "$s"; done

@@ -202,3 +202,9 @@ def test_sign_threshold_is_the_smallest_trustworthy_size(pairs, alpha):
             best = tau
             break
     assert calibration.sign_threshold(p, v, alpha) == best
+
+
+@pytest.mark.parametrize("k", [0, -1, 10**9, 2.5, True])
+def test_continuations_are_bounded_in_the_api(agent, k):
+    with pytest.raises(ValueError, match="continuations must be a whole number from 1 to 1024"):
+        verify_flight(agent, None, mode="expected", continuations=k)

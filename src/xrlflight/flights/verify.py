@@ -42,6 +42,7 @@ from xrlflight.envs.core import FunctionalEnv
 N_GROUPS = 8  # rollouts sorted by length into equal-size groups: one compiled shape
 MODES = ("realised", "expected")
 DEFAULT_CONTINUATIONS = 16
+MAX_CONTINUATIONS = 1024  # as the command-line options (cli/common.py)
 
 
 @partial(jax.jit, static_argnames=("static", "sum_rewards", "hold_steps"))
@@ -160,6 +161,12 @@ def verify_flight(
     """
     if mode not in MODES:
         raise ValueError(f"verification mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if isinstance(continuations, bool) or not isinstance(continuations, int | np.integer) or not (
+            1 <= continuations <= MAX_CONTINUATIONS):
+        raise ValueError(
+            f"continuations must be a whole number from 1 to {MAX_CONTINUATIONS} (the time "
+            f"and memory grow with it), got {continuations!r}"
+        )
     from xrlflight.flights import manoeuvre_values
 
     learned = manoeuvre_values.learned(agent, flight, horizon_s)

@@ -9,8 +9,12 @@ import math
 
 
 def as_given(value) -> str:
-    """A value as the user wrote it: floats by repr (all their digits), the rest by str."""
-    return repr(float(value)) if isinstance(value, float) else str(value)
+    """A value as the user wrote it: floats by repr (all their digits, so 15.0000001 is never
+    shown as 15), a whole float without its ".0" (80, not 80.0), the rest by str."""
+    if isinstance(value, float):
+        text = repr(float(value))  # a numpy float as a plain one
+        return text[:-2] if text.endswith(".0") and "e" not in text else text
+    return str(value)
 
 
 def _bound(x: float) -> str:

@@ -34,14 +34,34 @@ verify() {  # the pitch-family suite at the horizons compared, expected mode, K 
 ablation() {  # the levers: 3 seeds x {advantage, direct, an ensemble of 3, plan heads}
   for seed in 0 1 2; do
     for p in manoeuvres-advantage manoeuvres-direct manoeuvres-ensemble manoeuvres-plan; do
-      out=runs/manoeuvre-ablation/runs/$p/seed$seed
+      out=runs/manoeuvre-ablation/$p-s$seed
       $X train --preset "$p" --init-from autopilot --seed "$seed" --out "$out" --no-progress
       $X calibrate "$out" --profiles 4 --continuations 8
     done
   done
-  $X truth runs/manoeuvre-ablation --horizon 1 --verify-profiles 4 --continuations 8 --json \
-    > "$R/ablation-truth-1s.json"
-  cp runs/manoeuvre-ablation/truth.md "$R/ablation-truth-1s.md"
+  # every run's calibrated bounds, as calibrate stored them in its agent file
+  ./run python - <<'PY' > "$R/ablation-calibration.json"
+import json, sys
+from pathlib import Path
+from xrlflight.runs import checkpoint
+out = {}
+for d in sorted(Path("runs/manoeuvre-ablation").glob("manoeuvres-*-s*")):
+    if not (d / "agent.npz").is_file():
+        continue
+    b = checkpoint.read_npz_meta(d / "agent.npz", checkpoint.AGENT_FORMAT).get(
+        "manoeuvre_error_bounds")
+    if b is None:
+        continue
+    lever, seed = d.name.rsplit("-s", 1)
+    out.setdefault(lever, {})[f"seed{seed}"] = {
+        k: {"total": v["total"], "per_type": v["per_type"],
+            "abs_error_quantile_total": v["abs_error_quantile_total"]}
+        for k, v in b["horizons"].items()}
+    out[lever] |= {"profiles": len(b["profiles"]), "continuations": b["continuations"],
+                   "alpha": b["alpha"]}
+json.dump(out, sys.stdout, indent=2)
+print()
+PY
 }
 
 benchmark() {  # a flight's verification at the default horizon on one core

@@ -75,9 +75,23 @@ def suite() -> None:
 
 
 def ablation() -> None:
-    path = HERE / "ablation-truth-1s.md"
-    if path.is_file():
-        print(path.read_text())
+    data = json.loads((HERE / "ablation-calibration.json").read_text())
+    print("The levers at 300 episodes: each run's calibrated sign bound on the total gap (alpha "
+          "0.02, 4 training-family flights, K = 8) at 1 s and 0.5 s, and the 0.9 quantile of the "
+          "absolute error of the total at 1 s; lower is a more trustworthy gap:\n")
+    print("| lever | seeds | bound at 1 s, mean (per seed) | bound at 0.5 s, mean | "
+          "error quantile at 1 s, mean |")
+    print("|---|---|---|---|---|")
+    for lever, runs in data.items():
+        seeds = sorted(k for k in runs if k.startswith("seed"))
+
+        def mean(key, field, seeds=seeds, runs=runs):
+            vals = [runs[s][key][field] for s in seeds]
+            return None if any(v is None for v in vals) else sum(vals) / len(vals)
+        per = ", ".join(num(runs[s]["1"]["total"]) for s in seeds)
+        print(f"| {lever} | {len(seeds)} | {num(mean('1', 'total'))} ({per}) | "
+              f"{num(mean('0.5', 'total'))} | {num(mean('1', 'abs_error_quantile_total'))} |")
+    print()
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ written: a second process that wants to write the same folder is refused at once
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 import threading
@@ -202,3 +203,13 @@ def _release(f, lock_path: Path, created_folder: Path | None) -> None:
     if created_folder is not None:
         with contextlib.suppress(OSError):
             created_folder.rmdir()  # only when empty
+
+
+def file_sha256(path: str | Path) -> str:
+    """The sha256 of a file's contents, read in 1 MiB blocks (what caches and pinned agent
+    files are keyed by)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -13,22 +13,12 @@ agent continues on the nonlinear one).
 
 from __future__ import annotations
 
-import hashlib
-from pathlib import Path
-
 import jax
 import numpy as np
 
+from xrlflight.common.files import file_sha256
 from xrlflight.runs.agent_file import TrainedAgent, agent_path, load_agent
 from xrlflight.runs.config import TrainConfig
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def with_digest(cfg: TrainConfig) -> TrainConfig:

@@ -16,7 +16,6 @@ over seeds to `truth.json` and `truth.md` in the study folder.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -24,6 +23,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
+from xrlflight.common.files import file_sha256
 
 SCHEMA = "xrlflight-study-truth/1"
 RUN_FILE = "truth.json"
@@ -65,14 +66,6 @@ COLUMNS = (
     ("named_rdx_sign_agreement_min", "named sign agrees (worst type)", ".1%"),
     ("impossible_sign_share", "impossible sign", ".1%"),
 )
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _valid_cache(old, stamp: dict) -> bool:

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rollouts_by_hand import hand_rolled
 from tiny_configs import tiny_agent
 
-from xrlflight.agents import drdqn, networks
+from xrlflight.agents import drdqn
 from xrlflight.agents.manoeuvres import ManoeuvreConfig
 from xrlflight.envs import citation
 from xrlflight.envs.citation import CitationConfig, RewardConfig
@@ -28,21 +29,6 @@ from xrlflight.runs.training import train_run
 GAMMA = 0.99
 
 
-def hand_rolled(env, params, state, action, hold, gamma):
-    """hold `action` for `hold` steps, then greedy, one step at a time in Python."""
-    total = np.zeros(networks.q_values(params, jnp.zeros(env.obs_dim)).shape[-1])
-    discount = 1.0
-    for k in range(10_000):
-        state, obs, reward, term, trunc = env.step(None, state, action, env.params)
-        q = np.asarray(networks.q_values(params, obs))
-        total += discount * np.asarray(reward)
-        if bool(term):
-            return total
-        if bool(trunc):
-            return total + discount * gamma * q[q.sum(-1).argmax()]
-        action = action if k + 1 < hold else int(q.sum(-1).argmax())
-        discount *= gamma
-    raise AssertionError("episode did not end")
 
 
 @pytest.mark.parametrize("hold", [1, 3, 8])
@@ -59,7 +45,7 @@ def test_held_rollouts_equal_hand_rolled_ones(hold):
     batch = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *[starts[k] for k in steps])
     got = realised_q(env, params, batch, acts, GAMMA, env.max_steps, hold_steps=hold)
     for i, (k, a) in enumerate(zip(steps, acts, strict=True)):
-        want = hand_rolled(env, params, starts[k], a, hold, GAMMA)
+        want = hand_rolled(env, params, starts[k], a, GAMMA, hold)
         np.testing.assert_allclose(got[i], want, rtol=2e-5, atol=2e-5)
 
 
@@ -108,7 +94,7 @@ def test_verified_manoeuvres_hold_the_alternative(agent):
     for a in range(3):
         if a == v.greedy[k]:
             continue
-        want = hand_rolled(flight.env, agent.params, flight.state_at(k), a, 5, GAMMA)
+        want = hand_rolled(flight.env, agent.params, flight.state_at(k), a, GAMMA, 5)
         np.testing.assert_allclose(v.realised[k, a], want, rtol=2e-4, atol=2e-4)
     one = verify_flight(agent, flight, mode="realised")
     # the plan's value does not depend on the horizon; the alternatives' do

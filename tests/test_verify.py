@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from rollouts_by_hand import hand_rolled
 
 from xrlflight.agents import drdqn, networks
 from xrlflight.envs import citation, cliffworld
@@ -13,21 +14,6 @@ from xrlflight.flights.verify import realised_q
 GAMMA = 0.99
 
 
-def hand_rolled(env, params, state, first_action, gamma):
-    """The definition, one step at a time in Python."""
-    total = np.zeros(networks.q_values(params, jnp.zeros(env.obs_dim)).shape[-1])
-    action, discount = first_action, 1.0
-    for _ in range(10_000):
-        state, obs, reward, term, trunc = env.step(None, state, action, env.params)
-        q = np.asarray(networks.q_values(params, obs))
-        total += discount * np.asarray(reward)
-        if bool(term):
-            return total
-        if bool(trunc):
-            return total + discount * gamma * q[q.sum(-1).argmax()]
-        action = int(q.sum(-1).argmax())
-        discount *= gamma
-    raise AssertionError("episode did not end")
 
 
 @pytest.mark.parametrize("grouped", [False, True])

@@ -270,11 +270,13 @@ PRESETS = {
     "manoeuvres-advantage": _manoeuvres("advantage", episodes=300),
     "manoeuvres-ensemble": _manoeuvres("advantage", ensemble=3, episodes=300),
     "manoeuvres-plan": _manoeuvres("advantage", plan_heads=True, episodes=300),
+    # The two levers that lowered the bound in the ablation, together at the full budget.
+    "autopilot-manoeuvres-ensemble-plan": _manoeuvres("advantage", ensemble=3, plan_heads=True),
 }
 # Presets that continue another agent: they need its weights (`init_agent`, --init-from).
 PRESETS_NEEDING_INIT = (
     "jsbsim-finetune", "autopilot-manoeuvres", "manoeuvres-direct", "manoeuvres-advantage",
-    "manoeuvres-ensemble", "manoeuvres-plan",
+    "manoeuvres-ensemble", "manoeuvres-plan", "autopilot-manoeuvres-ensemble-plan",
 )
 
 

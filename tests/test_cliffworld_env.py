@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from xrlflight.envs import cliffworld as cw
+from xrlflight.envs import gym as xg
 
 NAMES = ("cliff", "coin", "gold", "monster", "time", "treasure")
 # The layout as SPEC section 6 writes it: cell -> {type: reward}.
@@ -157,8 +158,13 @@ def test_vmap_agrees_with_single_calls():
 # ---- Gymnasium face ---------------------------------------------------------------------
 
 
+def gym_env(**kwargs):
+    """CliffWorld through the one Gymnasium wrapper (what xrlflight/CliffWorld-v0 makes)."""
+    return xg.make("cliffworld", **kwargs)
+
+
 def test_check_env_passes():
-    env = cw.CliffWorldEnv(render_mode="ansi")
+    env = gym_env(render_mode="ansi")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
@@ -170,7 +176,7 @@ def test_check_env_passes():
 
 
 def test_spaces_and_mo_conventions():
-    env = cw.CliffWorldEnv()
+    env = gym_env()
     assert env.observation_space == gymnasium.spaces.Box(0.0, 1.0, (20,), np.float32)
     assert env.action_space == gymnasium.spaces.Discrete(4)
     assert env.reward_dim == 6 and env.reward_names == NAMES
@@ -187,14 +193,14 @@ def test_spaces_and_mo_conventions():
 
 
 def test_seeding_is_deterministic_and_varies():
-    env = cw.CliffWorldEnv()
+    env = gym_env()
     starts = {env.reset(seed=s)[1]["cell"] for s in range(40)}
     assert len(starts) > 5
     assert env.reset(seed=11)[1]["cell"] == env.reset(seed=11)[1]["cell"]
 
 
 def test_gym_env_follows_the_core():
-    env = cw.CliffWorldEnv()
+    env = gym_env()
     rng = np.random.default_rng(0)
     for episode in range(5):
         _, info = env.reset(seed=episode)
@@ -212,21 +218,21 @@ def test_gym_env_follows_the_core():
 
 @pytest.mark.parametrize("action", [4, -1, 1.5, "Up", None, True, np.array([1])])
 def test_invalid_action_raises_value_error(action):
-    env = cw.CliffWorldEnv()
+    env = gym_env()
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action must be an integer"):
         env.step(action)
 
 
 def test_numpy_integer_actions_are_accepted():
-    env = cw.CliffWorldEnv()
+    env = gym_env()
     env.reset(seed=0)
-    env.step(np.int64(1))
+    env.step(np.int64(2))  # left twice: never into a grey cell, whatever the start
     env.step(np.array(2))
 
 
 def test_render_ansi():
-    env = cw.CliffWorldEnv(render_mode="ansi")
+    env = gym_env(render_mode="ansi")
     _, info = env.reset(seed=0)
     text = env.render()
     lines = text.splitlines()
@@ -234,6 +240,18 @@ def test_render_ansi():
     row, col = info["cell"]
     assert lines[1 + row].split()[1 + col] == "A"
     assert "T" in text and "M" in text and "c" in text
-    assert cw.CliffWorldEnv().render() is None
+    assert gym_env().render() is None
     with pytest.raises(ValueError):
-        cw.CliffWorldEnv(render_mode="human")
+        gym_env(render_mode="human")
+    assert gym_env(render_mode="ansi").render() == cw.render_ansi(-1, -1)  # before reset
+
+
+def test_time_limit_from_the_config():
+    env = gymnasium.make("xrlflight/CliffWorld-v0", config={"max_steps": 3}).unwrapped
+    env.reset(seed=0)
+    truncated, steps = False, 0
+    while not truncated:
+        _, _, terminated, truncated, _ = env.step(2)  # left never enters a grey cell
+        steps += 1
+        assert not terminated
+    assert steps == 3

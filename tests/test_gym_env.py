@@ -1,5 +1,6 @@
 """The Gymnasium face: id, spaces, check_env, vector reward, info, bad input."""
 
+import dataclasses
 import warnings
 
 import gymnasium as gym
@@ -13,6 +14,12 @@ from xrlflight.envs.references import ProfileError, random_profile
 
 def make(reference="scenario-1", **kw):
     return gym.make("xrlflight/CitationPitch-v0", reference=reference, **kw)
+
+
+def with_x(state, i, value):
+    """The state with component i of the aircraft's state x set to value."""
+    plant = dataclasses.replace(state.plant, x=state.plant.x.at[i].set(value))
+    return dataclasses.replace(state, plant=plant)
 
 
 def test_check_env_passes():
@@ -85,10 +92,7 @@ def test_numpy_integer_action_ok():
 def test_nan_state_is_a_clear_error():
     env = make().unwrapped
     env.reset(seed=0)
-    s = env.state
-    env._state = type(s)(
-        x=s.x.at[4].set(np.nan), delta_e_rad=s.delta_e_rad, step=s.step, profile=s.profile
-    )
+    env._state = with_x(env.state, 4, np.nan)
     with pytest.raises(xg.StateError, match="non-finite aircraft state in h:"):
         env.step(1)
 
@@ -138,13 +142,8 @@ def test_same_functions_as_core():
 def test_set_state_rejects_nan():
     env = make().unwrapped
     env.reset(seed=0)
-    s = env.state
     with pytest.raises(xg.StateError, match="in q:"):
-        env.set_state(
-            type(s)(
-                x=s.x.at[0].set(np.inf), delta_e_rad=s.delta_e_rad, step=s.step, profile=s.profile
-            )
-        )
+        env.set_state(with_x(env.state, 0, np.inf))
 
 
 @pytest.mark.parametrize("bad", [1.7, 1.0, True, False, "1", None, np.float64(1.0), [1]])

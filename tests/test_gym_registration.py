@@ -23,6 +23,7 @@ for name, kwargs in (
     obs2, reward, terminated, truncated, info2 = env.step(0)
     out[name] = {
         "class": type(env.unwrapped).__name__,
+        "env": env.unwrapped.env_spec.name,
         "obs": [float(x) for x in obs],
         "obs2": [float(x) for x in obs2],
         "reward": [float(x) for x in reward],
@@ -49,7 +50,7 @@ def test_import_xrlflight_registers_both_ids(tmp_path):
     assert out["jax_loaded_by_import"] is False
 
     citation = out["xrlflight/CitationPitch-v0"]
-    assert citation["class"] == "CitationPitchEnv"
+    assert citation["class"] == "FunctionalGymEnv" and citation["env"] == "citation"
     assert len(citation["obs"]) == 8 and len(citation["obs2"]) == 8
     assert all(-1.0 <= x <= 1.0 for x in citation["obs"] + citation["obs2"])
     assert len(citation["reward"]) == 3  # theta tracking, load factor, altitude
@@ -57,7 +58,7 @@ def test_import_xrlflight_registers_both_ids(tmp_path):
     assert not citation["terminated"] and not citation["truncated"]
 
     cliff = out["xrlflight/CliffWorld-v0"]
-    assert cliff["class"] == "CliffWorldEnv"
+    assert cliff["class"] == "FunctionalGymEnv" and cliff["env"] == "cliffworld"
     assert len(cliff["obs"]) == 20 and sum(cliff["obs"]) == 1.0  # one-hot cell
     assert len(cliff["reward"]) == 6
     assert abs(cliff["reward_sum"] - sum(cliff["reward"])) < 1e-5

@@ -204,13 +204,13 @@ def test_the_gymnasium_environments_refuse_what_they_would_ignore():
 
 
 def test_the_jsbsim_environment_renders_and_stays_closed():
-    from xrlflight.envs.jsbsim_gym import JSBSimPitchEnv
+    from xrlflight.envs import gym as xg
 
-    env = JSBSimPitchEnv(render_mode="ansi")
+    env = xg.make("jsbsim", render_mode="ansi")
     env.reset(seed=0)
     env.step(1)
     assert env.render().startswith("t= 0.05s theta=")
-    assert JSBSimPitchEnv().render() is None
+    assert xg.make("jsbsim").render() is None
     env.close()
     for call in (lambda: env.step(1), lambda: env.reset(seed=0)):
         with pytest.raises(RuntimeError, match="closed"):

@@ -66,6 +66,7 @@ def make_spec(config: CartConfig) -> EnvSpec:
         series=(Series("x_m", "position x", "m", "position"), Series("v_m_s", "speed v", "m/s")),
         limits=(Limit("v_max_m_s", "v_m_s", 0.5, "speed limit", "speed"),),
         state_keys=("x_m", "v_m_s"),
+        obs_range=(-100.0, 100.0),  # position (m) and speed (m/s), not normalised
     )
 
 
@@ -147,3 +148,36 @@ def test_the_commands_fly_it_without_a_reference(cart_agent, capsys):
     assert "pitch-tracking readout" in capsys.readouterr().err
     assert main(["explain", "--agent", path, "--reference", "scenario-1"]) == 2
     assert "flies no reference profiles" in capsys.readouterr().err
+
+
+def test_the_gymnasium_wrapper_serves_it_from_its_entry():
+    """No Gymnasium class of its own: the one wrapper reads its spec, and a reset option comes
+    from its registry entry (`EnvEntry.gym`)."""
+    import dataclasses
+
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    from xrlflight.envs import gym as xg
+    from xrlflight.envs.gym_face import GymFace, ResetOption
+
+    env = xg.make("toy-cart", config={"steps": 5}, render_mode="ansi", reward="sum")
+    check_env(env, skip_render_check=True)
+    assert env.action_space == gymnasium.spaces.Discrete(2)
+    np.testing.assert_array_equal(env.reward_space.low, np.float32([-1.0, -0.1]))
+    _, info = env.reset(seed=0)
+    assert env.render().startswith("x_m=") and set(info) >= {"t_s", "x_m", "v_m_s"}
+    *_, info = env.step(1)
+    assert list(info["reward_components"]) == ["position", "speed"]
+
+    def start_at(params, x_m, draw_key):
+        s = CartState(x_m=jnp.float32(x_m), v_m_s=jnp.zeros(()), t=jnp.int32(0))
+        return s, _obs(s)
+
+    face = GymFace(reset_options=(ResetOption("x_m", start_at),))
+    registry.register(dataclasses.replace(ENTRY, name="toy-cart-at", gym=face))
+    env = xg.make("toy-cart-at")
+    _, info = env.reset(options={"x_m": 0.25})
+    assert info["x_m"] == 0.25
+    with pytest.raises(ValueError, match="unknown option 'profile'"):
+        env.reset(options={"profile": 0})

@@ -239,10 +239,10 @@ def test_bad_values_are_refused_naming_the_field(field, value):
 
 
 def test_gym_face_draws_a_key_for_noise():
-    from xrlflight.envs.gym import CitationPitchEnv
+    from xrlflight.envs import gym as xg
 
     cfg = c.CitationConfig(perturbations=P(theta_noise_deg=0.5))
-    env = CitationPitchEnv("scenario-1", config=cfg)
+    env = xg.make("citation", reference="scenario-1", config=cfg)
     a, _ = env.reset(seed=1, options={"profile": 0})
     b, _ = env.reset(seed=2, options={"profile": 0})
     again, _ = env.reset(seed=1, options={"profile": 0})

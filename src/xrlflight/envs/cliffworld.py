@@ -14,22 +14,22 @@ pays no time penalty::
     3   .       .       .       .       .
 
 Two faces over one core: the pure functions `reset` / `step` (Gymnax style, jit/vmap-able,
-no auto-reset, bundled by `make_cliffworld`) and the Gymnasium class `CliffWorldEnv`, which
-calls the same functions, compiled, and converts their results to numpy.
+no auto-reset, bundled by `make_cliffworld`) and the Gymnasium id `xrlflight/CliffWorld-v0`
+(the generic wrapper of `xrlflight.envs.gym` over the same functions; `GYM_FACE` adds the
+cell to `info` and the text picture).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
 
-import gymnasium
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from xrlflight.common.plotting import PALETTE
-from xrlflight.envs.core import EnvEntry, FunctionalEnv, checked_options
+from xrlflight.envs.core import EnvEntry, FunctionalEnv
+from xrlflight.envs.gym_face import GymFace
 from xrlflight.envs.spec import EnvSpec, RewardType
 
 NUM_ROWS = 4
@@ -209,6 +209,7 @@ def make_spec(config: CliffWorldConfig | None = None) -> EnvSpec:
         max_steps=config.max_steps,
         fixed_length=False,
         state_keys=("row", "col", "t_steps"),
+        obs_range=(0.0, 1.0),  # one-hot
     )
 
 
@@ -226,21 +227,8 @@ def make_cliffworld(config: CliffWorldConfig | int | None = None) -> FunctionalE
     )
 
 
-ENTRY = EnvEntry(name="cliffworld", config_cls=CliffWorldConfig, make=make_cliffworld,
-                 spec=make_spec)
-
-
 batched_reset = jax.vmap(reset, in_axes=(0, None))
 batched_step = jax.vmap(step, in_axes=(0, 0, 0, None))
-
-_jit_reset = jax.jit(reset)
-
-
-@jax.jit
-def _jit_step(key, state, action, params):
-    key, sub = jax.random.split(key)
-    return key, *step(sub, state, action, params)
-
 
 _CELL_GLYPHS = {(0, 4): "c", (1, 4): "M", (2, 1): "X", (2, 2): "G", (2, 3): "X", (2, 4): "T"}
 
@@ -257,78 +245,16 @@ def render_ansi(row: int, col: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-class CliffWorldEnv(gymnasium.Env):
-    """CliffWorld with the Gymnasium API and MO-Gymnasium reward conventions.
+def _render(readout: dict | None) -> str:
+    return render_ansi(-1, -1) if readout is None else render_ansi(readout["row"], readout["col"])
 
-    `step` returns the reward as a float32 numpy vector [6] (`reward_names` order);
-    `info` holds "reward_sum" (float, the summed reward) and "cell" ((row, col)). The episode
-    truncates itself after `max_steps` steps, so no TimeLimit wrapper is needed.
-    """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi"], "render_fps": 4}
+# The Gymnasium face's extras: the agent's cell in `info`, the text picture; 4 frames a second.
+GYM_FACE = GymFace(
+    extra_info=lambda state, readout: {"cell": (readout["row"], readout["col"])},
+    render_ansi=_render,
+    render_fps=4,
+)
 
-    def __init__(self, render_mode: str | None = None, max_steps: int = MAX_STEPS):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
-        self.render_mode = render_mode
-        self.params = make_params(max_steps)
-        self.max_steps = int(max_steps)
-        self.reward_names = REWARD_NAMES
-        self.reward_dim = len(REWARD_NAMES)
-        self.observation_space = gymnasium.spaces.Box(0.0, 1.0, (NUM_CELLS,), np.float32)
-        self.action_space = gymnasium.spaces.Discrete(len(ACTION_NAMES))
-        rewards, _ = layout_arrays()
-        flat = rewards.reshape(-1, self.reward_dim)
-        self.reward_space = gymnasium.spaces.Box(
-            np.minimum(flat.min(axis=0), 0.0), np.maximum(flat.max(axis=0), 0.0),
-            (self.reward_dim,), np.float32,
-        )
-        self._key: jax.Array | None = None
-        self._state: CliffWorldState | None = None
-        self._done = True
-
-    @property
-    def cell(self) -> tuple[int, int]:
-        """The agent's current cell (row, col); only valid after `reset`."""
-        if self._state is None:
-            raise RuntimeError("call reset() first")
-        return int(self._state.row), int(self._state.col)
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        checked_options(options)  # CliffWorld takes none: a given one is a mistake
-        super().reset(seed=seed)
-        key_seed = int(self.np_random.integers(0, 2**31 - 1))
-        self._key, sub = jax.random.split(jax.random.key(key_seed))
-        self._state, obs = _jit_reset(sub, self.params)
-        self._done = False
-        return np.array(obs, dtype=np.float32), {"cell": self.cell}
-
-    def step(self, action):
-        if self._state is None or self._done:
-            raise RuntimeError("the episode has ended (or not started): call reset() first")
-        if isinstance(action, np.ndarray) and action.shape == ():
-            action = action.item()
-        if (
-            isinstance(action, bool | np.bool_)
-            or not isinstance(action, int | np.integer)
-            or not 0 <= int(action) < self.action_space.n
-        ):
-            raise ValueError(
-                f"action must be an integer in [0, {self.action_space.n}) "
-                f"({', '.join(ACTION_NAMES)}), got {action!r}"
-            )
-        out = _jit_step(self._key, self._state, jnp.int32(action), self.params)
-        self._key, self._state = out[0], out[1]
-        obs, reward, terminated, truncated = jax.device_get(out[2:])
-        terminated, truncated = bool(terminated), bool(truncated)
-        self._done = terminated or truncated
-        reward = np.array(reward, dtype=np.float32)
-        info = {"reward_sum": float(reward.sum()), "cell": self.cell}
-        return np.array(obs, dtype=np.float32), reward, terminated, truncated, info
-
-    def render(self) -> str | None:
-        if self.render_mode != "ansi":
-            return None
-        if self._state is None:
-            return render_ansi(-1, -1)
-        return render_ansi(*self.cell)
+ENTRY = EnvEntry(name="cliffworld", config_cls=CliffWorldConfig, make=make_cliffworld,
+                 spec=make_spec, gym=GYM_FACE)

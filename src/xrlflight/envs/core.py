@@ -23,6 +23,7 @@ from typing import Any
 import jax
 
 from xrlflight.common.checks import as_given, check_number
+from xrlflight.envs.gym_face import GymFace
 from xrlflight.envs.spec import EnvSpec
 
 ResetFn = Callable[[jax.Array, Any], tuple[Any, jax.Array]]
@@ -111,6 +112,9 @@ class EnvEntry:
             trained with `training_config` cannot tell apart (e.g.
             `xrlflight.envs.citation_continuations`); None: the future is determined (the
             expected value of a flight is its realised value).
+        gym: what its Gymnasium face adds to the generic wrapper (`xrlflight.envs.gym`):
+            reset options, state checks, end reasons, extra info, text rendering
+            (`gym_face.GymFace`); None: nothing.
     """
 
     name: str
@@ -119,6 +123,7 @@ class EnvEntry:
     spec: Callable[[Any], EnvSpec]
     reference_field: str | None = None
     continuations: Callable[[Any], Callable] | None = None
+    gym: GymFace | None = None
 
 
 # An episode is compiled and stored step by step: beyond this many steps a configuration is

@@ -1,198 +1,313 @@
-"""Gymnasium faces of the functional cores (their ids are registered by envs.registration).
+"""One Gymnasium face for every `FunctionalEnv` (its ids are registered by envs.registration).
 
-`CitationPitchEnv` calls the same jitted `reset`/`step` as the compiled trainer, then converts
-to numpy. It follows MO-Gymnasium's vector-reward convention: the reward is a float32 array
+`FunctionalGymEnv` reads only the environment's spec (actions, reward types, observation
+range, envelope, length) and calls its pure functions, jitted, the same ones the compiled
+trainer calls; what an environment adds (reset options, state checks, end reasons, extra info,
+its text rendering) comes from its registry entry (`EnvEntry.gym`, a `gym_face.GymFace`).
+
+Rewards follow MO-Gymnasium by default (`reward="vector"`): `step` returns the float32 vector
 (one entry per reward type), with `reward_space`, `reward_dim` and, ours, `reward_names`.
+`reward="sum"` returns their sum, a float, for learners that take one reward. Either way
+`info` holds the vector (`reward_vector`), the named components (`reward_components`) and the
+sum (`reward_sum`), besides the environment's readout.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import functools
 
 import gymnasium as gym
 import jax
 import numpy as np
 from gymnasium import spaces
 
-from xrlflight.envs import citation
-from xrlflight.envs.core import checked_config, checked_options
-from xrlflight.envs.references import ReferenceProfile
-from xrlflight.envs.registration import CITATION_ID, CLIFFWORLD_ID, register_envs  # noqa: F401
+from xrlflight.envs import registry
+from xrlflight.envs.core import FunctionalEnv, checked_config, checked_options
+from xrlflight.envs.gym_face import GymFace, StateError, profile_index  # noqa: F401
+from xrlflight.envs.registration import (  # noqa: F401
+    CITATION_ID,
+    CLIFFWORLD_ID,
+    JSBSIM_ID,
+    register_envs,
+)
+from xrlflight.envs.spec import Bound, EnvSpec
 
-# CITATION_ID, CLIFFWORLD_ID and register_envs are re-exported from envs.registration (the
-# "gymnasium.envs" plugin entry point in pyproject.toml names xrlflight.envs.gym:register_envs).
+# StateError and profile_index are re-exported from envs.gym_face; the ids and register_envs
+# from envs.registration (the "gymnasium.envs" plugin entry point in pyproject.toml names
+# xrlflight.envs.gym:register_envs).
 
-_jit_reset = jax.jit(citation.reset)
-_jit_reset_to = jax.jit(citation.reset_to_profile)
-_jit_step = jax.jit(citation.step)
-_jit_violations = jax.jit(citation.envelope_violations)
+REWARD_MODES = ("vector", "sum")
+RENDER_MODES = ("ansi",)
 
 
-def checked_action(action, space: spaces.Discrete, names) -> int:
-    """`action` as an int, or a ValueError that lists the actions by index and name."""
+@functools.cache
+def _jitted(fn):
+    """One compiled function per environment function, shared by every instance."""
+    return jax.jit(fn)
+
+
+@functools.cache
+def _keyed_step(step):
+    """`step` on the wrapper's own key stream, split inside the compiled call."""
+
+    @jax.jit
+    def run(key, state, action, params):
+        key, sub = jax.random.split(key)
+        return (key, *step(sub, state, action, params))
+
+    return run
+
+
+def action_space(spec: EnvSpec) -> spaces.Space:
+    """The Gymnasium action space of a spec: Discrete over its named actions. (A spec with a
+    continuous action would give a Box here; `checked_action` already takes one.)"""
+    return spaces.Discrete(spec.num_actions)
+
+
+def checked_action(action, space: spaces.Space, names: tuple[str, ...] = ()):
+    """`action` as the core takes it (an int for Discrete, a float array for Box), or a
+    ValueError naming what is wrong and what is expected."""
+    if isinstance(space, spaces.Discrete):
+        return _discrete_action(action, space, names)
+    if isinstance(space, spaces.Box):
+        return _box_action(action, space)
+    raise TypeError(f"no action handling for a {type(space).__name__} action space")
+
+
+def _discrete_action(action, space: spaces.Discrete, names: tuple[str, ...]) -> int:
     if isinstance(action, np.ndarray) and action.shape == ():
         action = action.item()
     bad = isinstance(action, bool | np.bool_) or not isinstance(action, int | np.integer)
     if bad or not space.contains(int(action)):
+        start, n = int(space.start), int(space.n)
+        listed = ", ".join(f"{i}: {name}" for i, name in enumerate(names, start=start))
         raise ValueError(
-            f"invalid action {action!r}: expected an integer in [0, {space.n}) "
-            f"({', '.join(f'{i}: {n}' for i, n in enumerate(names))})"
+            f"invalid action {action!r}: an action must be an integer in [{start}, {start + n})"
+            + (f" ({listed})" if listed else "")
         )
     return int(action)
 
 
-class StateError(ValueError):
-    """The simulation reached a NaN or infinite state."""
+def _box_action(action, space: spaces.Box) -> np.ndarray:
+    expected = (f"an action must be a finite number array of shape {space.shape} within "
+                f"[{space.low.tolist()}, {space.high.tolist()}]")
+    given = np.asarray(action) if not isinstance(action, str) else None
+    if given is None or given.dtype.kind not in "iuf":
+        raise ValueError(f"invalid action {action!r}: {expected}")
+    value = given.astype(space.dtype)
+    if value.shape != space.shape or not np.all(np.isfinite(value)) or not space.contains(value):
+        raise ValueError(f"invalid action {action!r}: {expected}")
+    return value
 
 
-class CitationPitchEnv(gym.Env):
-    """Pitch tracking on the linear Citation 500 model (SPEC sections 1-3).
+def _scalar(value):
+    """A readout value as a Python scalar (bool, int or float) or list."""
+    value = np.asarray(value)
+    if value.shape != ():
+        return value.tolist()
+    if value.dtype.kind == "b":
+        return bool(value)
+    return int(value) if value.dtype.kind in "iu" else float(value)
+
+
+def envelope_violations(readout: dict, envelope: tuple[Bound, ...]) -> list[str]:
+    """The keys of the envelope bounds the readout is outside (a value not finite is outside),
+    compared in float32 as the compiled core compares them."""
+    out = []
+    for b in envelope:
+        v = np.float32(readout[b.key])
+        if not (np.float32(b.low) <= v <= np.float32(b.high)):
+            out.append(b.key)
+    return out
+
+
+def _check_modes(render_mode, reward) -> None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
+    if reward not in REWARD_MODES:
+        raise ValueError(
+            f"reward must be 'vector' (one entry per reward type, MO-Gymnasium) or 'sum' (their "
+            f"sum, one float), got {reward!r}"
+        )
+
+
+class FunctionalGymEnv(gym.Env):
+    """A `FunctionalEnv` with the Gymnasium API (and MO-Gymnasium's reward conventions).
 
     Args:
-        reference: "scenario-1", "scenario-2", "training" (one of the training tasks drawn per
-            episode), a profile file path, a ReferenceProfile, or a list of these.
-        config: a `citation.CitationConfig` (defaults: the thesis task; its `perturbations`
-            fly the robustness cases of docs/robustness.md).
-        render_mode: None or "ansi" (a one-line text readout of the aircraft).
+        env: the functional environment (spec, pure functions, params).
+        face: what the environment adds (`gym_face.GymFace`; default: nothing).
+        render_mode: None or "ansi" (a text readout).
+        reward: "vector" (the reward vector, MO-Gymnasium) or "sum" (its sum, a float).
 
-    Step returns (obs[8] float32 in [-1, 1], reward[3] float32, terminated, truncated at 30 s,
-    info) where info holds "reward_sum", the absolute physical outputs (theta_deg,
-    theta_ref_deg, q_deg_s, V_m_s, alpha_deg, h_m, n_g, gamma_deg, delta_e_deg, t_s),
-    "outside_envelope" (bool: the state is outside the model's envelope, `citation.ENVELOPE`)
-    and "envelope_violations" (the keys of the bounds it is outside). `terminated` is False
-    unless the config sets `terminate_outside_envelope`, which ends the episode there.
-    `reset(options={"profile": i})` starts on profile i (an integer) of the reference list.
+    `step` returns (obs float32 within the spec's `obs_range`, reward, terminated, truncated,
+    info); info holds the readout (`env.physical`, absolute, with units in the keys),
+    "reward_sum", "reward_vector", "reward_components" ({reward type: value}), for an
+    environment with an envelope "outside_envelope" (bool) and "envelope_violations" (keys),
+    and the face's extras. After an end, `step` refuses until `reset`; after `close`, both do.
     """
 
-    metadata = {"render_modes": ["ansi"], "render_fps": 20}
-
-    def __init__(
-        self,
-        reference: str | Path | ReferenceProfile | list = "training",
-        config: citation.CitationConfig | None = None,
-        render_mode: str | None = None,
-    ):
-        if render_mode not in (None, "ansi"):
-            raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
-        self.config = checked_config(config, citation.CitationConfig)
-        self.params = citation.make_params(self.config, reference)
+    def __init__(self, env: FunctionalEnv, face: GymFace | None = None,
+                 render_mode: str | None = None, reward: str = "vector"):
+        _check_modes(render_mode, reward)
+        self.functional = env
+        self.face = face or GymFace()
+        spec = env.spec
+        fps = self.face.render_fps or (1.0 / spec.dt_s if spec.dt_s else None)
+        self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": fps}
         self.render_mode = render_mode
+        self.reward_mode = reward
         # Gymnasium keeps its registry entry in `spec`; what the task is lives in `env_spec`.
-        self.env_spec = citation.make_spec(self.config)
-        self.reward_names = self.env_spec.reward_names
-        self.action_names = self.env_spec.action_names
-        self.reward_dim = self.env_spec.num_rewards
-        self.action_space = spaces.Discrete(self.env_spec.num_actions)
-        self.observation_space = spaces.Box(
-            -1.0, 1.0, shape=(self.env_spec.obs_dim,), dtype=np.float32
-        )
-        low, high = self.env_spec.reward_bounds()
-        self.reward_space = spaces.Box(low=low, high=high, dtype=np.float32)
-        self._state: citation.CitationState | None = None
-        self._terminated = False
+        self.env_spec = spec
+        self.config = env.config
+        self.params = env.params
+        self.reward_names = spec.reward_names
+        self.action_names = spec.action_names
+        self.reward_dim = spec.num_rewards
+        self.action_space = action_space(spec)
+        low, high = spec.obs_range
+        self.observation_space = spaces.Box(low, high, shape=(spec.obs_dim,), dtype=np.float32)
+        r_low, r_high = spec.reward_bounds()
+        self.reward_space = spaces.Box(low=r_low, high=r_high, dtype=np.float32)
+        self._options = {o.name: o for o in self.face.reset_options}
+        self._reset = _jitted(env.reset)
+        self._step = _keyed_step(env.step)
+        self._physical = _jitted(env.physical)
+        self._state = None
+        self._key = None
+        self._ended: str | None = None  # why the episode ended, once it has
+        self._closed = False
 
-    @property
-    def num_profiles(self) -> int:
-        return int(self.params.theta_ref_rad.shape[0])
+    # ---- the Gymnasium API -------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        options = checked_options(options, ("profile",))
+        self._check_open()
+        options = checked_options(options, tuple(self._options))
+        if len(options) > 1:
+            raise ValueError(f"reset(options=...): give one of {', '.join(map(repr, options))}")
         super().reset(seed=seed)
-        self._terminated = False
-        if "profile" in options:
-            idx = profile_index(options["profile"])
-            if not 0 <= idx < self.num_profiles:
-                raise ValueError(f"profile index {idx} out of range [0, {self.num_profiles})")
-            # A key for the disturbances' noise and turbulence, drawn only where there are any
-            # (so the generator's stream, and the profiles later resets draw, stay as before).
-            key = self._draw_key() if self.params.disturbance.random else None
-            self._state, obs = _jit_reset_to(idx, self.params, key)
-        else:
-            self._state, obs = _jit_reset(self._draw_key(), self.params)
-        return np.asarray(obs, np.float32), self._info(np.zeros(3, np.float32))
+        drawn = []
 
-    def _draw_key(self) -> jax.Array:
-        return jax.random.PRNGKey(int(self.np_random.integers(0, 2**31 - 1)))
+        def draw_key():
+            drawn.append(jax.random.PRNGKey(int(self.np_random.integers(0, 2**31 - 1))))
+            return drawn[-1]
+
+        if options:
+            ((name, value),) = options.items()
+            state, obs = self._options[name].start(self.params, value, draw_key)
+        else:
+            state, obs = self._reset(draw_key(), self.params)
+        # The steps' keys: a stream of their own from the episode's key (0 where none was drawn).
+        self._key = jax.random.fold_in(drawn[0] if drawn else jax.random.PRNGKey(0), 1)
+        self._state, self._ended = state, None
+        return np.asarray(obs, np.float32), self._info(np.zeros(self.reward_dim, np.float32))
 
     def step(self, action):
+        self._check_open()
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         action = checked_action(action, self.action_space, self.action_names)
-        if bool(self._state.step >= self.params.max_steps):
-            raise RuntimeError("the episode has ended (truncated at the time limit); call reset()")
-        if self._terminated:
-            raise RuntimeError(
-                "the episode has ended (terminated outside the model's envelope); call reset()"
-            )
-        check_finite(self._state)
-        state, obs, reward, terminated, truncated = _jit_step(
-            None, self._state, int(action), self.params
+        if self._ended is not None:
+            raise RuntimeError(f"the episode has ended ({self._ended}); call reset()")
+        check = self.face.check_state
+        if check is not None:
+            check(self._state, "")
+        self._key, state, obs, reward, terminated, truncated = self._step(
+            self._key, self._state, action, self.params
         )
-        check_finite(state, when="after the step")
+        if check is not None:
+            check(state, "after the step")
         self._state = state
-        self._terminated = bool(terminated)
-        reward = np.asarray(reward, np.float32)
-        return (
-            np.asarray(obs, np.float32),
-            reward,
-            bool(terminated),
-            bool(truncated),
-            self._info(reward),
-        )
+        terminated, truncated = bool(terminated), bool(truncated)
+        if terminated:
+            why = self.face.end_reason
+            self._ended = why(state) if why is not None else "terminated"
+        elif truncated:
+            self._ended = "truncated at the time limit"
+        vector = np.asarray(reward, np.float32)
+        info = self._info(vector)
+        out = vector if self.reward_mode == "vector" else info["reward_sum"]
+        return np.asarray(obs, np.float32), out, terminated, truncated, info
 
-    def _info(self, reward: np.ndarray) -> dict:
-        info = {k: float(v) for k, v in citation.physical(self._state, self.params).items()}
-        info["reward_sum"] = float(np.sum(reward))
-        outside = np.asarray(_jit_violations(self._state, self.params))
-        info["outside_envelope"] = bool(outside.any())
-        info["envelope_violations"] = [
-            k for k, o in zip(citation.ENVELOPE_KEYS, outside, strict=True) if o
-        ]
-        return info
+    def render(self) -> str | None:
+        """The "ansi" text of the state (the face's, or a line of the spec's state keys);
+        None with render_mode None (Gymnasium's rule)."""
+        if self.render_mode != "ansi":
+            return None
+        readout = None if self._state is None else self._readout()
+        if self.face.render_ansi is not None:
+            return self.face.render_ansi(readout)
+        if readout is None:
+            return None
+        keys = self.env_spec.state_keys or tuple(readout)
+        return " ".join(f"{k}={readout[k]:.4g}" if isinstance(readout[k], float)
+                        else f"{k}={readout[k]}" for k in keys)
+
+    def close(self) -> None:
+        """No step or reset after this (what the environment holds is given up)."""
+        if not self._closed and self.face.close is not None:
+            self.face.close(self.functional)
+        self._closed = True
+        self._state = None
+        super().close()
+
+    # ---- the core state -------------------------------------------------------------------
 
     @property
-    def state(self) -> citation.CitationState:
+    def state(self):
         """The current core state (for copying, verification and explanation)."""
         return self._state
 
-    def set_state(self, state: citation.CitationState) -> None:
-        """Continue from a copy of a core state (checked for NaN and infinity)."""
-        check_finite(state)
-        self._state = state
+    def set_state(self, state) -> None:
+        """Continue from a copy of a core state (checked by the face's `check_state`)."""
+        self._check_open()
+        if self.face.check_state is not None:
+            self.face.check_state(state, "")
+        self._state, self._ended = state, None
 
-    def render(self):
-        if self.render_mode != "ansi" or self._state is None:
-            return None
-        p = self._info(np.zeros(3))
-        return (
-            f"t={p['t_s']:5.2f}s theta={p['theta_deg']:6.2f} (ref {p['theta_ref_deg']:6.2f}) deg "
-            f"q={p['q_deg_s']:6.2f} deg/s n={p['n_g']:5.3f} g h={p['h_m']:7.1f} m "
-            f"de={p['delta_e_deg']:6.2f} deg"
-        )
+    # ---- helpers ------------------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("the environment is closed; make a new one")
+
+    def _readout(self) -> dict:
+        values = jax.device_get(self._physical(self._state, self.params))
+        return {k: _scalar(v) for k, v in values.items()}
+
+    def _info(self, vector: np.ndarray) -> dict:
+        readout = self._readout()
+        info = dict(readout)
+        info["reward_sum"] = float(np.sum(vector))
+        info["reward_vector"] = vector.copy()
+        info["reward_components"] = {
+            n: float(v) for n, v in zip(self.reward_names, vector, strict=True)
+        }
+        if self.env_spec.envelope:
+            outside = envelope_violations(readout, self.env_spec.envelope)
+            info["outside_envelope"] = bool(outside)
+            info["envelope_violations"] = outside
+        if self.face.extra_info is not None:
+            info.update(self.face.extra_info(self._state, readout))
+        return info
 
 
-def profile_index(value) -> int:
-    """A profile index from `reset(options={"profile": ...})`: an integer, not a bool, a float
-    or a string (1.7 or "1" is refused rather than read as 1)."""
-    if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iu":
-        value = value.item()
-    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
-        raise ValueError(
-            f"options['profile'] must be an integer profile index, got {value!r} "
-            f"({type(value).__name__})"
-        )
-    return int(value)
+def make(env_name: str, *, reference=None, config=None, render_mode: str | None = None,
+         reward: str = "vector") -> FunctionalGymEnv:
+    """The registered environment `env_name` (`envs.registry`) with the Gymnasium API.
 
-
-def check_finite(state: citation.CitationState, when: str = "") -> None:
-    """Raise StateError naming the components if the state holds NaN or infinity."""
-    x = np.asarray(state.x)
-    bad = [n for n, v in zip(citation.model.STATE_NAMES, x, strict=True) if not np.isfinite(v)]
-    if not np.isfinite(np.asarray(state.delta_e_rad)):
-        bad.append("delta_e")
-    if bad:
-        where = f" {when}" if when else ""
-        raise StateError(f"non-finite aircraft state{where} in {', '.join(bad)}: x = {x.tolist()}")
+    reference: the reference to fly (for an environment with references; default: the
+    configuration's own); config: its configuration, or a dict of its settings (default: its
+    defaults); render_mode and reward as for `FunctionalGymEnv`. The Gymnasium ids
+    (`xrlflight/CitationPitch-v0`, ...) name this function with their environment's name.
+    """
+    _check_modes(render_mode, reward)  # before an environment (a simulator) is built
+    entry = registry.entry(env_name)
+    config = checked_config(config, entry.config_cls)
+    if reference is not None:
+        config = registry.with_reference(env_name, config, reference)
+    return FunctionalGymEnv(entry.make(config), face=entry.gym, render_mode=render_mode,
+                            reward=reward)
 
 
 register_envs()

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from xrlflight.envs import citation
+from xrlflight.envs import citation, pitch_gym
 from xrlflight.envs import jsbsim_sim as sim
 from xrlflight.envs.citation import ObservationBounds
 from xrlflight.envs.citation_continuations import make_continuations
@@ -398,6 +398,15 @@ def end_reason_text(code) -> str:
     return sim.END_REASONS[int(code)]
 
 
+# The Gymnasium face: the task's profile option on this state, the end reason in words.
+GYM_FACE = pitch_gym.pitch_face(
+    profile=pitch_gym.profile_reset(lambda i, params, key: reset_to_profile(i, params),
+                                    lambda params: params.refs.theta_ref_rad.shape[0]),
+    end_reason=lambda state: end_reason_text(state.end),
+    extra_info=lambda state, readout: {"end_reason": end_reason_text(state.end)},
+    render=pitch_gym.jsbsim_line,
+)
+
 ENTRY = EnvEntry(
     name=NAME,
     config_cls=JSBSimPitchConfig,
@@ -405,4 +414,5 @@ ENTRY = EnvEntry(
     spec=make_spec,
     reference_field="reference",
     continuations=continuations,
+    gym=GYM_FACE,
 )

@@ -126,6 +126,8 @@ class EnvSpec:
             keeps live simulators on the host keeps this many; a larger batch re-simulates
             its states every step); None: no limit. Batched rollouts (verification) split
             into batches of at most this size.
+        obs_range: the closed range (low, high) every observation component lies in (the
+            Gymnasium observation space); (-1, 1) for observations normalised onto it.
     """
 
     name: str
@@ -145,6 +147,7 @@ class EnvSpec:
     control_key: str | None = None
     envelope: tuple[Bound, ...] = ()
     max_batch: int | None = None
+    obs_range: tuple[float, float] = (-1.0, 1.0)
 
     def __post_init__(self):
         if len(self.action_names) < 2:
@@ -168,6 +171,8 @@ class EnvSpec:
             raise ValueError(f"{self.name}: max_steps must be at least 1")
         if self.max_batch is not None and self.max_batch < 1:
             raise ValueError(f"{self.name}: max_batch must be at least 1 (or None)")
+        if not self.obs_range[0] < self.obs_range[1]:
+            raise ValueError(f"{self.name}: obs_range needs low < high, got {self.obs_range}")
 
     @property
     def num_actions(self) -> int:

@@ -141,3 +141,39 @@ def test_box_actions_are_checked():
             xg.checked_action(bad, box)
     with pytest.raises(TypeError, match="no action handling for a MultiBinary"):
         xg.checked_action(1, spaces.MultiBinary(2))
+
+
+def test_a_continuous_environment_gets_a_box():
+    """A spec with continuous actions only: a Box of its bounds, actions checked against it."""
+    import jax.numpy as jnp
+
+    from xrlflight.envs.core import FunctionalEnv
+    from xrlflight.envs.spec import ContinuousAction, EnvSpec, RewardType
+
+    spec = EnvSpec(
+        name="push", title="push a mass to x = 0", action_names=(), obs_names=("x",),
+        reward_types=(RewardType("position", "#0072B2", -10.0, 0.0),), max_steps=5,
+        fixed_length=True, dt_s=0.1, obs_range=(-10.0, 10.0),
+        continuous_action=ContinuousAction(("force",), (-1.0,), (1.0,), "N"),
+    )
+
+    def reset(key, params):
+        x = jax.random.uniform(key, (1,), minval=-1.0, maxval=1.0)
+        return (x, jnp.int32(0)), x
+
+    def step(key, state, action, params):
+        x, t = state
+        x = x + 0.1 * action
+        return (x, t + 1), x, -jnp.abs(x), jnp.zeros((), bool), t + 1 >= 5
+
+    env = xg.FunctionalGymEnv(FunctionalEnv(spec, reset, step, lambda s, p: {"x_m": s[0][0]},
+                                            params=None))
+    assert env.action_space == spaces.Box(-1.0, 1.0, (1,), np.float32)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*must be a float")
+        check_env(env, skip_render_check=True)
+    env.reset(seed=0)
+    _, r, *_ = env.step(np.array([0.5], np.float32))
+    assert r.shape == (1,)
+    with pytest.raises(ValueError, match=r"invalid action \[2.0\]"):
+        env.step([2.0])

@@ -59,9 +59,13 @@ def _keyed_step(step):
 
 
 def action_space(spec: EnvSpec) -> spaces.Space:
-    """The Gymnasium action space of a spec: Discrete over its named actions. (A spec with a
-    continuous action would give a Box here; `checked_action` already takes one.)"""
-    return spaces.Discrete(spec.num_actions)
+    """The Gymnasium action space of a spec: Discrete over its named actions, or, for a spec
+    with continuous actions only, a Box of their bounds (`EnvSpec.continuous_action`)."""
+    if spec.num_actions:
+        return spaces.Discrete(spec.num_actions)
+    c = spec.continuous_action
+    return spaces.Box(np.asarray(c.low, np.float32), np.asarray(c.high, np.float32),
+                      dtype=np.float32)
 
 
 def checked_action(action, space: spaces.Space, names: tuple[str, ...] = ()):

@@ -99,13 +99,46 @@ class Bound:
 
 
 @dataclass(frozen=True)
+class ContinuousAction:
+    """A continuous action space: a float vector, one entry per name, each in [low, high].
+
+    names: one per dimension with its meaning (e.g. "elevator rate"); low, high: the bounds of
+    each, in `unit` (e.g. "deg/s"). An agent that acts on it gives action vectors [..., dim].
+    """
+
+    names: tuple[str, ...]
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    unit: str = ""
+
+    def __post_init__(self):
+        if not self.names:
+            raise ValueError("a continuous action needs at least one dimension")
+        if not len(self.low) == len(self.high) == len(self.names):
+            raise ValueError(
+                f"continuous action: one low and one high per name ({len(self.names)}), got "
+                f"{len(self.low)} and {len(self.high)}"
+            )
+        for name, lo, hi in zip(self.names, self.low, self.high, strict=True):
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise ValueError(
+                    f"continuous action {name!r}: need finite low < high, got {lo}, {hi}"
+                )
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+
+@dataclass(frozen=True)
 class EnvSpec:
     """Everything a caller needs to know about an environment, without running it.
 
     Attributes:
         name: the registry name (`xrlflight.envs.registry`), e.g. "citation".
         title: one line for people, e.g. "pitch tracking on the Cessna Citation 500".
-        action_names: one display name per discrete action, with its unit (e.g. "+0.1 deg").
+        action_names: one display name per discrete action, with its unit (e.g. "+0.1 deg");
+            () for an environment whose actions are continuous only.
         action_values: the physical value of each action (e.g. the elevator increment) or None.
         action_unit: the unit of action_values, e.g. "deg".
         obs_names: one name per observation component.
@@ -126,6 +159,8 @@ class EnvSpec:
             keeps live simulators on the host keeps this many; a larger batch re-simulates
             its states every step); None: no limit. Batched rollouts (verification) split
             into batches of at most this size.
+        continuous_action: the continuous action space (see ContinuousAction), or None for an
+            environment with discrete actions only; an environment may offer both.
         obs_range: the closed range (low, high) every observation component lies in (the
             Gymnasium observation space); (-1, 1) for observations normalised onto it.
     """
@@ -147,11 +182,12 @@ class EnvSpec:
     control_key: str | None = None
     envelope: tuple[Bound, ...] = ()
     max_batch: int | None = None
+    continuous_action: ContinuousAction | None = None
     obs_range: tuple[float, float] = (-1.0, 1.0)
 
     def __post_init__(self):
-        if len(self.action_names) < 2:
-            raise ValueError(f"{self.name}: need at least two actions")
+        if len(self.action_names) < 2 and not (self.continuous_action and not self.action_names):
+            raise ValueError(f"{self.name}: need at least two actions (or continuous ones only)")
         if not self.reward_types:
             raise ValueError(f"{self.name}: need at least one reward type")
         names = self.reward_names
@@ -176,7 +212,12 @@ class EnvSpec:
 
     @property
     def num_actions(self) -> int:
+        """The number of discrete actions (0 for continuous actions only)."""
         return len(self.action_names)
+
+    @property
+    def discrete(self) -> bool:
+        return bool(self.action_names)
 
     @property
     def obs_dim(self) -> int:

@@ -764,7 +764,10 @@ def test_os_errors_of_a_report_name_the_file(tmp_path, tiny_agent_path, monkeypa
     rc = main(["report", "--agent", str(tiny_agent_path), "--out", str(out), "--no-verify"])
     err = capsys.readouterr().err
     assert rc == 2
-    assert err == f"xrlflight report: error: {out}: Permission denied\n"
+    # refused before the flight: the folder is probed when --out is checked
+    assert err == (f"xrlflight report: error: --out {out}: cannot write in {tmp_path} "
+                   "(Permission denied); choose another place, or fix the folder's "
+                   "permissions\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 

@@ -51,10 +51,14 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--overwrite replaces the --export file: give --export FILE")
     lock = folder_lock(Path(args.export).parent) if args.export else contextlib.nullcontext()
     with lock:
-        if args.export is not None:  # again, under the lock: another writer may have been
+        agent = load_agent_with_hint(args.agent)
+        if args.export is not None:  # again, under the lock (another writer may have been),
+            # with the space the moved agent takes (about its own file's): a full disk is
+            # refused before the flights, not after them
             check_new_file(args.export, option="--export", suffixes=(".npz",),
-                           overwrite=args.overwrite, what="agent file")
-        return _fly(args, load_agent_with_hint(args.agent))
+                           overwrite=args.overwrite, what="agent file",
+                           need_bytes=2 * Path(agent.path).stat().st_size if agent.path else 0)
+        return _fly(args, agent)
 
 
 def _fly(args: argparse.Namespace, agent) -> int:

@@ -28,6 +28,14 @@ class FolderInUseError(RuntimeError):
     """Another process holds the lock of a folder this process wants to write."""
 
 
+class NotWritableError(ValueError):
+    """A file a command would write cannot be written there (checked before the work)."""
+
+
+# What any file a command writes needs at least: a disk with less free is full for it.
+MIN_FREE_BYTES = 1 << 20
+
+
 def _named(err: OSError, path: Path) -> OSError:
     """The same OS error, naming `path` (the file meant) instead of a temporary file."""
     if err.errno is None:
@@ -79,10 +87,12 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 
 
 def check_new_file(path: str | Path, *, option: str, suffixes: tuple[str, ...] = (),
-                   overwrite: bool = False, what: str = "file") -> Path:
+                   overwrite: bool = False, what: str = "file",
+                   need_bytes: int = MIN_FREE_BYTES) -> Path:
     """`path` as a file a command may write, checked before any work: not a folder, not below a
-    file, one of `suffixes` (lower case, e.g. (".npz",)), and not an existing file (a dangling
-    link included) unless `overwrite`. Errors name `option` and say what to do."""
+    file, one of `suffixes` (lower case, e.g. (".npz",)), not an existing file (a dangling
+    link included) unless `overwrite`, and writable with `need_bytes` free (check_writable).
+    Errors name `option` and say what to do."""
     path = Path(path)
     if path.is_dir():
         raise IsADirectoryError(f"{option} {path} is a folder; give the {what} to write")
@@ -97,7 +107,35 @@ def check_new_file(path: str | Path, *, option: str, suffixes: tuple[str, ...] =
     if (path.exists() or path.is_symlink()) and not overwrite:
         raise FileExistsError(f"{option} {path} exists; give --overwrite to replace it, or "
                               "choose another file")
+    check_writable(path, option=option, need_bytes=need_bytes, what=what)
     return path
+
+
+def check_writable(path: str | Path, *, option: str, need_bytes: int = MIN_FREE_BYTES,
+                   what: str = "file") -> None:
+    """NotWritableError naming `option` unless `path` can be written now (so that a command
+    that works for minutes does not learn it at the end): a file can be made in its folder, or
+    in the nearest folder that exists (where the rest would be made), and that disk has
+    `need_bytes` free (the caller's estimate of the file). The probe file is removed at once."""
+    path = Path(path)
+    folder = next(p for p in path.absolute().parents if p.exists())
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".xrlflight-probe.", suffix=".tmp", dir=folder)
+    except OSError as err:
+        raise NotWritableError(f"{option} {path}: cannot write in {folder} ({err.strerror}); "
+                               "choose another place, or fix the folder's permissions") from None
+    os.close(fd)
+    os.unlink(probe)
+    stat = os.statvfs(folder)
+    free = stat.f_bavail * stat.f_frsize
+    if free < max(need_bytes, MIN_FREE_BYTES):
+        raise NotWritableError(f"{option} {path}: the disk is full ({_size(free)} free in "
+                               f"{folder}; the {what} needs about {_size(need_bytes)}); free "
+                               "space or choose another place")
+
+
+def _size(n: int) -> str:
+    return f"{n / 2**20:,.1f} MiB" if n >= 2**20 else f"{n:,} bytes"
 
 
 # --------------------------------------------------------------------------------------------
@@ -162,7 +200,9 @@ def _acquire(folder: Path, lock_path: Path):
         folder.mkdir(parents=True, exist_ok=True)
         try:
             f = open(lock_path, "a+")
-        except FileNotFoundError:  # the folder was removed by the holder that just left
+        except FileNotFoundError as err:  # the folder was removed by the holder that just left
+            if folder.is_dir():  # no: files cannot be made there (/proc, say)
+                raise _named(err, lock_path) from None
             continue
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -1,0 +1,81 @@
+"""Issue 24's shared mechanisms: one bound for every size-like option, one range check for
+every perturbation, a destination checked writable (and with room) before the work, and a
+failed read never worded as a failed write."""
+
+import errno
+import os
+from types import SimpleNamespace
+
+import pytest
+
+from xrlflight.cli import main
+
+SMALL_SUITE = 'name = "one"\nprofiles = ["scenario-1"]\n'
+
+
+def _jsbsim_argv(tmp_path, agent, export):
+    (tmp_path / "one.toml").write_text(SMALL_SUITE)
+    return ["jsbsim", "--agent", str(agent), "--suite", str(tmp_path / "one.toml"),
+            "--export", str(export)]
+
+
+def _no_flights(monkeypatch):
+    from xrlflight.flights import jsbsim_transfer
+
+    def fly(*args, **kwargs):
+        raise AssertionError("flown before the destination was checked")
+
+    monkeypatch.setattr(jsbsim_transfer, "fly_profiles", fly)
+
+
+def test_jsbsim_export_to_a_full_disk_is_refused_before_the_flights(
+    tiny_agent_path, tmp_path, monkeypatch, capsys
+):
+    _no_flights(monkeypatch)
+    real = os.statvfs
+
+    def statvfs(path):
+        s = real(path)
+        return SimpleNamespace(f_bavail=3, f_frsize=s.f_frsize)  # three blocks free
+
+    monkeypatch.setattr(os, "statvfs", statvfs)
+    export = tmp_path / "out" / "moved.npz"
+    assert main(_jsbsim_argv(tmp_path, tiny_agent_path, export)) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("xrlflight jsbsim: error: --export ") and err.count("\n") == 1, err
+    assert "the disk is full" in err and "free space or choose another place" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["one.toml"]  # nothing written
+
+
+def test_jsbsim_export_where_no_file_can_be_made_is_refused_before_the_flights(
+    tiny_agent_path, tmp_path, monkeypatch, capsys
+):
+    from xrlflight.common import files
+
+    _no_flights(monkeypatch)
+
+    def mkstemp(prefix="", suffix="", dir=None):
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    monkeypatch.setattr(files.tempfile, "mkstemp", mkstemp)
+    export = tmp_path / "moved.npz"
+    assert main(_jsbsim_argv(tmp_path, tiny_agent_path, export)) == 2
+    err = capsys.readouterr().err
+    assert err == (f"xrlflight jsbsim: error: --export {export}: cannot write in {tmp_path} "
+                   "(Permission denied); choose another place, or fix the folder's "
+                   "permissions\n")
+
+
+def test_a_folder_where_no_lock_file_can_be_made_is_named_not_called_in_use(
+    tmp_path, monkeypatch
+):
+    from xrlflight.common import files
+
+    def no_files(path, mode="r"):
+        raise FileNotFoundError(errno.ENOENT, "No such file or directory", str(path))
+
+    monkeypatch.setattr(files, "open", no_files, raising=False)
+    with pytest.raises(FileNotFoundError) as info:
+        with files.folder_lock(tmp_path):
+            pass
+    assert info.value.filename == str(tmp_path / files.LOCK_FILE)

@@ -79,3 +79,21 @@ def test_a_folder_where_no_lock_file_can_be_made_is_named_not_called_in_use(
         with files.folder_lock(tmp_path):
             pass
     assert info.value.filename == str(tmp_path / files.LOCK_FILE)
+
+
+def test_a_failed_read_during_training_is_not_called_a_failed_write(tmp_path):
+    from xrlflight.runs.training import write_error
+
+    run = tmp_path / "run"
+    folder = SimpleNamespace(out=run, checkpoint_episode=2)
+    elsewhere = tmp_path / "start" / "agent.npz"
+    for err, verb in [
+        (PermissionError(errno.EACCES, "Permission denied", str(elsewhere)), "read"),
+        (FileNotFoundError(errno.ENOENT, "No such file or directory", str(run / "x")), "read"),
+        (OSError(errno.ENOSPC, "No space left on device", str(run / "checkpoint.npz")),
+         "write"),
+        (PermissionError(errno.EACCES, "Permission denied", str(run / "agent.npz")), "write"),
+    ]:
+        msg = str(write_error(err, [folder], 4))
+        assert msg.startswith(f"could not {verb} {err.filename} ("), msg
+        assert "previous checkpoint (episode 2)" in msg

@@ -68,10 +68,23 @@ def write_error(err: OSError, folders: Sequence[RunFolder], reached: int) -> Run
         else:
             intact.append(f"the checkpoint of {f.out} (episode {f.checkpoint_episode}) is intact")
     again = "" if len(folders) == 1 else f"; the same study command resumes them {when}"
-    msg = f"could not write {what} ({why}) after episode {reached}; " + "; ".join(intact) + again
+    verb = "read" if _is_read_error(err, folders) else "write"
+    msg = f"could not {verb} {what} ({why}) after episode {reached}; " + "; ".join(intact) + again
     new = RunWriteError(msg)
     new.errno = err.errno
     return new
+
+
+def _is_read_error(err: OSError, folders: Sequence[RunFolder]) -> bool:
+    """Whether `err` failed a read: a run writes only inside its folders, and never needs a
+    file that is missing in order to write it (its writes make the file beside its target)."""
+    if isinstance(err, FileNotFoundError):
+        return True
+    if err.filename is None:
+        return False
+    path = Path(err.filename).absolute()
+    return not any(f.out is not None and path.is_relative_to(Path(f.out).absolute())
+                   for f in folders)
 
 
 @dataclass

@@ -125,17 +125,20 @@ def test_plans():
         plans.study_plan(base, ["dqn", "dqn"], (0,))
 
     s = plans.sweep_plan(
-        base, [("agent.hidden", ("8x8", "16")), ("agent.learning_rate", ("1e-3", "-1"))], (0,)
+        base, [("agent.hidden", ("8x8", "16")), ("agent.learning_rate", ("1e-3", "5e-4"))], (0,)
     )
     assert [g.label for g in s.groups] == [
         "agent.hidden=8x8",
         "agent.hidden=16",
         "agent.learning_rate=1e-3",
-        "agent.learning_rate=-1",
+        "agent.learning_rate=5e-4",
     ]
     assert s.groups[0].config["agent"]["hidden"] == [8, 8]
     assert s.groups[0].config["agent"]["learning_rate"] == 1e-3  # the others at base values
-    assert s.groups[3].config is None and "learning_rate" in s.groups[3].error
+    # An invalid value is refused before anything is made, naming it (as --methods).
+    for bad in ("-1", "fast"):
+        with pytest.raises(ConfigError, match=rf"--param agent.learning_rate={bad}: .*learning"):
+            plans.sweep_plan(base, [("agent.learning_rate", ("1e-3", bad))], (0,))
     with pytest.raises(ConfigError, match="unknown setting"):
         plans.sweep_plan(base, [("agent.nope", ("1",))], (0,))
     # A folder keeps its base configuration.
@@ -387,7 +390,8 @@ def test_projection_flag(capsys):
 
 
 def test_failed_pairs_are_reported_and_the_others_finish(tmp_path, capsys):
-    """A sweep where one value is invalid and one pair's worker raises (corrupt checkpoint)."""
+    """A sweep where one pair's worker raises (corrupt checkpoint); an invalid value is refused
+    before anything runs (test_plans, test_bad_input)."""
     from xrlflight.cli import main
 
     cfg_file = tmp_path / "tiny.toml"
@@ -403,7 +407,7 @@ def test_failed_pairs_are_reported_and_the_others_finish(tmp_path, capsys):
             "--config",
             str(cfg_file),
             "--param",
-            "agent.learning_rate=1e-3,-1",
+            "agent.learning_rate=1e-3",
             "--seeds",
             "2",
             "--out",
@@ -415,13 +419,8 @@ def test_failed_pairs_are_reported_and_the_others_finish(tmp_path, capsys):
     assert rc == 1
     summary = json.loads((out / "summary.json").read_text())
     failed = {(f["group"], f["seed"]): f["error"] for f in summary["failed"]}
-    assert set(failed) == {
-        ("agent.learning_rate=1e-3", 1),
-        ("agent.learning_rate=-1", 0),
-        ("agent.learning_rate=-1", 1),
-    }
+    assert set(failed) == {("agent.learning_rate=1e-3", 1)}
     assert "CheckpointError" in failed[("agent.learning_rate=1e-3", 1)]
-    assert "learning_rate" in failed[("agent.learning_rate=-1", 0)]
     assert "FAILED" in err
     good = summary["groups"]["agent.learning_rate=1e-3"]
     assert good["runs_finished"] == 1 and good["seeds_finished"] == [0]

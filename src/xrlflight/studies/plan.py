@@ -190,8 +190,8 @@ def study_plan(base, methods: Sequence[str], seeds: Sequence[int]) -> Plan:
 
 def sweep_plan(base, params: Sequence[tuple[str, Sequence[str]]], seeds: Sequence[int]) -> Plan:
     """One parameter at a time (SPEC section 7): each value of each parameter on the base
-    configuration with every other setting at its base value, every seed. An unknown name is
-    an error; an invalid value makes that group fail (reported) while the others run."""
+    configuration with every other setting at its base value, every seed. An unknown name or
+    an invalid value is a ConfigError naming it, before any folder is made (as --methods)."""
     if not params:
         raise ConfigError("give at least one --param NAME=V1,V2,...")
     base_d = config_io.to_dict(base)
@@ -210,10 +210,9 @@ def sweep_plan(base, params: Sequence[tuple[str, Sequence[str]]], seeds: Sequenc
             labels.add(label)
             try:
                 cfg = config_io.set_dotted(base, name, text)
-                method = cfg.agent.method
-                groups.append(Group(label, config_io.to_dict(cfg), None, method, name, text))
-            except ConfigError as err:
-                groups.append(Group(label, None, str(err), base.agent.method, name, text))
+            except (ConfigError, ValueError) as err:
+                raise ConfigError(f"--param {label}: {err}") from None
+            groups.append(Group(label, config_io.to_dict(cfg), None, cfg.agent.method, name, text))
     return Plan(
         "sweep", base_d, tuple(groups), tuple(seeds), tuple((n, tuple(v)) for n, v in params)
     )

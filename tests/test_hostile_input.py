@@ -79,8 +79,14 @@ def _strict(text):
 
 
 def test_a_diverged_flight_is_a_loss_of_control_and_its_json_is_strict(
-    tiny_agent_path, tmp_path, capsys
+    tiny_agent_path, tmp_path, monkeypatch, capsys
 ):
+    from xrlflight.envs import citation_disturbances
+
+    # 1e308 is outside the range a case may ask for (tests/test_input_limits.py); widened
+    # here so that a flight diverges and the failure path is seen
+    monkeypatch.setitem(citation_disturbances.PERTURBATION_RANGES, "elevator_effectiveness",
+                        (0.0, float("inf"), True))
     (tmp_path / "s.toml").write_text(SMALL_SUITE)
     (tmp_path / "c.toml").write_text(
         'name = "x"\nsuite = "s.toml"\nbaseline = "nominal"\n[[case]]\nname = "nominal"\n'

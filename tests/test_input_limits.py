@@ -4,11 +4,13 @@ failed read never worded as a failed write."""
 
 import errno
 import os
+import re
 from types import SimpleNamespace
 
 import pytest
 
 from xrlflight.cli import main
+from xrlflight.common.checks import as_given
 
 SMALL_SUITE = 'name = "one"\nprofiles = ["scenario-1"]\n'
 
@@ -97,3 +99,19 @@ def test_a_failed_read_during_training_is_not_called_a_failed_write(tmp_path):
         msg = str(write_error(err, [folder], 4))
         assert msg.startswith(f"could not {verb} {err.filename} ("), msg
         assert "previous checkpoint (episode 2)" in msg
+@pytest.mark.parametrize(
+    ("field", "inside", "outside"),
+    [("elevator_effectiveness", 10.0, 10.5), ("pitch_stiffness_scale", 10.0, 1e308),
+     ("pitch_damping_scale", 0.01, 11.0), ("q_noise_deg_s", 10.0, 10.1),
+     ("theta_noise_deg", 0.0, 1e9), ("gust_amplitude_m_s", -30.0, -31.0),
+     ("gust_start_s", 3600.0, 3601.0), ("gust_length_m", 10_000.0, 1e300),
+     ("turbulence_sigma_m_s", 10.0, 50.0), ("turbulence_scale_length_m", 1.0, 1e12)],
+)
+def test_perturbations_are_finite_and_in_range(field, inside, outside):
+    from xrlflight.envs.citation_disturbances import Perturbations
+
+    assert getattr(Perturbations(**{field: inside}), field) == inside
+    shown = re.escape(as_given(outside))  # 1e+308, 11 (a whole float without its .0)
+    with pytest.raises(ValueError, match=rf"^perturbations\.{field} must be a finite number "
+                                         rf".*, got {shown}$"):
+        Perturbations(**{field: outside})

@@ -37,9 +37,7 @@ resets with fresh keys and so meets fresh realisations each episode.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import numbers
 from dataclasses import dataclass, field
 
 import jax
@@ -47,6 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
+from xrlflight.common.checks import check_number
 from xrlflight.envs import citation_model as model
 
 GUSTS = ("none", "1-cosine", "dryden")
@@ -85,6 +84,25 @@ def milspec_sigma_w_m_s(severity: str, altitude_m: float) -> float:
     return float(np.interp(h_ft, MILSPEC_ALTITUDES_FT, MILSPEC_SIGMA_FT_S[severity]) * FT_M)
 
 
+# Each number's range: (low, high, low end open). A perturbation of this aircraft, not another
+# one: the scales stay positive (a sign change is a statically unstable or undamped aircraft)
+# and within 10x (beyond it the linear model flies numbers, not an aircraft: 1e308 overflows
+# to NaN); noise, gusts and turbulence within the obs bounds and the severe-turbulence levels;
+# times and lengths within an hour of flight. One check (common.checks.check_number).
+PERTURBATION_RANGES = {
+    "elevator_effectiveness": (0.0, 10.0, True),
+    "pitch_stiffness_scale": (0.0, 10.0, True),
+    "pitch_damping_scale": (0.0, 10.0, True),
+    "q_noise_deg_s": (0.0, 10.0, False),
+    "theta_noise_deg": (0.0, 10.0, False),
+    "gust_amplitude_m_s": (-30.0, 30.0, False),
+    "gust_start_s": (0.0, 3600.0, False),
+    "gust_length_m": (0.0, 10_000.0, True),
+    "turbulence_sigma_m_s": (0.0, 10.0, False),
+    "turbulence_scale_length_m": (0.0, 10_000.0, True),
+}
+
+
 @dataclass(frozen=True)
 class Perturbations:
     """What differs from the aircraft the agent was trained on (defaults: nothing)."""
@@ -104,25 +122,12 @@ class Perturbations:
     turbulence_scale_length_m: float = DRYDEN_SCALE_LENGTH_M
 
     def __post_init__(self):
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name == "gust":
-                if value not in GUSTS:
-                    raise ValueError(
-                        f"perturbations.gust must be one of {', '.join(GUSTS)}, got {value!r}"
-                    )
-            elif isinstance(value, bool) or not isinstance(value, numbers.Real) or not (
-                math.isfinite(value)
-            ):
-                raise ValueError(f"perturbations.{f.name} must be a finite number, got {value!r}")
-        positive = ("elevator_effectiveness", "pitch_stiffness_scale", "pitch_damping_scale",
-                    "gust_length_m", "turbulence_scale_length_m")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"perturbations.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("q_noise_deg_s", "theta_noise_deg", "turbulence_sigma_m_s", "gust_start_s"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"perturbations.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.gust not in GUSTS:
+            raise ValueError(f"perturbations.gust must be one of {', '.join(GUSTS)}, got "
+                             f"{self.gust!r}")
+        for name, (low, high, low_open) in PERTURBATION_RANGES.items():
+            check_number(f"perturbations.{name}", getattr(self, name), low=low, high=high,
+                         low_open=low_open)
 
     @property
     def noisy(self) -> bool:

@@ -162,6 +162,17 @@ SETUPS = {
     "unfinished_study": lambda tmp, agent: (tmp / "st" / "runs" / "g" / "seed_0").mkdir(
         parents=True
     ),
+    "episodes_overflow": lambda tmp, agent: (tmp / "ep.toml").write_text("episodes = 4000000\n"),
+    "perturbed_config": lambda tmp, agent: (tmp / "pert.toml").write_text(
+        "episodes = 2\n[env_config.perturbations]\nelevator_effectiveness = 1e308\n"
+    ),
+    "perturbed_cases": lambda tmp, agent: [
+        (tmp / "s.toml").write_text('name = "s"\nprofiles = ["scenario-1"]\n'),
+        (tmp / "c.toml").write_text(
+            'name = "x"\nsuite = "s.toml"\nbaseline = "n"\n[[case]]\nname = "n"\n'
+            '[[case]]\nname = "gusty"\ngust = "1-cosine"\ngust_amplitude_m_s = 400.0\n'
+        ),
+    ],
 }
 
 
@@ -183,26 +194,27 @@ CASES = {
     # 2. seeds are checked before anything is written
     "train-seed-too-large": Case(
         ("train", *TINY, "--seed", "99999999999999999999999", "--out", "{tmp}/r"),
-        ("seed must be", "2**31"), ("tiny.toml",), absent=("r",),
+        ("argument --seed", "2**31"), ("tiny.toml",), absent=("r",),
     ),
     "train-seed-2**31": Case(
         ("train", *TINY, "--seed", str(2**31), "--out", "{tmp}/r"),
-        ("seed must be",), ("tiny.toml",), absent=("r",),
+        ("argument --seed: must be at most 2147483647",), ("tiny.toml",), absent=("r",),
     ),
     "train-seed-negative": Case(
         ("train", *TINY, "--seed", "-1", "--out", "{tmp}/r"),
-        ("seed must be",), ("tiny.toml",), absent=("r",),
+        ("argument --seed: must be at least 0",), ("tiny.toml",), absent=("r",),
     ),
     "cliffworld-seed-too-large": Case(
         ("cliffworld", "--seed", "99999999999999999999", "--out", "{tmp}/cw", "--no-progress"),
-        ("seed must be", "2**31"), absent=("cw",),
+        ("argument --seed", "2**31"), absent=("cw",),
     ),
     "cliffworld-last-seed-too-large": Case(
         ("cliffworld", "--seed", str(2**31 - 1), "--runs", "2", "--out", "{tmp}/cw"),
         ("seed + runs - 1 < 2**31",), absent=("cw",),
     ),
     "cliffworld-seed-negative": Case(
-        ("cliffworld", "--seed", "-3", "--out", "{tmp}/cw"), ("seed must be",), absent=("cw",),
+        ("cliffworld", "--seed", "-3", "--out", "{tmp}/cw"),
+        ("argument --seed: must be at least 0",), absent=("cw",),
     ),
     # 2. an environment that cannot be built leaves no folder
     "train-environment-error": Case(
@@ -299,11 +311,11 @@ CASES = {
     "threads-two": Case(("--threads", "2", "train"), ("--threads must be 1 or 0", "got 2")),
     "study-vectorize-zero": Case(
         ("study", *TINY, "--vectorize", "0", "--out", "{tmp}/st"),
-        ("--vectorize must be at least 1",), ("tiny.toml",), absent=("st",),
+        ("argument --vectorize: must be at least 1",), ("tiny.toml",), absent=("st",),
     ),
     "study-workers-zero": Case(
         ("study", *TINY, "--workers", "0", "--out", "{tmp}/st"),
-        ("--workers must be at least 1",), ("tiny.toml",), absent=("st",),
+        ("argument --workers: must be at least 1",), ("tiny.toml",), absent=("st",),
     ),
     "train-resume-and-out": Case(
         ("train", "--resume", "{tmp}/a", "--out", "{tmp}/b"), ("not both",),
@@ -499,6 +511,75 @@ CASES = {
     "evaluate-gains-missing": Case(
         ("evaluate", "--agent", "{agent}", "--controller", "pid", "--gains", "{tmp}/no.toml"),
         ("--gains", "gains file not found"), never=("configuration file",),
+    ),
+    # every size-like option of every command is bounded (cli.common), before any work
+    "cliffworld-runs-huge": Case(
+        ("cliffworld", "--runs", "100000000", "--out", "{tmp}/cw", "--no-progress"),
+        ("argument --runs: must be at most 1000", "got 100000000"), absent=("cw",),
+    ),
+    "cliffworld-episodes-huge": Case(
+        ("cliffworld", "--episodes", "99999999999", "--out", "{tmp}/cw", "--no-progress"),
+        ("argument --episodes: must be at most 1000000",), absent=("cw",),
+    ),
+    "cliffworld-undertrained-huge": Case(
+        ("cliffworld", "--undertrained-episode", "99999999999", "--out", "{tmp}/cw"),
+        ("argument --undertrained-episode: must be at most 1000000",), absent=("cw",),
+    ),
+    "train-episodes-huge": Case(
+        ("train", *TINY, "--episodes", "99999999999999", "--out", "{tmp}/r"),
+        ("argument --episodes: must be at most 1000000",), ("tiny.toml",), absent=("r",),
+    ),
+    "train-episodes-past-the-step-counter": Case(
+        ("train", "--config", "{tmp}/ep.toml", "--out", "{tmp}/r"),
+        ("ep.toml", "episodes 4000000", "2**31", "at most 3,579,139 episodes of 600 steps"),
+        ("episodes_overflow",), absent=("r",),
+    ),
+    "study-episodes-huge": Case(
+        ("study", *TINY, "--episodes", "99999999999", "--seeds", "1", "--out", "{tmp}/st"),
+        ("argument --episodes: must be at most 1000000",), ("tiny.toml",), absent=("st",),
+    ),
+    "study-first-seed-huge": Case(
+        ("study", *TINY, "--first-seed", "99999999999", "--out", "{tmp}/st"),
+        ("argument --first-seed", "2**31"), ("tiny.toml",), absent=("st",),
+    ),
+    "study-workers-huge": Case(
+        ("study", "--project", "dqn=1", "--workers", "99999999999"),
+        ("argument --workers: must be at most 1024",), never=("MemoryError",),
+    ),
+    "study-vectorize-huge": Case(
+        ("study", *TINY, "--vectorize", "1000000", "--out", "{tmp}/st"),
+        ("argument --vectorize: must be at most 1024",), ("tiny.toml",), absent=("st",),
+    ),
+    "study-machines-huge": Case(
+        ("study", "--project", "dqn=1", "--machines", "1,999999999999"),
+        ("--machines 1,999999999999", "at most 1000 machines"), never=("MemoryError",),
+    ),
+    "truth-verify-profiles-huge": Case(
+        ("truth", "{tmp}", "--verify-profiles", "99999999999"),
+        ("argument --verify-profiles: must be at most 1000",),
+    ),
+    "robustness-profiles-huge": Case(
+        ("robustness", "--agent", "{agent}", "--profiles", "99999999999", "--no-progress"),
+        ("argument --profiles: must be at most 1000",),
+    ),
+    # one check that a perturbation is finite and in range, in case files and configurations
+    "robustness-case-out-of-range": Case(
+        ("robustness", "--agent", "{agent}", "--cases", "{tmp}/c.toml", "--no-progress"),
+        ("case file", "c.toml", "case[1] (gusty)", "perturbations.gust_amplitude_m_s",
+         ">= -30 and <= 30", "got 400"), ("perturbed_cases",),
+    ),
+    "train-perturbation-out-of-range": Case(
+        ("train", "--config", "{tmp}/pert.toml", "--out", "{tmp}/r"),
+        ("pert.toml", "perturbations.elevator_effectiveness", "> 0 and <= 10", "got 1e+308"),
+        ("perturbed_config",), absent=("r",),
+    ),
+    "sweep-param-invalid-value": Case(
+        ("sweep", *TINY, "--param", "agent.hidden=16x", "--seeds", "1", "--out", "{tmp}/sw"),
+        ("--param agent.hidden=16x", "agent.hidden"), ("tiny.toml",), absent=("sw",),
+    ),
+    "sweep-param-rejected-value": Case(
+        ("sweep", *TINY, "--param", "agent.learning_rate=1e-3,-1", "--seeds", "1", "--out",
+         "{tmp}/sw"), ("--param agent.learning_rate=-1",), ("tiny.toml",), absent=("sw",),
     ),
     "train-out-dangling-link": Case(
         ("train", *TINY, "--out", "{tmp}/link"),

@@ -2,6 +2,7 @@
 every perturbation, a destination checked writable (and with room) before the work, and a
 failed read never worded as a failed write."""
 
+import argparse
 import errno
 import os
 import re
@@ -9,7 +10,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from xrlflight.cli import main
+from xrlflight.cli import common, main
+from xrlflight.cli.main import build_parser
 from xrlflight.common.checks import as_given
 
 SMALL_SUITE = 'name = "one"\nprofiles = ["scenario-1"]\n'
@@ -115,3 +117,49 @@ def test_perturbations_are_finite_and_in_range(field, inside, outside):
     with pytest.raises(ValueError, match=rf"^perturbations\.{field} must be a finite number "
                                          rf".*, got {shown}$"):
         Perturbations(**{field: outside})
+
+
+def _options():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for command, p in sub.choices.items():
+        for action in p._actions:
+            yield command, action
+
+
+def test_every_whole_number_option_has_a_bound_from_cli_common():
+    """No option of any command parses a bare int: each takes a type of cli.common, whose
+    upper bound says what it protects (seeds, runs, episodes, workers, profiles, rows)."""
+    bare = [f"{c} {a.option_strings[0]}" for c, a in _options() if a.type is int]
+    assert bare == []
+    counts = {"--runs", "--episodes", "--undertrained-episode", "--workers", "--vectorize",
+              "--continuations", "--verify-profiles", "--seed", "--first-seed"}
+    seen = set()
+    for _command, action in _options():
+        if action.nargs != 0 and action.option_strings[:1] and action.option_strings[0] in counts:
+            seen.add(action.option_strings[0])
+            with pytest.raises(argparse.ArgumentTypeError, match="must be at most"):
+                action.type(str(10**12))
+    assert seen == counts
+
+
+def test_the_bounds_agree_with_the_limits_they_stand_for():
+    from xrlflight.flights.suites import MAX_SUITE_PROFILES
+    from xrlflight.runs.config import SEED_LIMIT
+    from xrlflight.studies.plan import MAX_SEEDS
+
+    assert common.MAX_RUNS == MAX_SEEDS
+    assert common.MAX_PROFILES == MAX_SUITE_PROFILES
+    assert common.seed_int(str(SEED_LIMIT - 1)) == SEED_LIMIT - 1
+    assert common.episodes_int("7000") == 7000
+
+
+def test_episodes_past_the_trainers_step_counter_are_refused():
+    from xrlflight.common.config_io import ConfigError
+    from xrlflight.runs.config import TrainConfig
+
+    spec = TrainConfig().spec
+    most = (2**31 - 1) // spec.max_steps
+    assert TrainConfig(episodes=most).episodes == most
+    with pytest.raises(ConfigError, match=f"episodes {most + 1}: .*at most {most:,} episodes"):
+        TrainConfig(episodes=most + 1)

@@ -16,6 +16,9 @@ from xrlflight.cli.common import (
     add_json_option,
     add_no_figures_option,
     add_no_progress_option,
+    episodes_int,
+    runs_int,
+    seed_int,
 )
 
 DEFAULT_OUT = Path("results/cliffworld")
@@ -36,7 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
             "summary.json into --out."
         ),
     )
-    p.add_argument("--runs", type=int, default=5, metavar="N", help="runs per method (default 5)")
+    p.add_argument("--runs", type=runs_int, default=5, metavar="N",
+                   help="runs per method (default 5)")
     p.add_argument(
         "--out",
         default=str(DEFAULT_OUT),
@@ -48,20 +52,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--episodes",
-        type=int,
+        type=episodes_int,
         default=2000,
         help="training episodes per run, a multiple of 25 (default 2000)",
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=seed_int,
         default=0,
         help="base seed: run r uses seed + r for both methods; 0 <= seed + r < 2**31 "
         "(default 0)",
     )
     p.add_argument(
         "--undertrained-episode",
-        type=int,
+        type=episodes_int,
         default=None,
         metavar="N",
         help="the under-trained agent is the one after N episodes, a multiple of 25 and at "

@@ -137,6 +137,9 @@ def bounded_int(low: int, high: int | None = None, why: str = ""):
     return parse
 
 
+# Every size-like option of every command takes one of the types below (argparse checks it
+# before any work): a typing slip such as --runs 100000000 is refused at once instead of
+# filling the memory or running for days. Each bound says what it protects.
 positive_int = bounded_int(1)
 # Every continuation is a rollout of each decision's actions: the time and memory grow with K,
 # and far beyond the reference family's distinct continuations it adds nothing.
@@ -144,6 +147,22 @@ MAX_CONTINUATIONS = 1024
 continuations_int = bounded_int(1, MAX_CONTINUATIONS, "the time and memory grow with K")
 # Seeds of the numerical core are 32-bit (runs.config.SEED_LIMIT is 2**31).
 seed_int = bounded_int(0, 2**31 - 1, "seeds are below 2**31")
+# Training runs of one command (as studies.plan.MAX_SEEDS): each is a whole training.
+MAX_RUNS = 1000
+runs_int = bounded_int(1, MAX_RUNS, "each run is a whole training")
+# Episodes of one run: the thesis trains 7000; runs.config also bounds episodes by the
+# trainer's 32-bit step counter for the environment's episode length.
+MAX_EPISODES = 1_000_000
+episodes_int = bounded_int(1, MAX_EPISODES, "the thesis trains 7000")
+# Processes at once (or Ray tasks in flight), and seeds in one vmapped program.
+MAX_WORKERS = 1024
+workers_int = bounded_int(1, MAX_WORKERS, "one process or task each")
+# Profiles flown or verified (as flights.suites.MAX_SUITE_PROFILES: a suite has no more).
+MAX_PROFILES = 1000
+profiles_int = bounded_int(1, MAX_PROFILES, "a suite has at most 1000 profiles")
+# Rows printed.
+MAX_ROWS = 10_000
+rows_int = bounded_int(0, MAX_ROWS, "rows printed")
 
 
 def strict_json(data) -> str:

@@ -18,7 +18,7 @@ from xrlflight.cli.common import (
     add_no_progress_option,
     agent_label,
     agent_name,
-    bounded_int,
+    profiles_int,
     strict_json,
 )
 
@@ -46,7 +46,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="the evaluation suite whose profiles are flown (default: the case file's)",
     )
     p.add_argument(
-        "--profiles", type=bounded_int(1), metavar="N",
+        "--profiles", type=profiles_int, metavar="N",
         help="fly only the first N profiles of the suite (for speed)",
     )
     p.add_argument("--no-pid", action="store_true", help="fly the agent only")

@@ -12,6 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+from xrlflight.cli.common import episodes_int, seed_int, workers_int
+
 DEFAULT_METHODS = "drdqn,dqn"
 
 
@@ -29,12 +31,13 @@ def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
         metavar="N|LIST",
         help="number of seeds (0..N-1, see --first-seed) or a list like 0,3,7 (default 5)",
     )
-    p.add_argument("--first-seed", type=int, default=0, help="first seed for --seeds N")
-    p.add_argument("--episodes", type=int, help="episodes per run (overrides the configuration)")
+    p.add_argument("--first-seed", type=seed_int, default=0, help="first seed for --seeds N")
+    p.add_argument("--episodes", type=episodes_int,
+                   help="episodes per run (overrides the configuration)")
     p.add_argument("--out", metavar="DIR", help="the study folder (required)")
     p.add_argument(
         "--workers",
-        type=int,
+        type=workers_int,
         metavar="N",
         help="processes at once (default: one per core this process may use); "
         "with --ray ADDRESS of a cluster: most tasks in flight",
@@ -47,7 +50,7 @@ def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
     )
     p.add_argument(
         "--vectorize",
-        type=int,
+        type=workers_int,
         default=1,
         metavar="K",
         help="train up to K seeds of a group in one process as one vmapped program, "
@@ -181,6 +184,10 @@ def _plan(args):
     return plan
 
 
+# The projection's machine counts (each with up to MAX_WORKERS slots).
+MAX_MACHINES = 1000
+
+
 def _machines(text: str) -> list[int]:
     try:
         ms = [int(m) for m in text.split(",") if m.strip()]
@@ -188,6 +195,9 @@ def _machines(text: str) -> list[int]:
         raise ValueError(f"--machines wants a list of integers, got {text!r}") from None
     if not ms or any(m < 1 for m in ms):
         raise ValueError(f"--machines wants positive integers, got {text!r}")
+    if max(ms) > MAX_MACHINES:
+        raise ValueError(f"--machines {text}: at most {MAX_MACHINES} machines (each adds "
+                         f"--workers slots to the projection), got {max(ms)}")
     return ms
 
 
@@ -225,10 +235,6 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     from xrlflight.studies import summary as study_summary
 
     machines = _machines(args.machines)
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {args.workers}")
-    if args.vectorize < 1:
-        raise ValueError(f"--vectorize must be at least 1, got {args.vectorize}")
     if getattr(args, "project", None):
         per = _project(args.project)
         p = study.projection_only(

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from xrlflight.cli.common import add_no_progress_option
+from xrlflight.cli.common import add_no_progress_option, episodes_int, seed_int
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -18,9 +18,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--preset", metavar="NAME", help="a named configuration, e.g. thesis (the "
                    "default), autopilot, jsbsim-autopilot, jsbsim-linear-autopilot, "
                    "cliffworld-drdqn (the README lists them; an unknown name lists all)")
-    p.add_argument("--seed", type=int, help="random seed, 0 <= seed < 2**31 (overrides the "
+    p.add_argument("--seed", type=seed_int, help="random seed, 0 <= seed < 2**31 (overrides the "
                    "configuration)")
-    p.add_argument("--episodes", type=int, help="number of episodes (overrides the configuration)")
+    p.add_argument("--episodes", type=episodes_int,
+                   help="number of episodes (overrides the configuration)")
     p.add_argument("--out", metavar="DIR", help="the run folder to create")
     p.add_argument(
         "--resume", metavar="DIR",

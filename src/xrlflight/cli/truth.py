@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from xrlflight.cli.common import add_json_option, continuations_int, positive_int
+from xrlflight.cli.common import add_json_option, continuations_int, profiles_int
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -19,7 +19,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("study", metavar="DIR", help="a study or sweep folder")
     p.add_argument("--suite", default="pitch-family", metavar="NAME",
                    help="the evaluation suite (default pitch-family)")
-    p.add_argument("--verify-profiles", type=positive_int, default=6, metavar="N",
+    p.add_argument("--verify-profiles", type=profiles_int, default=6, metavar="N",
                    help="verify on the suite's first N profiles (default 6)")
     p.add_argument("--continuations", type=continuations_int, default=8, metavar="K",
                    help="continuations of the expected mode (default 8)")

@@ -59,6 +59,22 @@ def check_sizes(agent: AgentConfig, spec: EnvSpec) -> None:
         )
 
 
+# The trainer counts a run's environment steps in 32 bits (agents.trainer's global_step).
+STEP_LIMIT = 2**31
+
+
+def check_steps(episodes: int, spec: EnvSpec) -> None:
+    """ConfigError naming `episodes` when a run of that many full-length episodes could count
+    more steps than the trainer's step counter holds (it would wrap, silently)."""
+    if episodes * spec.max_steps >= STEP_LIMIT:
+        most = (STEP_LIMIT - 1) // spec.max_steps
+        raise ConfigError(
+            f"episodes {episodes}: up to {episodes * spec.max_steps:,} environment steps, more "
+            f"than the trainer counts (below 2**31); give at most {most:,} episodes of "
+            f"{spec.max_steps} steps"
+        )
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """A whole training run. Written beside its results as config.toml.
@@ -108,6 +124,7 @@ class TrainConfig:
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
         check_sizes(self.agent, self.spec)
+        check_steps(self.episodes, self.spec)
 
     @classmethod
     def migrate_config_dict(cls, data: dict) -> dict:

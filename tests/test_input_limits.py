@@ -163,3 +163,28 @@ def test_episodes_past_the_trainers_step_counter_are_refused():
     assert TrainConfig(episodes=most).episodes == most
     with pytest.raises(ConfigError, match=f"episodes {most + 1}: .*at most {most:,} episodes"):
         TrainConfig(episodes=most + 1)
+
+
+def test_calibrate_refuses_an_agent_file_it_could_not_rewrite_before_the_flights(
+    tiny_agent_path, tmp_path, monkeypatch, capsys
+):
+    import shutil
+
+    from xrlflight.common import files
+    from xrlflight.flights import calibration
+
+    agent = tmp_path / "agent.npz"
+    shutil.copy(tiny_agent_path, agent)
+
+    def measure(*args, **kwargs):
+        raise AssertionError("flown before the agent file was checked")
+
+    def mkstemp(prefix="", suffix="", dir=None):
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    monkeypatch.setattr(calibration, "measure_bounds", measure)
+    monkeypatch.setattr(files.tempfile, "mkstemp", mkstemp)
+    assert main(["calibrate", str(agent)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"xrlflight calibrate: error: AGENT {agent}: cannot write in "), err
+    assert agent.read_bytes() == tiny_agent_path.read_bytes()

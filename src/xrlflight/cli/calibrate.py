@@ -44,7 +44,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from xrlflight.common.files import folder_lock
+    from xrlflight.common.files import check_writable, folder_lock
     from xrlflight.flights.calibration import calibrate_agent, measure_bounds
     from xrlflight.runs.agent_file import SHIPPED_AGENTS, agent_path, load_agent
 
@@ -55,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
     if str(args.agent) in SHIPPED_AGENTS and path in SHIPPED_AGENTS.values():
         raise ValueError(f"{args.agent!r} is a shipped agent: calibrate a copy or a run folder")
     agent = load_agent(path)
+    # The bounds are written into the agent file after minutes of flights: a folder that
+    # cannot be written, or a full disk, is refused first.
+    check_writable(path, option="AGENT", need_bytes=2 * path.stat().st_size, what="agent file")
     with folder_lock(path.parent):
         bounds = measure_bounds(agent, profiles=args.profiles, continuations=args.continuations,
                                 alpha=args.alpha, quantile=args.quantile, seed=args.seed)

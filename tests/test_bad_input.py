@@ -162,6 +162,12 @@ SETUPS = {
     "unfinished_study": lambda tmp, agent: (tmp / "st" / "runs" / "g" / "seed_0").mkdir(
         parents=True
     ),
+    "big_suite": lambda tmp, agent: (tmp / "s.toml").write_text(
+        'name = "s"\nprofiles = ["scenario-1"]\n' + "#" * 1_000_000 + "\n"
+    ),
+    "big_config": lambda tmp, agent: (tmp / "big.toml").write_text(
+        "episodes = 2\n" + "# padding\n" * 100_000
+    ),
     "episodes_overflow": lambda tmp, agent: (tmp / "ep.toml").write_text("episodes = 4000000\n"),
     "perturbed_config": lambda tmp, agent: (tmp / "pert.toml").write_text(
         "episodes = 2\n[env_config.perturbations]\nelevator_effectiveness = 1e308\n"
@@ -580,6 +586,16 @@ CASES = {
     "sweep-param-rejected-value": Case(
         ("sweep", *TINY, "--param", "agent.learning_rate=1e-3,-1", "--seeds", "1", "--out",
          "{tmp}/sw"), ("--param agent.learning_rate=-1",), ("tiny.toml",), absent=("sw",),
+    ),
+    # a settings file far larger than one is refused before it is read
+    "suite-file-too-large": Case(
+        ("evaluate", "--agent", "{agent}", "--suite", "{tmp}/s.toml"),
+        ("suite", "s.toml", "bytes, more than the 1,000,000"), ("big_suite",),
+    ),
+    "config-file-too-large": Case(
+        ("train", "--config", "{tmp}/big.toml", "--out", "{tmp}/r"),
+        ("big.toml", "bytes, more than the 1,000,000"), ("big_config",),
+        absent=("r",),
     ),
     "train-out-dangling-link": Case(
         ("train", *TINY, "--out", "{tmp}/link"),

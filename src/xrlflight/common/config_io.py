@@ -17,7 +17,7 @@ import typing
 from pathlib import Path
 from typing import Any
 
-from xrlflight.common.files import write_text_atomic
+from xrlflight.common.files import read_settings_bytes, write_text_atomic
 
 
 class ConfigError(ValueError):
@@ -261,7 +261,8 @@ def read_file(path: str | Path) -> dict:
             "give a .toml or .json file"
         )
     try:
-        text = path.read_bytes().decode("utf-8-sig")
+        text = read_settings_bytes(path, what=str(path), error_cls=ConfigError).decode(
+            "utf-8-sig")
     except UnicodeDecodeError as err:
         raise ConfigError(
             f"{path}: not UTF-8 text (byte {err.start} is {err.object[err.start]:#04x}); "

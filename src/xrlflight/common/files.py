@@ -245,6 +245,23 @@ def _release(f, lock_path: Path, created_folder: Path | None) -> None:
             created_folder.rmdir()  # only when empty
 
 
+# A settings file written by hand (a configuration, a suite, a case file) is a few kB: one
+# larger than this is not one (a log or an archive given by mistake), and is refused before
+# it is read into memory.
+MAX_SETTINGS_BYTES = 1_000_000
+
+
+def read_settings_bytes(path: str | Path, *, what: str,
+                        error_cls: type[ValueError] = ValueError) -> bytes:
+    """The bytes of the settings file `path` (`what` names it in the message), at most
+    MAX_SETTINGS_BYTES of them (`error_cls` otherwise, before anything is read)."""
+    size = Path(path).stat().st_size
+    if size > MAX_SETTINGS_BYTES:
+        raise error_cls(f"{what}: {size:,} bytes, more than the {MAX_SETTINGS_BYTES:,} a "
+                        "settings file may hold; is it the right file?")
+    return Path(path).read_bytes()
+
+
 def file_sha256(path: str | Path) -> str:
     """The sha256 of a file's contents, read in 1 MiB blocks (what caches and pinned agent
     files are keyed by)."""

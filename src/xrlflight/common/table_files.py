@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from xrlflight.common.files import read_settings_bytes
+
 
 @dataclass(frozen=True)
 class TableFile:
@@ -48,7 +50,8 @@ def load_table_file(name_or_path: str | Path, *, kind: str, package: str,
     path = Path(ref)
     if path.is_file():
         try:
-            text = path.read_bytes().decode("utf-8-sig")
+            text = read_settings_bytes(path, what=f"{kind} {ref}",
+                                       error_cls=error_cls).decode("utf-8-sig")
         except UnicodeDecodeError as err:
             raise error_cls(f"{kind} {ref}: not UTF-8 text (byte {err.start}); save it as "
                             "UTF-8") from None

@@ -55,6 +55,16 @@ def _nan_agent(tmp: Path, agent: Path) -> None:
     (tmp / "nan.npz").write_bytes(_npz_bytes(**arrays))
 
 
+def _agent_without_config(tmp: Path, agent: Path) -> None:
+    """The tiny agent with the configuration taken out of its metadata."""
+    with np.load(agent, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(arrays["__meta__"].tobytes().decode())
+    del meta["config"]
+    arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    (tmp / "noconfig.npz").write_bytes(_npz_bytes(**arrays))
+
+
 def _zip_with_garbage() -> bytes:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as z:
@@ -98,6 +108,7 @@ SETUPS = {
         (tmp / "junk" / "b.txt").write_text("b"),
     ],
     "nan_agent": _nan_agent,
+    "no_config_agent": _agent_without_config,
     "random": lambda tmp, agent: (tmp / "random.npz").write_bytes(
         np.random.default_rng(0).bytes(300)
     ),
@@ -264,6 +275,11 @@ CASES = {
     # 7. and 10. agent and checkpoint files that are not ours, or damaged
     "agent-with-nan-weights": Case(
         ("evaluate", "--agent", "{tmp}/nan.npz"), ("corrupted", "non-finite"), ("nan_agent",),
+    ),
+    "agent-without-its-configuration": Case(
+        ("evaluate", "--agent", "{tmp}/noconfig.npz"),
+        ("noconfig.npz", "not a complete agent file", "no key 'config'"), ("no_config_agent",),
+        never=("KeyError",),
     ),
     "agent-random-bytes": Case(
         ("evaluate", "--agent", "{tmp}/random.npz"),

@@ -179,6 +179,10 @@ SETUPS = {
     "big_config": lambda tmp, agent: (tmp / "big.toml").write_text(
         "episodes = 2\n" + "# padding\n" * 100_000
     ),
+    "many_cases": lambda tmp, agent: (tmp / "c.toml").write_text(
+        'name = "x"\nsuite = "pitch-family"\nbaseline = "c0"\n'
+        + "".join(f'[[case]]\nname = "c{i}"\n' for i in range(101))
+    ),
     "episodes_overflow": lambda tmp, agent: (tmp / "ep.toml").write_text("episodes = 4000000\n"),
     "perturbed_config": lambda tmp, agent: (tmp / "pert.toml").write_text(
         "episodes = 2\n[env_config.perturbations]\nelevator_effectiveness = 1e308\n"
@@ -585,6 +589,10 @@ CASES = {
         ("argument --profiles: must be at most 1000",),
     ),
     # one check that a perturbation is finite and in range, in case files and configurations
+    "robustness-too-many-cases": Case(
+        ("robustness", "--agent", "{agent}", "--cases", "{tmp}/c.toml", "--no-progress"),
+        ("c.toml", "101 cases, more than the 100 allowed"), ("many_cases",),
+    ),
     "robustness-case-out-of-range": Case(
         ("robustness", "--agent", "{agent}", "--cases", "{tmp}/c.toml", "--no-progress"),
         ("case file", "c.toml", "case[1] (gusty)", "perturbations.gust_amplitude_m_s",

@@ -52,6 +52,9 @@ SUITES_PACKAGE = "xrlflight.data.suites"
 # whose figures are not finite lost control.
 LOSS_OF_CONTROL_DEG = 10.0
 SETTLE_S = 1.0
+# Every case flies every profile of the suite with every controller: more cases than this is a
+# generated file gone wrong, not a study of this aircraft (the shipped file has 10).
+MAX_CASES = 100
 
 
 class CaseFileError(ValueError):
@@ -112,6 +115,9 @@ def _case_set(table: TableFile) -> CaseSet:
     tables = data.get("case")
     if not isinstance(tables, list) or not tables:
         raise CaseFileError(f"case file {source}: no cases (give [[case]] tables)")
+    if len(tables) > MAX_CASES:
+        raise CaseFileError(f"case file {source}: {len(tables)} cases, more than the "
+                            f"{MAX_CASES} allowed (each flies the whole suite)")
     cases = [_case(t, i, source) for i, t in enumerate(tables)]
     names = [c.name for c in cases]
     dup = next((n for n in names if names.count(n) > 1), None)

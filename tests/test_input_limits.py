@@ -133,7 +133,7 @@ def test_every_whole_number_option_has_a_bound_from_cli_common():
     bare = [f"{c} {a.option_strings[0]}" for c, a in _options() if a.type is int]
     assert bare == []
     counts = {"--runs", "--episodes", "--undertrained-episode", "--workers", "--vectorize",
-              "--continuations", "--verify-profiles", "--seed", "--first-seed"}
+              "--continuations", "--verify-profiles", "--seed", "--first-seed", "--top"}
     seen = set()
     for _command, action in _options():
         if action.nargs != 0 and action.option_strings[:1] and action.option_strings[0] in counts:

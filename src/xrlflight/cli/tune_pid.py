@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from xrlflight.cli.common import add_no_progress_option, bounded_int
+from xrlflight.cli.common import add_no_progress_option, bounded_int, rows_int
 
 DEFAULT_PRESET = "autopilot"
 DEFAULT_PROFILES = 64
@@ -35,7 +35,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE", default="pid.toml",
                    help="the gains file to write (.toml; default: pid.toml)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
-    p.add_argument("--top", type=bounded_int(0), default=DEFAULT_TOP, metavar="K",
+    p.add_argument("--top", type=rows_int, default=DEFAULT_TOP, metavar="K",
                    help=f"print the grid's best K rows (default: {DEFAULT_TOP})")
     add_no_progress_option(p, "lines")
     p.set_defaults(func=run)

@@ -64,10 +64,29 @@ print()
 PY
 }
 
+scenarios() {  # both thesis scenarios at the default horizon, expected mode, K = 16
+  for s in 1 2; do
+    $X verify --agent manoeuvres --reference "scenario-$s" --mode expected --continuations 16 \
+      --horizon 1 --json > "$R/verify-scenario-$s-1.json"
+  done
+}
+
+ensemble_plan() {  # the two bound-lowering levers together at the full budget (not shipped)
+  out=runs/manoeuvres-ensemble-plan
+  $X train --preset autopilot-manoeuvres-ensemble-plan --init-from autopilot --seed 0 \
+    --out "$out" --no-progress
+  $X calibrate "$out" --profiles 8 --json > "$R/ensemble-plan/calibration.json"
+  for f in config.toml metrics.csv run.json; do cp "$out/$f" "$R/ensemble-plan/$f"; done
+}
+
+true_gaps() {  # what a perfect critic could state: the simulated gaps at holds of 1 and 2 s
+  ./run python "$R/true_gaps.py"
+}
+
 benchmark() {  # a flight's verification at the default horizon on one core
   ./run python benchmarks/verify_manoeuvres.py --agent manoeuvres > "$R/benchmark.txt"
 }
 
 stages=("$@")
-[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship evaluate verify ablation benchmark)
+[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship evaluate verify scenarios ablation ensemble_plan true_gaps benchmark)
 for s in "${stages[@]}"; do "$s"; done

@@ -94,7 +94,54 @@ def ablation() -> None:
     print()
 
 
+def scenarios() -> None:
+    print("The thesis scenarios at 1 s, expected mode, K = 16:\n")
+    print("| scenario | decisions stated | contradicted (stated) | greedy best (stated) | "
+          "named sign agrees (stated, worst type) | impossible sign |")
+    print("|---|---|---|---|---|---|")
+    for s in (1, 2):
+        t = json.loads((HERE / f"verify-scenario-{s}-1.json").read_text())["truth"]
+        print(f"| scenario-{s} | {pct(t['stated_decision_share'])} | "
+              f"{pct(t['contradicted_share_stated'])} | {pct(t['greedy_best_share_stated'])} | "
+              f"{pct(t['named_rdx_sign_agreement_stated_min'])} | "
+              f"{pct(t['impossible_sign_share'])} |")
+    print()
+
+
+def ensemble_plan() -> None:
+    both = json.loads((HERE / "ensemble-plan" / "calibration.json").read_text())["horizons"]
+    shipped = json.loads((HERE / "calibration.json").read_text())["horizons"]
+    print("Calibrated bound on the total (alpha 0.02, 8 flights, K = 8), the shipped default "
+          "against the ensemble of 3 with plan heads at the same budget:\n")
+    print("| horizon | shipped (advantage) | ensemble + plan heads |")
+    print("|---|---|---|")
+    for key in HORIZONS[1:]:
+        print(f"| {key} | {num(shipped[key]['total'])} | {num(both[key]['total'])} |")
+    print()
+
+
+def true_gaps() -> None:
+    g = json.loads((HERE / "true-gaps.json").read_text())
+    print(f"What a perfect critic could state ({len(g['profiles'])} training-family flights "
+          f"past the calibration's, expected, K = {g['continuations']}): the true total gap "
+          "of the comparison with holding the elevator steady:\n")
+    cuts = list(next(iter(g["holds"].values()))["steady_share_above"])
+    print("| hold | median (p25-p75) | " + " | ".join(f"share above {c}" for c in cuts)
+          + " | other increment, median | greedy holds steady | perfect critic states |")
+    print("|---" * (len(cuts) + 5) + "|")
+    for hold, h in g["holds"].items():
+        q = h["steady_abs_gap_quantiles"]
+        shares = " | ".join(pct(h["steady_share_above"][c]) for c in cuts)
+        print(f"| {hold} s | {q['0.5']:.3g} ({q['0.25']:.2g}-{q['0.75']:.2g}) | {shares} | "
+              f"{h['other_abs_gap_median']:.3g} | {pct(h['greedy_steady_share'])} | "
+              f"{pct(h['perfect_critic_stated_decision_share'])} |")
+    print()
+
+
 if __name__ == "__main__":
     calibration()
     suite()
+    scenarios()
     ablation()
+    ensemble_plan()
+    true_gaps()

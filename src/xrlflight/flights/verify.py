@@ -178,6 +178,22 @@ def verify_flight(
     )
 
 
+def simulated_values(agent, flight, *, mode: str = "expected", continuations: int = 8,
+                     seed: int = 0, hold_steps: int = 1) -> FlightVerification:
+    """The simulated values alone, for any hold (not only a learned horizon): every other
+    action held for `hold_steps` steps, then the policy; `predicted` is the flight's one-step
+    Q. What a perfect critic could state at a horizon (docs/results/manoeuvres/true_gaps.py)."""
+    if mode not in MODES:
+        raise ValueError(f"verification mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if not 1 <= continuations <= MAX_CONTINUATIONS:
+        raise ValueError(
+            f"continuations must be from 1 to {MAX_CONTINUATIONS}, got {continuations}")
+    if not 1 <= hold_steps <= flight.env.max_steps:
+        raise ValueError(
+            f"hold_steps must be from 1 to {flight.env.max_steps} steps, got {hold_steps}")
+    return _verify(agent, flight, mode, continuations, seed, int(hold_steps))
+
+
 def _verify(agent, flight, mode, continuations, seed, hold: int) -> FlightVerification:
     if mode == "expected":
         entry = registry.entry(agent.config.env)

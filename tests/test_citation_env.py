@@ -157,10 +157,10 @@ def test_core_matches_independent_simulation_in_float64():
         params = c.make_params(reference="scenario-1")
         state, _ = c.reset_to_profile(0, params)
         step = jax.jit(c.step)
-        xs = [np.asarray(state.x)]
+        xs = [np.asarray(state.plant.x)]
         for k in range(600):
             state, *_ = step(KEY, state, 2 if k < 5 else 1, params)  # 5 x 0.1 deg, then hold
-            xs.append(np.asarray(state.x))
+            xs.append(np.asarray(state.plant.x))
         xs = np.array(xs)
     aug = np.zeros((7, 7))
     aug[:6, :6], aug[:6, 6:] = m.A * 0.05, m.B * 0.05

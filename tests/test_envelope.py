@@ -113,7 +113,8 @@ def test_full_elevator_leaves_the_envelope_and_says_which_bound(action, t_s, fir
 def test_non_finite_state_is_outside():
     params = c.make_params()
     state, _ = c.reset_to_profile(0, params)
-    state = dataclasses.replace(state, x=state.x.at[4].set(np.nan))
+    plant = dataclasses.replace(state.plant, x=state.plant.x.at[4].set(np.nan))
+    state = dataclasses.replace(state, plant=plant)
     v = dict(zip(c.ENVELOPE_KEYS, np.asarray(VIOLATIONS(state, params)), strict=True))
     assert v["h_m"]
 
@@ -124,7 +125,7 @@ def test_optional_termination_changes_nothing_before_it():
     terms = [term for _, term, _ in ended]
     assert terms.index(True) == k - 1 and not any(terms[: k - 1])
     for (s1, _, _), (s2, _, _) in zip(free[:k], ended[:k], strict=True):
-        np.testing.assert_array_equal(np.asarray(s1.x), np.asarray(s2.x))
+        np.testing.assert_array_equal(np.asarray(s1.plant.x), np.asarray(s2.plant.x))
     # the rewards are those of the free flight too
     p_free, p_end = c.make_params(None, "scenario-1"), c.make_params(TERMINATING, "scenario-1")
     s, _ = c.reset_to_profile(0, p_free)

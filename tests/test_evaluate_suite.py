@@ -107,6 +107,9 @@ def test_evaluate_suite_json_has_everything(capsys):
     # the suite's scenario-1 row is the same flight as --reference scenario-1
     assert main(["evaluate", "--reference", "scenario-1", "--json"]) == 0
     single = json.loads(capsys.readouterr().out)
+    # each output names the aircraft flown
+    assert single.pop("aircraft") == data["aircraft"] == "Cessna Citation 500 (linear " \
+        "longitudinal model)"
     assert {k: v for k, v in rows[0].items() if k != "name"} == single
 
 

@@ -77,7 +77,8 @@ def test_functional_core_and_gym_face_agree(env):
         o, r, term, trunc, info = g.step(a)
         assert np.array_equal(r, r_core.astype(np.float32))
     assert np.array_equal(o, np.asarray(obs, np.float32))
-    assert info["delta_e_deg"] == pytest.approx(float(env.params.delta_e_trim_deg) - 0.5, abs=1e-5)
+    trim_deg = float(np.rad2deg(env.params.delta_e_trim_rad))
+    assert info["delta_e_deg"] == pytest.approx(trim_deg - 0.5, abs=1e-5)
     assert g.reward_dim == 3 and g.observation_space.shape == (8,)
 
 
@@ -94,7 +95,7 @@ def test_batched_steps_with_equal_histories(env):
         batch, *_ = vstep(None, batch, row, env.params)
         single = [step(None, s, int(a), env.params)[0] for s, a in zip(single, row, strict=True)]
     for i in range(3):
-        assert np.array_equal(np.asarray(batch.y[i]), np.asarray(single[i].y))
+        assert np.array_equal(np.asarray(batch.plant.y[i]), np.asarray(single[i].plant.y))
 
 
 def test_spec_and_registry():
@@ -164,5 +165,5 @@ def test_worker_processes_give_the_same_steps(env):
         vstep = jax.jit(jax.vmap(e.step, in_axes=(None, 0, 0, None)))
         for row in acts:
             batch, *_ = vstep(None, batch, row, e.params)
-        out.append(np.asarray(batch.y))
+        out.append(np.asarray(batch.plant.y))
     assert np.array_equal(out[0], out[1])

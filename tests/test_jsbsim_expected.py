@@ -1,6 +1,6 @@
-"""The expected verification mode on the JSBSim tasks: the Citation task's continuations of the
-reference, drawn on the linearised T-37 (the Citation task's parameters) and on the nonlinear
-one (its reference tables in `params.refs`), checked against explicit rollouts; and batched
+"""The expected verification mode on the JSBSim tasks: the pitch task's continuations of the
+reference, drawn on the linearised and on the nonlinear T-37 (both the pitch task's
+parameters, `pitch_task.PitchParams`), checked against explicit rollouts; and batched
 rollouts split to the environment's `max_batch` without changing a value."""
 
 from __future__ import annotations
@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 from tiny_configs import tracking_agent
 
-from xrlflight.envs import citation, jsbsim_pitch, registry
+from xrlflight.envs import jsbsim_pitch, pitch_task, registry
 from xrlflight.envs.references import ReferenceFamily, random_profile
 from xrlflight.flights.flight import fly
 from xrlflight.flights.jsbsim_transfer import moved_agent
 from xrlflight.flights.verify import realised_q, verify_flight
 
 EPISODE_S = 1.5  # 30 decisions: the nonlinear rollouts re-simulate their prefixes
-OBSERVE = {"jsbsim-linear": citation.observe, "jsbsim": jsbsim_pitch.observe}
+OBSERVE = {"jsbsim-linear": pitch_task.observe, "jsbsim": pitch_task.observe}
 
 
 @pytest.fixture(scope="module")

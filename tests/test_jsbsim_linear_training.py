@@ -116,7 +116,7 @@ def test_verification_on_jsbsim_resimulates(tmp_path):
               out, **QUIET)
     agent = load_agent(out / "agent.npz")
     flight = fly(agent, "scenario-2")
-    cache = jp.host_cache(flight.env.params.sim_key)
+    cache = jp.host_cache(flight.env.params.aircraft.sim_key)
     before = cache.replayed_steps
     v = verify_flight(agent, flight)
     assert cache.replayed_steps > before  # states were rebuilt by re-simulation
@@ -137,7 +137,7 @@ def test_an_agent_moves_to_the_jsbsim_aircraft():
     rows = jt.fly_profiles(moved, [jt_profile()])
     assert rows[0]["flown_s"] == pytest.approx(30.0) and not rows[0]["terminated"]
     with pytest.raises(ValueError, match="target must be one of"):
-        jt.moved_agent(thesis, "citation")
+        jt.moved_agent(thesis, "cliffworld")
 
 
 def jt_profile():

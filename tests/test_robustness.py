@@ -16,6 +16,7 @@ from xrlflight.common import config_io
 from xrlflight.envs import citation as c
 from xrlflight.envs import citation_disturbances as d
 from xrlflight.envs import citation_model as model
+from xrlflight.envs.linear_aircraft import LinearState
 from xrlflight.flights import robustness as rb
 
 # The thesis agent, named by its file (the default shipped agent may change).
@@ -52,30 +53,32 @@ DITHER = np.tile([2, 0, 0, 2], 150)
 def test_defaults_are_the_unperturbed_model_bit_for_bit():
     prm = c.make_params(c.CitationConfig(), "scenario-1")
     phi, gam = model.discretise()
-    np.testing.assert_array_equal(np.asarray(prm.phi), np.asarray(jnp.asarray(phi, prm.phi.dtype)))
-    np.testing.assert_array_equal(np.asarray(prm.gamma), np.asarray(jnp.asarray(gam[:, 0],
-                                                                                prm.phi.dtype)))
-    np.testing.assert_array_equal(np.asarray(prm.d), np.asarray(jnp.asarray(model.D[:, 0],
-                                                                            prm.d.dtype)))
-    assert prm.disturbance.gust == "none" and not prm.disturbance.random
+    ac = prm.aircraft
+    np.testing.assert_array_equal(np.asarray(ac.phi), np.asarray(jnp.asarray(phi, ac.phi.dtype)))
+    np.testing.assert_array_equal(np.asarray(prm.aircraft.gamma), np.asarray(jnp.asarray(gam[:, 0],
+                                                                                prm.aircraft.phi.dtype)))
+    np.testing.assert_array_equal(np.asarray(prm.aircraft.d), np.asarray(jnp.asarray(model.D[:, 0],
+                                                                            prm.aircraft.d.dtype)))
+    assert prm.aircraft.disturbance.gust == "none" and not prm.aircraft.disturbance.random
     # every step is the plain linear map, and the observation carries no noise
-    step, plain = jax.jit(c.step), jax.jit(lambda x, de: prm.phi @ x + prm.gamma * de)
+    step, plain = jax.jit(c.step), jax.jit(lambda x, de: ac.phi @ x + ac.gamma * de)
     state, obs = c.reset(jax.random.PRNGKey(0), prm)
     for a in ACTIONS[:100]:
         new, obs, *_ = step(None, state, int(a), prm)
-        np.testing.assert_array_equal(np.asarray(new.x), np.asarray(plain(state.x,
+        np.testing.assert_array_equal(np.asarray(new.plant.x), np.asarray(plain(state.plant.x,
                                                                           new.delta_e_rad)))
         np.testing.assert_array_equal(np.asarray(obs), np.asarray(jax.jit(c.observe)(new, prm)))
-        np.testing.assert_array_equal(np.asarray(new.disturbance.dryden), 0.0)
-        np.testing.assert_array_equal(np.asarray(new.disturbance.key),
-                                      np.asarray(state.disturbance.key))
+        np.testing.assert_array_equal(np.asarray(new.plant.disturbance.dryden), 0.0)
+        np.testing.assert_array_equal(np.asarray(new.plant.disturbance.key),
+                                      np.asarray(state.plant.disturbance.key))
         state = new
 
 
 def test_a_state_built_without_disturbances_still_steps():
     prm = c.make_params()
     s, _ = c.reset_to_profile(0, prm)
-    bare = c.CitationState(x=s.x, delta_e_rad=s.delta_e_rad, step=s.step, profile=s.profile)
+    bare = c.CitationState(plant=LinearState(x=s.plant.x), delta_e_rad=s.delta_e_rad, step=s.step,
+                          profile=s.profile)
     a = c.step(None, s, 2, prm)
     b = c.step(None, bare, 2, prm)
     np.testing.assert_array_equal(np.asarray(a[1]), np.asarray(b[1]))
@@ -86,10 +89,10 @@ def test_a_state_built_without_disturbances_still_steps():
 
 def test_elevator_effectiveness_halves_the_elevator_and_nothing_else():
     nominal, half = params(), params(elevator_effectiveness=0.5)
-    np.testing.assert_array_equal(np.asarray(nominal.phi), np.asarray(half.phi))
+    np.testing.assert_array_equal(np.asarray(nominal.aircraft.phi), np.asarray(half.aircraft.phi))
     s0, _ = c.reset_to_profile(0, nominal)
     full_step, half_step = c.step(None, s0, 2, nominal)[0], c.step(None, s0, 2, half)[0]
-    q_full, q_half = float(full_step.x[model.IQ]), float(half_step.x[model.IQ])
+    q_full, q_half = float(full_step.plant.x[model.IQ]), float(half_step.plant.x[model.IQ])
     assert q_full < 0  # a positive increment pitches the nose down at once
     assert q_half == pytest.approx(0.5 * q_full, rel=1e-6)
     n_trim = model.TRIM.n_g
@@ -109,7 +112,7 @@ def test_derivative_scales_change_one_entry_and_rediscretise(name):
     np.testing.assert_array_equal(dd, model.D)
     prm = params(**{name: 1.3})
     phi, _ = model.discretise(0.05, 5, a, b)
-    np.testing.assert_allclose(np.asarray(prm.phi), phi, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(prm.aircraft.phi), phi, rtol=1e-6, atol=1e-7)
 
 
 def test_short_period_moves_the_expected_way():
@@ -133,7 +136,7 @@ def test_sensor_noise_has_its_sigma_and_leaves_the_truth_alone():
     _, obs0_n, states_n, obs_n, r_n = fly_fixed(noisy, DITHER, key=3)
     assert np.abs(np.asarray(obs_q)).max() < 0.9
     np.testing.assert_array_equal(np.asarray(r_q), np.asarray(r_n))
-    np.testing.assert_array_equal(np.asarray(states_q.x), np.asarray(states_n.x))
+    np.testing.assert_array_equal(np.asarray(states_q.plant.x), np.asarray(states_n.plant.x))
     dev = (np.asarray(obs_n) - np.asarray(obs_q)) / np.asarray(noisy.obs_scale) / DEG  # deg
     assert np.std(dev[:, 1]) == pytest.approx(0.1, rel=0.1)  # q, deg/s
     assert np.std(dev[:, 4]) == pytest.approx(0.2, rel=0.1)  # theta
@@ -155,8 +158,8 @@ def test_noise_is_a_function_of_the_state_so_continuations_agree():
     s10 = jax.tree_util.tree_map(lambda a: a[10], states)
     cont, obs11, *_ = c.step(None, s10, int(ACTIONS[11]), prm)
     np.testing.assert_array_equal(np.asarray(obs11), np.asarray(obs[11]))
-    np.testing.assert_array_equal(np.asarray(cont.disturbance.dryden),
-                                  np.asarray(states.disturbance.dryden[11]))
+    np.testing.assert_array_equal(np.asarray(cont.plant.disturbance.dryden),
+                                  np.asarray(states.plant.disturbance.dryden[11]))
 
 
 def test_one_minus_cosine_peaks_at_its_middle_and_is_zero_outside():
@@ -177,16 +180,16 @@ def test_gust_enters_the_aerodynamic_rows_and_the_load_factor():
     np.testing.assert_array_equal(col[[model.ITHETA, model.IH, model.IXE]], 0.0)
     prm = params(gust="1-cosine", gust_amplitude_m_s=5.0, gust_start_s=2.0)
     _, _, states, _, _ = fly_fixed(prm, np.ones(600))  # elevator held at trim
-    x = np.asarray(states.x)
+    x = np.asarray(states.plant.x)
     k_start = int(round(2.0 / 0.05))
     np.testing.assert_array_equal(x[: k_start - 1], 0.0)  # nothing before the gust
     assert np.abs(x[k_start + 5]).max() > 0
     # the load factor at a state carries the gust's lift on top of C x + D u
-    k = k_start + int(round(prm.disturbance.cosine[2] / 2 / 0.05))  # the gust's middle
+    k = k_start + int(round(prm.aircraft.disturbance.cosine[2] / 2 / 0.05))  # the gust's middle
     s = jax.tree_util.tree_map(lambda a: a[k - 1], states)
     n = float(c.physical(s, prm)["n_g"])
-    plain = float(c.outputs(s.x, s.delta_e_rad, prm)[model.YN])
-    w = float(d.gust_m_s(s.disturbance, s.step, 0.05, prm.disturbance))
+    plain = float(c.outputs(s.plant.x, s.delta_e_rad, prm)[model.YN])
+    w = float(d.gust_m_s(s.plant.disturbance, s.step, 0.05, prm.aircraft.disturbance))
     assert w == pytest.approx(5.0, rel=0.01)
     assert n - plain == pytest.approx(model.C[model.YN, model.IALPHA] * w / 90.0, rel=1e-4)
 
@@ -200,7 +203,7 @@ def test_dryden_filter_is_stationary_with_its_sigma():
 
 
 def test_dryden_turbulence_has_about_its_sigma_and_is_reproducible():
-    prm = params(gust="dryden", turbulence_sigma_m_s=2.0).disturbance
+    prm = params(gust="dryden", turbulence_sigma_m_s=2.0).aircraft.disturbance
 
     @jax.jit
     def gusts(key):

@@ -39,8 +39,8 @@ DEFAULT_OUT = Path("results/demo")
 # The built-in default: the thesis's two scenarios (their instants and our preset segments).
 SCENARIOS = ("scenario-1", "scenario-2")
 # What the demo can fly the agent on: its own environment (the default), or its task moved to
-# the nonlinear JSBSim aircraft or to its linearisation (registry names; module doc).
-AIRCRAFT = ("own", "jsbsim", "jsbsim-linear")
+# another aircraft (a registered pitch environment: `jsbsim_transfer.targets`; module doc).
+AIRCRAFT = ("own", "jsbsim", "jsbsim-linear", "c172p", "c172p-linear")
 MOVED_AGENT_FILE = "agent.npz"  # the moved agent, written into the output folder
 NONLINEAR_NOT_VERIFIED = (
     "on the nonlinear JSBSim aircraft each check re-simulates the flight from the trim up to "
@@ -127,7 +127,8 @@ def demo_verification(aircraft: str, verify: bool, verify_mode: str | None):
     mode = verify_mode or ("expected" if has_continuations else "realised")
     if not verify:
         return False, mode, "--no-verify"
-    if aircraft == "jsbsim" and verify_mode is None:
+    # an aircraft simulated on the host (EnvSpec.max_batch) re-simulates every check
+    if registry.env_spec(aircraft).max_batch is not None and verify_mode is None:
         return False, mode, NONLINEAR_NOT_VERIFIED
     return True, mode, None
 

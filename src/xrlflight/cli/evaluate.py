@@ -106,9 +106,12 @@ def run(args: argparse.Namespace) -> int:
         results["pid"] = (flight_metrics(fly_pid(gains, env, name)), title)
     if args.json:
         data = {k: m for k, (m, _) in results.items()}
-        print(json.dumps(data if len(data) > 1 else next(iter(data.values())), indent=2))
+        data = data if len(data) > 1 else next(iter(data.values()))
+        print(json.dumps({**data, "aircraft": env.spec.aircraft}, indent=2))
     else:
-        print("\n".join(format_metrics(m, title) for m, title in results.values()))
+        limits = env.spec.limit_values()
+        print(f"aircraft: {env.spec.aircraft}")
+        print("\n".join(format_metrics(m, title, limits) for m, title in results.values()))
     return 0
 
 
@@ -133,7 +136,8 @@ def run_suite(args: argparse.Namespace, agent) -> int:
         first = who[0]
         data = {"suite": suite.name, "description": suite.description, "agent": agent_name(agent),
                 "controller": "both" if len(who) > 1 else first,
-                "profiles": rows[first], "summary": summaries[first]}
+                "profiles": rows[first], "summary": summaries[first],
+                "aircraft": agent.spec.aircraft}
         if "pid" in who:
             pid = {"gains_file": args.gains, "gains": gains.to_dict()}
             if first == "pid":

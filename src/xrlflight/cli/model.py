@@ -31,7 +31,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--aircraft",
         default="T37",
         metavar="NAME",
-        help="the JSBSim aircraft linearised beside the Citation (default T37; 'none' skips it)",
+        help="the JSBSim aircraft linearised beside the Citation: a JSBSim aircraft name at the "
+        "T-37's trim (default T37), or an environment's aircraft at its own trim (c172p, "
+        "c172p-linear); 'none' skips it",
     )
     p.set_defaults(func=run)
     return p
@@ -42,9 +44,12 @@ def run(args: argparse.Namespace) -> int:
 
     aircraft = None
     if args.aircraft != "none":  # an unknown name is an input error, found before any work
-        from xrlflight.envs import jsbsim_sim
+        from xrlflight.envs import jsbsim_sim, registry
 
-        aircraft = jsbsim_sim.SimConfig(aircraft=args.aircraft)
+        # an environment's aircraft (its own trim), else a JSBSim aircraft at the default trim
+        own = (getattr(registry.default_config(args.aircraft), "sim", None)
+               if args.aircraft in registry.names() else None)
+        aircraft = own or jsbsim_sim.SimConfig(aircraft=args.aircraft)
         try:
             jsbsim_sim.check_config(aircraft)
         except jsbsim_sim.JSBSimError as err:

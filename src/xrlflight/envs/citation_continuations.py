@@ -1,7 +1,7 @@
 """Continuations of a pitch flight's reference: the futures its agent cannot tell apart.
 
-For every task that flies the Citation task's reference tables: the Citation, the linearised
-and the nonlinear JSBSim aircraft (`make_continuations`' refs_field).
+For the pitch task (`pitch_task`) on every aircraft: its parameters hold the reference tables
+(`PitchParams.theta_ref_rad`, `change_step`, `change_value_rad`).
 
 An agent's observation determines the reference only up to some step ("known until"): with
 the thesis observation, the current step (theta_error reads theta_ref now); with the tracking
@@ -95,16 +95,12 @@ def spliced(actual: np.ndarray, draw: np.ndarray, known: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
-def make_continuations(training_config, refs_field: str | None = None):
+def make_continuations(training_config):
     """The continuation function of an agent trained with `training_config` (its env
     config, with `reference` and `family`): `fn(env, states, k, seed) -> Continuations` for
     a flight of `env` whose decisions start in `states` (leaves [n, ...], with `step` and
     `profile`). Cached per configuration: the training profiles and their sampled bank are
     built once for every flight verified (a suite).
-
-    refs_field: None for the Citation task's parameters (`citation.CitationParams`, also the
-    linear JSBSim task's); otherwise the name of the field of the environment's parameters
-    that holds its reference tables as `CitationParams` (the nonlinear JSBSim task: "refs").
     """
     training = resolve_profiles(training_config.reference, training_config.family)
     banks: dict[tuple[float, int], np.ndarray] = {}
@@ -112,8 +108,7 @@ def make_continuations(training_config, refs_field: str | None = None):
     def continuations(env, states, k: int, seed: int = 0) -> Continuations:
         if k < 1:
             raise ValueError(f"the number of continuations must be at least 1, got {k}")
-        outer = env.params
-        params = outer if refs_field is None else getattr(outer, refs_field)
+        params = env.params
         n_steps = params.max_steps
         grid = (float(params.dt_s), int(n_steps))
         if grid not in banks:
@@ -166,8 +161,6 @@ def make_continuations(training_config, refs_field: str | None = None):
             change_step=jnp.asarray(change_step_k, jnp.int32),
             change_value_rad=f(change_value_k),
         )
-        if refs_field is not None:
-            new_params = dataclasses.replace(outer, **{refs_field: new_params})
         start = jax.tree_util.tree_map(
             lambda a: np.repeat(np.asarray(a)[:, None], k, axis=1), states
         )

@@ -15,7 +15,6 @@ environment is (actions, reward types, limits, length) is its `spec`, read by ev
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -179,13 +178,3 @@ def checked_config(config, cls: type):
         return config_io.from_dict(cls, config, prefix="config.")
     raise TypeError(f"config must be a {cls.__name__} or a dict of its settings, got "
                     f"{type(config).__name__}")
-
-
-def carried_settings(source, target_cls: type, *, exclude: tuple[str, ...] = (), **given):
-    """A `target_cls` configuration with the fields `source` shares with it by name (besides
-    `exclude`), and `given` on top: how a pitch task's settings (step, actions, observation,
-    rewards, references) move between the Citation and the JSBSim configurations."""
-    fields = [f.name for f in dataclasses.fields(target_cls)]
-    values = {n: getattr(source, n) for n in fields
-              if n not in exclude and n not in given and hasattr(source, n)}
-    return target_cls(**values, **given)

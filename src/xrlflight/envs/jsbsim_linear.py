@@ -8,33 +8,34 @@ control system's slope at trim (rad per unit command). The load factor row is th
 one, n = n_trim + (V_trim / g) (q - alpha_dot), and gamma = theta - alpha. The tests check the
 linear responses against the nonlinear simulation.
 
-`jsbsim-linear` is the Citation task (`citation`: the same reset, step, rewards, observation)
-on these matrices and this trim, so it trains on the compiled path; an agent trained on it
-flies the nonlinear `jsbsim` task with the same settings (`nonlinear_config`).
+`jsbsim-linear` is the pitch task (`pitch_task`) on this linear aircraft (`linear_aircraft`,
+the Citation's kind of model with these matrices and this trim), so it trains on the compiled
+path; an agent trained on it flies the nonlinear `jsbsim` task with the same settings
+(`nonlinear_config`). `make_entry` makes the entry of another aircraft's linearisation.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-import jax.numpy as jnp
 import numpy as np
 
-from xrlflight.envs import citation
 from xrlflight.envs import citation_model as model
 from xrlflight.envs import jsbsim_pitch as jp
 from xrlflight.envs import jsbsim_sim as sim
+from xrlflight.envs import linear_aircraft, pitch_task
 from xrlflight.envs.citation_continuations import make_continuations
-from xrlflight.envs.core import EnvEntry, FunctionalEnv, carried_settings
-from xrlflight.envs.references import THETA_REF_LIMIT_DEG
+from xrlflight.envs.core import EnvEntry, FunctionalEnv
+from xrlflight.envs.linear_aircraft import linear_envelope
+from xrlflight.envs.pitch_task import PitchParams, PitchTaskConfig, on_aircraft, with_reference
+from xrlflight.envs.pitch_task import make_spec as make_task_spec
 from xrlflight.envs.spec import Bound, EnvSpec
 
 NAME = "jsbsim-linear"
-# FGLinearization's state order (longitudinal ones used here) and its elevator input.
-_JSB = {"Vt": 0, "Alpha": 1, "Theta": 2, "Q": 3, "Alt": 11}
-_DE_CMD = 2
+# FGLinearization's longitudinal states used here and its elevator input (found by name).
+_JSB = ("Vt", "Alpha", "Theta", "Q", "Alt")
+_DE_CMD = "DeCmd"
 
 
 @dataclass(frozen=True)
@@ -65,15 +66,21 @@ def linearise(config: sim.SimConfig = sim.SimConfig()) -> LinearModel:  # noqa: 
     s = sim.Simulator(config)
     trim = dict(zip(sim.READOUT_KEYS, s.readout().tolist(), strict=True))
     lin = jsbsim.FGLinearization(s.fdm)
-    names = tuple(lin.x_names)
-    if tuple(names[i] for i in _JSB.values()) != tuple(_JSB):
-        raise sim.JSBSimError(f"unexpected FGLinearization states {names}")
+    names, inputs = tuple(lin.x_names), tuple(lin.u_names)
+    if not set(_JSB) <= set(names) or _DE_CMD not in inputs:
+        raise sim.JSBSimError(f"unexpected FGLinearization states {names} or inputs {inputs}")
     a_j, b_j = np.asarray(lin.system_matrix), np.asarray(lin.input_matrix)
     # citation order q, V, alpha, theta, h from JSBSim's Q, Vt, Alpha, Theta, Alt (ft -> m)
-    idx = [_JSB["Q"], _JSB["Vt"], _JSB["Alpha"], _JSB["Theta"], _JSB["Alt"]]
+    idx = [names.index(n) for n in ("Q", "Vt", "Alpha", "Theta", "Alt")]
+    b_de = b_j[:, inputs.index(_DE_CMD)]
+    # A propeller's speed (the c172p's Rpm0) is left out: held at its trim value. JSBSim's
+    # linearisation of it is near-singular (eigenvalue -0.001 /s), and residualising it
+    # turns the phugoid unstable; without it the phugoid is the usual lightly damped one.
+    a_kk = a_j[np.ix_(idx, idx)]
+    b_k = b_de[idx]
     scale = np.array([1.0, sim.FT, 1.0, 1.0, sim.FT])
     a = np.zeros((6, 6))
-    a[:5, :5] = scale[:, None] * a_j[np.ix_(idx, idx)] / scale[None, :]
+    a[:5, :5] = scale[:, None] * a_kk / scale[None, :]
     a[model.IXE, model.IV] = 1.0  # range: x_e_dot = V deviation
     # elevator: rad per unit command at trim, from the flight control system's map
     pos, cmd = sim.probe_elevator(config)
@@ -83,7 +90,7 @@ def linearise(config: sim.SimConfig = sim.SimConfig()) -> LinearModel:  # noqa: 
         np.interp(de0 + h, pos, cmd) - np.interp(de0 - h, pos, cmd))
     per_cmd = float(np.deg2rad(slope_deg))
     b = np.zeros((6, 1))
-    b[:5, 0] = scale * b_j[idx, _DE_CMD] / per_cmd
+    b[:5, 0] = scale * b_k / per_cmd
     v_over_g = trim["V_m_s"] / sim.G0_M_S2
     c = np.zeros((7, 6))
     c[:5, :5] = np.eye(5)
@@ -95,96 +102,64 @@ def linearise(config: sim.SimConfig = sim.SimConfig()) -> LinearModel:  # noqa: 
 
 
 @dataclass(frozen=True)
-class JSBSimLinearConfig(jp.JSBSimTaskConfig):
-    """The pitch task on the linearised JSBSim aircraft: `jsbsim_pitch.JSBSimTaskConfig`'s
-    fields (the aircraft and trim in `sim`), plus the RK4 substeps of the Citation task."""
+class JSBSimLinearConfig(PitchTaskConfig):
+    """The pitch task (`pitch_task.PitchTaskConfig`) on the linearised JSBSim aircraft: the
+    aircraft and its trim in `sim`, plus the RK4 substeps of the linear model."""
 
+    sim: sim.SimConfig = field(default_factory=sim.SimConfig)
     substeps: int = 5
 
 
-def nonlinear_config(config: JSBSimLinearConfig) -> jp.JSBSimPitchConfig:
-    """The nonlinear task with the same aircraft, trim and task settings."""
-    return carried_settings(config, jp.JSBSimPitchConfig)
+def nonlinear_config(config: JSBSimLinearConfig, cls: type | None = None):
+    """The nonlinear task with the same aircraft, trim and task settings (cls: the nonlinear
+    configuration class, default the T-37's `jsbsim_pitch.JSBSimPitchConfig`)."""
+    return on_aircraft(config, cls or jp.JSBSimPitchConfig, sim=config.sim)
 
 
-def _citation_config(config: JSBSimLinearConfig) -> citation.CitationConfig:
-    return carried_settings(config, citation.CitationConfig, exclude=("elevator_limits_deg",))
-
-
-def envelope(lm: LinearModel) -> tuple[Bound, ...]:
+def envelope(lm: LinearModel, n_limits_g=(-1.0, 2.5)) -> tuple[Bound, ...]:
     """The Citation task's envelope rules (docs/model-and-environment.md) about this trim."""
-    t = lm.trim
-    return (
-        Bound("theta_deg", t["theta_deg"] - THETA_REF_LIMIT_DEG,
-              t["theta_deg"] + THETA_REF_LIMIT_DEG, "deg",
-              f"pitch angle within {THETA_REF_LIMIT_DEG:g} deg of trim (small angles)"),
-        Bound("alpha_deg", t["alpha_deg"] - 5.0, t["alpha_deg"] + 5.0, "deg",
-              "angle of attack within 5 deg of trim (linear lift, below the stall)"),
-        Bound("V_m_s", 0.8 * t["V_m_s"], 1.2 * t["V_m_s"], "m/s",
-              "airspeed within 20% of trim (dynamic pressure ~ V^2)"),
-        Bound("h_m", t["h_m"] - 1000.0, t["h_m"] + 1000.0, "m",
-              "altitude within 1000 m of trim (air density within about 10%)"),
-        Bound("n_g", -1.0, 2.5, "g", "load factor within the limit loads -1 .. +2.5 g"),
-    )
+    return linear_envelope(lm.trim, n_limits_g)
 
 
-def make_params(config: JSBSimLinearConfig | None = None, reference=None):
-    """citation.CitationParams with this aircraft's matrices, trim, elevator and envelope."""
+def make_params(config: JSBSimLinearConfig | None = None, reference=None) -> PitchParams:
+    """The pitch task on this aircraft's linear model, trim, elevator and envelope."""
     config = config or JSBSimLinearConfig()
     lm = linearise(config.sim)
-    base = citation.make_params(_citation_config(config), reference)
-    phi, gam = model.discretise(config.dt_s, config.substeps, lm.a, lm.b)
-    y0 = lm.y_trim()
-    de0 = np.deg2rad(lm.trim["delta_e_deg"])
-    lo, hi = config.elevator_limits_deg
-    if not np.rad2deg(de0) > lo or not np.rad2deg(de0) < hi:
-        raise ValueError(f"elevator_limits_deg {config.elevator_limits_deg} must contain the "
-                         f"trim elevator {np.rad2deg(de0):.3f} deg")
-    low, high = config.obs_bounds.as_arrays()
-    trim_obs = np.array([0.0, *y0[[model.YQ, model.YV, model.YALPHA, model.YTHETA, model.YH,
-                                  model.YN]], de0])
-    scale = 2.0 / (high - low)
-    bounds = {b.key: b for b in envelope(lm)}
-    f = lambda v: jnp.asarray(v, dtype=base.phi.dtype)  # noqa: E731
-    return dataclasses.replace(
-        base,
-        phi=f(phi), gamma=f(gam[:, 0]), c=f(lm.c), d=f(lm.d[:, 0]), y_trim=f(y0),
-        delta_e_trim_rad=f(de0), delta_e_min_rad=f(np.deg2rad(lo)),
-        delta_e_max_rad=f(np.deg2rad(hi)), obs_scale=f(scale),
-        obs_offset=f((trim_obs - low) * scale - 1.0),
-        envelope_low=f([bounds[k].low for k in citation.ENVELOPE_KEYS]),
-        envelope_high=f([bounds[k].high for k in citation.ENVELOPE_KEYS]),
+    return linear_aircraft.make_params(
+        config, lm.a, lm.b, lm.c, lm.d[:, 0], lm.y_trim(),
+        float(np.deg2rad(lm.trim["delta_e_deg"])), envelope(lm),
+        substeps=config.substeps, reference=reference,
     )
 
 
-def make_spec(config: JSBSimLinearConfig | None = None) -> EnvSpec:
-    """The Citation task's spec under this name. Its envelope is about the trim, so the spec
+def make_spec(config: JSBSimLinearConfig | None = None, name: str = NAME) -> EnvSpec:
+    """The pitch task's spec on this aircraft. Its envelope is about the trim, so the spec
     trims the aircraft once (`linearise` is cached per condition): the spec and the built
     environment agree, as every environment's must."""
     config = config or JSBSimLinearConfig()
     c = config.sim
-    return dataclasses.replace(
-        citation.make_spec(_citation_config(config)),
-        name=NAME,
+    return make_task_spec(
+        config, name=name,
         title=(f"pitch tracking on the JSBSim {c.aircraft} linearised at {c.h_m:g} m, "
                f"{c.V_m_s:g} m/s"),
         envelope=envelope(linearise(c)),
+        aircraft=f"JSBSim {c.aircraft} (linearised at {c.h_m:g} m, {c.V_m_s:g} m/s)",
     )
 
 
-def make_env(config: JSBSimLinearConfig | None = None, reference=None) -> FunctionalEnv:
-    config = config or JSBSimLinearConfig()
-    if reference is not None:
-        config = dataclasses.replace(config, reference=reference)
-    return FunctionalEnv(
-        spec=make_spec(config),
-        reset=citation.reset,
-        step=citation.step,
-        physical=citation.physical,
-        params=make_params(config),
-        config=config,
-        sensed=citation.decode_observation,
-    )
+def make_entry(name: str, config_cls: type) -> EnvEntry:
+    """The registry entry of the pitch task on a linearised JSBSim aircraft (its defaults in
+    `config_cls`, a JSBSimLinearConfig)."""
+    spec = functools.partial(make_spec, name=name)
+
+    def make(config=None, reference=None) -> FunctionalEnv:
+        config = with_reference(config or config_cls(), reference)
+        return FunctionalEnv(spec=spec(config), reset=pitch_task.reset, step=pitch_task.step,
+                             physical=pitch_task.physical, params=make_params(config),
+                             config=config, sensed=pitch_task.decode_observation)
+
+    return EnvEntry(name=name, config_cls=config_cls, make=make, spec=spec,
+                    reference_field="reference", continuations=make_continuations)
 
 
 def mode_table(config: sim.SimConfig = sim.SimConfig()) -> dict:  # noqa: B008 frozen
@@ -195,11 +170,5 @@ def mode_table(config: sim.SimConfig = sim.SimConfig()) -> dict:  # noqa: B008 f
             "elevator_rad_per_cmd": lm.elevator_rad_per_cmd}
 
 
-ENTRY = EnvEntry(
-    name=NAME,
-    config_cls=JSBSimLinearConfig,
-    make=make_env,
-    spec=make_spec,
-    reference_field="reference",
-    continuations=make_continuations,  # its parameters are the Citation task's
-)
+ENTRY = make_entry(NAME, JSBSimLinearConfig)
+make_env = ENTRY.make

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from xrlflight.envs import citation, cliffworld, jsbsim_linear, jsbsim_pitch
+from xrlflight.envs import c172p, citation, cliffworld, jsbsim_linear, jsbsim_pitch
 from xrlflight.envs.core import EnvEntry, FunctionalEnv
 from xrlflight.envs.spec import EnvSpec
 
@@ -70,6 +70,7 @@ def with_reference(name: str, config, reference):
     return dataclasses.replace(config, **{e.reference_field: reference})
 
 
-_BUILTIN = (citation.ENTRY, cliffworld.ENTRY, jsbsim_pitch.ENTRY, jsbsim_linear.ENTRY)
+_BUILTIN = (citation.ENTRY, cliffworld.ENTRY, jsbsim_pitch.ENTRY, jsbsim_linear.ENTRY,
+            *c172p.ENTRIES)
 for _entry in _BUILTIN:
     register(_entry)

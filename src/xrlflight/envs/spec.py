@@ -159,10 +159,12 @@ class EnvSpec:
             keeps live simulators on the host keeps this many; a larger batch re-simulates
             its states every step); None: no limit. Batched rollouts (verification) split
             into batches of at most this size.
-        continuous_action: the continuous action space (see ContinuousAction), or None for an
-            environment with discrete actions only; an environment may offer both.
         obs_range: the closed range (low, high) every observation component lies in (the
             Gymnasium observation space); (-1, 1) for observations normalised onto it.
+        continuous_action: the continuous action space (see ContinuousAction), or None for an
+            environment with discrete actions only; an environment may offer both.
+        aircraft: the aircraft model flown, for people (e.g. "Cessna Citation 500 (linear
+            model)"); every output about a flight names it; "" for an environment without one.
     """
 
     name: str
@@ -183,6 +185,7 @@ class EnvSpec:
     envelope: tuple[Bound, ...] = ()
     max_batch: int | None = None
     continuous_action: ContinuousAction | None = None
+    aircraft: str = ""
     obs_range: tuple[float, float] = (-1.0, 1.0)
 
     def __post_init__(self):

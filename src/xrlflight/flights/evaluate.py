@@ -14,6 +14,9 @@ import numpy as np
 from xrlflight.flights.control_metrics import control_metrics
 from xrlflight.flights.flight import Flight
 
+# The Citation's limits (its RewardConfig's defaults) and so its metric keys; other limits
+# name other altitude keys (`altitude_keys`).
+CITATION_LIMITS = {"n_min_g": 0.7, "n_max_g": 1.3, "h_break_m": 1915.0, "h_limit_m": 1900.0}
 METRIC_KEYS = (
     "theta_error_mean_deg",
     "theta_error_max_deg",
@@ -86,14 +89,26 @@ def format_envelope(e: dict) -> str:
     )
 
 
-def flight_metrics(flight: Flight, n_limits_g=(0.7, 1.3), h_levels_m=(1915.0, 1900.0)) -> dict:
-    """Metrics over the states reached after each decision (steps 1..n, as the rewards are)."""
+def altitude_keys(limits: dict) -> tuple[str, str]:
+    """The keys of the first times below the rewards' altitude break and floor (the spec's
+    `h_break_m`, `h_limit_m`): "t_below_1915_s", "t_below_1900_s" for the Citation."""
+    return (f"t_below_{limits['h_break_m']:g}_s", f"t_below_{limits['h_limit_m']:g}_s")
+
+
+PITCH_LIMITS = ("n_min_g", "n_max_g", "h_break_m", "h_limit_m")
+
+
+def flight_metrics(flight: Flight) -> dict:
+    """Metrics over the states reached after each decision (steps 1..n, as the rewards are);
+    the load-factor band and the altitude levels are the spec's limits (`EnvSpec.limits`)."""
     needed = ("theta_error_deg", "n_g", "h_m")  # the pitch-tracking readout these are defined on
     missing = [k for k in needed if k not in flight.physical]
-    if missing:
+    limits = flight.env.spec.limit_values()
+    if missing or any(k not in limits for k in PITCH_LIMITS):
         raise ValueError(
-            f"the flight metrics are defined on a pitch-tracking readout ({', '.join(needed)}); "
-            f"the {flight.env.spec.name} readout has {', '.join(flight.physical)}"
+            f"the flight metrics are defined on a pitch-tracking readout ({', '.join(needed)}) "
+            f"and its limits ({', '.join(PITCH_LIMITS)}); the {flight.env.spec.name} readout "
+            f"has {', '.join(flight.physical)}, its limits {', '.join(limits) or 'none'}"
         )
     p = {k: v[1:] for k, v in flight.physical.items()}
     err = np.abs(p["theta_error_deg"])
@@ -105,34 +120,41 @@ def flight_metrics(flight: Flight, n_limits_g=(0.7, 1.3), h_levels_m=(1915.0, 19
         idx = np.flatnonzero(h < level)
         return float(round(t[idx[0]], 4)) if idx.size else None
 
+    below_break, below_floor = altitude_keys(limits)
     return {
         "theta_error_mean_deg": float(err.mean()),
         "theta_error_max_deg": float(err.max()),
         "theta_error_below_1deg_share": float(np.mean(err < 1.0)),
         "load_factor_min_g": float(n.min()),
         "load_factor_max_g": float(n.max()),
-        "load_factor_outside_share": float(np.mean((n < n_limits_g[0]) | (n > n_limits_g[1]))),
+        "load_factor_outside_share": float(
+            np.mean((n < limits["n_min_g"]) | (n > limits["n_max_g"]))),
         "altitude_min_m": float(h.min()),
-        "t_below_1915_s": first_below(h_levels_m[0]),
-        "t_below_1900_s": first_below(h_levels_m[1]),
+        below_break: first_below(limits["h_break_m"]),
+        below_floor: first_below(limits["h_limit_m"]),
         **envelope_summary(flight),
         **control_metrics(flight),
     }
 
 
-def format_metrics(m: dict, title: str = "") -> str:
+def format_metrics(m: dict, title: str = "", limits: dict | None = None) -> str:
+    """The metrics for people; limits: the spec's (`EnvSpec.limit_values`), which name the
+    load-factor band and the altitude levels (default: the Citation's)."""
     def fmt_t(v):
         return "never" if v is None else f"{v:.2f} s"
 
+    limits = limits or CITATION_LIMITS
+    below_break, below_floor = altitude_keys(limits)
     lines = [title] if title else []
     lines += [
         f"  |theta error|: mean {m['theta_error_mean_deg']:.3f} deg, "
         f"max {m['theta_error_max_deg']:.3f} deg, "
         f"< 1 deg on {100 * m['theta_error_below_1deg_share']:.1f}% of steps",
         f"  load factor: {m['load_factor_min_g']:.3f} .. {m['load_factor_max_g']:.3f} g, outside "
-        f"[0.7, 1.3] g on {100 * m['load_factor_outside_share']:.1f}% of steps",
-        f"  altitude: min {m['altitude_min_m']:.1f} m; below 1915 m: {fmt_t(m['t_below_1915_s'])}; "
-        f"below 1900 m: {fmt_t(m['t_below_1900_s'])}",
+        f"[{limits['n_min_g']:g}, {limits['n_max_g']:g}] g on "
+        f"{100 * m['load_factor_outside_share']:.1f}% of steps",
+        f"  altitude: min {m['altitude_min_m']:.1f} m; below {limits['h_break_m']:g} m: "
+        f"{fmt_t(m[below_break])}; below {limits['h_limit_m']:g} m: {fmt_t(m[below_floor])}",
     ]
     if "outside_envelope" in m:
         lines.append(format_envelope(m))

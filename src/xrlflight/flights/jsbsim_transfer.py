@@ -1,10 +1,10 @@
 """An agent's pitch task moved to the JSBSim aircraft (nonlinear or linearised), and a suite
 flown there: how an agent trained on one model does on another.
 
-The task settings (step, actions, elevator travel, observation and its bounds, rewards,
-references) are carried over by name from the agent's own environment configuration; the
-aircraft is the JSBSim one (`jsbsim_sim.SimConfig`). Observations are defined about each
-model's own trim, so an agent sees the same quantities on either.
+The task (`pitch_task.PitchTaskConfig`: step, actions, elevator travel, observation and its
+bounds, rewards, references) stays the agent's own; the aircraft is the target environment's
+(`pitch_task.on_aircraft`). Observations are defined about each model's own trim, so an agent
+sees the same quantities on either.
 """
 
 from __future__ import annotations
@@ -14,29 +14,39 @@ from pathlib import Path
 
 import numpy as np
 
-from xrlflight.envs import jsbsim_linear, jsbsim_pitch, jsbsim_sim
-from xrlflight.envs.core import carried_settings
+from xrlflight.envs import jsbsim_sim, registry
+from xrlflight.envs.pitch_task import PitchTaskConfig, on_aircraft
 from xrlflight.envs.references import ReferenceProfile
 from xrlflight.flights.evaluate import flight_metrics
 from xrlflight.flights.flight import Flight, fly
 from xrlflight.runs.agent_file import TrainedAgent, save_agent
 
-TARGETS = ("jsbsim", "jsbsim-linear")
+
+def targets() -> tuple[str, ...]:
+    """The registered environments a pitch agent can move to: the pitch task on an aircraft."""
+    return tuple(n for n in registry.names()
+                 if issubclass(registry.entry(n).config_cls, PitchTaskConfig))
 
 
 def moved_agent(agent: TrainedAgent, target: str = "jsbsim",
                 sim_config: jsbsim_sim.SimConfig | None = None) -> TrainedAgent:
-    """`agent` with its task on the JSBSim aircraft: "jsbsim" (nonlinear) or "jsbsim-linear".
-    sim_config: the aircraft and trim where the agent's own environment names none."""
-    if target not in TARGETS:
-        raise ValueError(f"target must be one of {', '.join(TARGETS)}, got {target!r}")
-    if not agent.spec.references or agent.spec.control_key != "delta_e_deg":
-        raise ValueError(f"the {agent.spec.name} agent flies no pitch task")
-    sim_config = sim_config or jsbsim_sim.SimConfig()
-    cls = jsbsim_pitch.JSBSimPitchConfig if target == "jsbsim" else jsbsim_linear.JSBSimLinearConfig
+    """`agent` with its task on the aircraft of environment `target` (`targets()`: e.g.
+    "jsbsim", the nonlinear T-37, or "jsbsim-linear"). sim_config: the JSBSim aircraft and
+    trim (default: the agent's own where it flew the target's aircraft, else the target's)."""
+    names = targets()
+    if target not in names:
+        raise ValueError(f"target must be one of {', '.join(names)}, got {target!r}")
     source = agent.config.env_config
-    env_config = carried_settings(source, cls, exclude=("sim",),
-                                  sim=getattr(source, "sim", sim_config))
+    if not isinstance(source, PitchTaskConfig):
+        raise ValueError(f"the {agent.spec.name} agent flies no pitch task")
+    cls = registry.entry(target).config_cls
+    aircraft = {}
+    default_sim = getattr(cls(), "sim", None)
+    if default_sim is not None:
+        own = getattr(source, "sim", None)
+        same = own is not None and own.aircraft == default_sim.aircraft
+        aircraft["sim"] = sim_config or (own if same else default_sim)
+    env_config = on_aircraft(source, cls, **aircraft)
     return dataclasses.replace(agent, config=agent.config.replace(env=target,
                                                                   env_config=env_config))
 

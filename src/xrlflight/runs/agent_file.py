@@ -29,6 +29,10 @@ SHIPPED_AGENTS = {
     "manoeuvres": _AGENTS / "autopilot-manoeuvres" / "agent.npz",
     "autopilot": _AGENTS / "autopilot-drdqn" / "agent.npz",
     "thesis": _AGENTS / "citation-drdqn" / "agent.npz",
+    # The JSBSim T-37's (docs/jsbsim.md, docs/results/jsbsim/): the autopilot trained on its
+    # linearisation, and that agent continued on the nonlinear aircraft.
+    "t37-linear": _AGENTS / "t37-linear-drdqn" / "agent.npz",
+    "t37": _AGENTS / "t37-nonlinear-drdqn" / "agent.npz",
 }
 DEFAULT_AGENT = "manoeuvres"
 SHIPPED_AGENT = SHIPPED_AGENTS[DEFAULT_AGENT]

@@ -13,7 +13,8 @@ from xrlflight.common.config_io import ConfigError, from_dict
 from xrlflight.envs import registry
 from xrlflight.envs.citation import CitationConfig, RewardConfig
 from xrlflight.envs.cliffworld import CliffWorldConfig
-from xrlflight.envs.core import FunctionalEnv, carried_settings
+from xrlflight.envs.core import FunctionalEnv
+from xrlflight.envs.pitch_task import on_aircraft
 from xrlflight.envs.spec import EnvSpec
 
 SEED_LIMIT = 2**31  # seeds are integers 0 <= seed < SEED_LIMIT (one 32-bit signed key word)
@@ -246,13 +247,13 @@ def _ablation(levers: bool) -> TrainConfig:
 
 
 def _jsbsim_autopilot(env: str) -> TrainConfig:
-    # The autopilot's task and agent (see _autopilot) on the JSBSim T-37 (docs/jsbsim.md): env
-    # "jsbsim" flies the nonlinear aircraft, "jsbsim-linear" its linearisation at the trim. The
-    # task settings both configurations share with the Citation's (step, actions, elevator
-    # travel, observation and its bounds, rewards, references) are carried over by name; the
-    # aircraft and trim are the JSBSim defaults (`jsbsim_sim.SimConfig`).
+    # The autopilot's task and agent (see _autopilot) on another aircraft (docs/jsbsim.md,
+    # docs/architecture.md): "jsbsim" flies the nonlinear T-37, "jsbsim-linear" its
+    # linearisation at the trim, "c172p" and "c172p-linear" the Cessna 172. The task (its
+    # `pitch_task.PitchTaskConfig` fields) stays, its altitude thresholds and observation
+    # bounds about the aircraft's trim; the aircraft is the entry's default.
     base = _autopilot()
-    env_config = carried_settings(base.env_config, registry.entry(env).config_cls)
+    env_config = on_aircraft(base.env_config, registry.entry(env).config_cls)
     return dataclasses.replace(base, env=env, env_config=env_config)
 
 
@@ -280,6 +281,9 @@ PRESETS = {
     "jsbsim-autopilot": _jsbsim_autopilot("jsbsim"),
     "jsbsim-linear-autopilot": _jsbsim_autopilot("jsbsim-linear"),
     "jsbsim-finetune": _jsbsim_finetune(),
+    # The autopilot on the JSBSim Cessna 172 (envs/c172p.py): nonlinear and linearised.
+    "c172p-autopilot": _jsbsim_autopilot("c172p"),
+    "c172p-linear-autopilot": _jsbsim_autopilot("c172p-linear"),
     # Manoeuvre values for the autopilot's policy (docs/manoeuvres.md): the shipped default
     # (advantage form), and the levers of its ablation at a shorter budget.
     "autopilot-manoeuvres": _manoeuvres(),

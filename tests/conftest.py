@@ -42,7 +42,7 @@ def manoeuvre_agent_path(tmp_path_factory):
     comparisons are uncertain), trained for two 30 s episodes (seconds): for shape tests."""
     from tiny_configs import tiny_agent
 
-    from xrlflight.agents.manoeuvres import ManoeuvreConfig
+    from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig
     from xrlflight.runs.config import TrainConfig
     from xrlflight.runs.training import train_run
 

@@ -33,6 +33,7 @@ ROOMS = (
     "explain",
     "envs",
     "agents",
+    "controllers",
     "runs",
     "flights",
     "reports",

@@ -14,10 +14,11 @@ from rollouts_by_hand import hand_rolled
 from tiny_configs import tiny_agent
 
 from xrlflight.agents import drdqn
-from xrlflight.agents.manoeuvres import ManoeuvreConfig
+from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig
 from xrlflight.envs import citation
 from xrlflight.envs.citation import CitationConfig, RewardConfig
 from xrlflight.envs.references import ReferenceFamily
+from xrlflight.explain import THESIS
 from xrlflight.flights import calibration, manoeuvre_values
 from xrlflight.flights.flight import fly
 from xrlflight.flights.truth_metrics import truth_metrics
@@ -144,8 +145,8 @@ def test_stated_metrics_against_a_brute_force_count():
     real = pred + rng.normal(scale=0.5, size=(n, a, c))
     greedy = rng.integers(0, a, size=n)
     uncertain = rng.random((n, a)) < 0.3
-    t = truth_metrics(pred, real, greedy, ["x", "y"], (0.0, 0.0), alarm=False,
-                      uncertain=uncertain)
+    t = truth_metrics(pred, real, greedy, ["x", "y"], (0.0, 0.0),
+                      options=THESIS.replace(equal_reward_alarm=False), uncertain=uncertain)
     stated_dec = [all(not uncertain[k, b] for b in range(a) if b != greedy[k]) for k in range(n)]
     assert t["stated_decisions"] == sum(stated_dec)
     best = real.sum(-1).argmax(-1) == greedy

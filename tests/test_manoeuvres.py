@@ -1,4 +1,4 @@
-"""Manoeuvre heads (agents/manoeuvres.py): the windows and targets against a brute-force sum
+"""Manoeuvre heads (agents/drdqn/manoeuvres.py): the windows and targets against a brute-force sum
 over a hand-made replay, the behaviour's holds, training with heads (exact resume, the agent
 file round trip) and an agent without heads left as it was."""
 
@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from tiny_configs import tiny_agent
 
-from xrlflight.agents import manoeuvres, replay
-from xrlflight.agents.manoeuvres import ManoeuvreConfig
+from xrlflight.agents import replay
+from xrlflight.agents.drdqn import manoeuvres
+from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig
 from xrlflight.envs.citation import CitationConfig, RewardConfig
 from xrlflight.runs import checkpoint
 from xrlflight.runs.agent_file import load_agent

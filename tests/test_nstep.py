@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from xrlflight.agents import drdqn, replay
+from xrlflight.agents import drdqn, networks, replay
 
 
 def _fill(capacity, transitions):
@@ -102,7 +102,7 @@ def test_n_step_target_bootstraps_with_gamma_to_the_m():
         "discount": jnp.array([0.9**3, 0.9**2]),
     }
     y = drdqn.td_targets(params, batch, cfg)
-    q = np.asarray(jax.vmap(lambda o: drdqn.networks.q_values(params, o))(next_obs))  # [B,A,C]
+    q = np.asarray(jax.vmap(lambda o: networks.q_values(params, o))(next_obs))  # [B,A,C]
     a0 = int(q[0].sum(-1).argmax())
     np.testing.assert_allclose(np.asarray(y[0]), [1.0, -1.0] + 0.9**3 * q[0, a0], rtol=1e-5)
     np.testing.assert_allclose(np.asarray(y[1]), [2.0, 0.0], rtol=1e-6)  # terminated

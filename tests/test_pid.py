@@ -1,4 +1,4 @@
-"""The PID baseline (xrlflight.flights.pid), its tuning and its commands."""
+"""The PID baseline (xrlflight.controllers.pid), its tuning and its commands."""
 
 import json
 
@@ -9,10 +9,11 @@ import pytest
 
 from xrlflight.cli import main
 from xrlflight.common.config_io import ConfigError
+from xrlflight.controllers import pid, pid_tuning
 from xrlflight.envs.citation import CitationConfig, make_citation_env
 from xrlflight.envs.references import ReferenceProfile
-from xrlflight.flights import pid, pid_tuning
 from xrlflight.flights.evaluate import flight_metrics
+from xrlflight.flights.flight import fly_controller
 
 GAINS = pid.PIDGains(
     kp_deg_per_deg=2.0, ki_deg_per_deg_s=0.5, kq_deg_per_deg_s=1.0, q_max_deg_s=2.0,
@@ -135,8 +136,9 @@ def test_a_large_step_does_not_wind_the_integrator_up():
 def test_the_shipped_pid_tracks_scenario_1_within_the_band_on_both_observations():
     gains = pid.shipped_gains()
     flights = [
-        pid.fly_pid(gains, make_citation_env(CitationConfig(observation=o), "scenario-1"),
-                    "scenario-1")
+        fly_controller(pid.PID(gains),
+                       make_citation_env(CitationConfig(observation=o), "scenario-1"),
+                       "scenario-1")
         for o in ("thesis", "tracking")
     ]
     m = flight_metrics(flights[0])
@@ -151,7 +153,7 @@ def test_the_pid_refuses_an_environment_without_sensed_readings():
     from xrlflight.envs.cliffworld import make_cliffworld
 
     with pytest.raises(ValueError, match="no sensed readings"):
-        pid.fly_pid(GAINS, make_cliffworld(), "cliffworld")
+        fly_controller(pid.PID(GAINS), make_cliffworld(), "cliffworld")
     assert not pid.can_fly(make_cliffworld())
 
 

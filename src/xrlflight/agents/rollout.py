@@ -1,12 +1,14 @@
-"""The one rollout: an agent's Q-networks acting in a functional environment, batched.
+"""The one rollout: an agent (`agents/agent.py`) acting in a functional environment, batched.
 
 Every consumer flies through here: a recorded flight (`rollout`, one start), the CliffWorld
 evaluator (`rollout` from many starts), a classical controller (`rollout_policy`: any `Policy`
-with a memory of its own, e.g. the PID baseline of `xrlflight.flights.pid`) and verification
-(`discounted_returns`, many starts, each taking a given first action and then acting
-greedily). `rollout` is `rollout_policy` with the agent as the policy: its memory is the
-Q-values of the observation it holds. Both run `_scan` (one loop, whose `_advance` is one
-batched step with finished rollouts frozen); the agent's actions come from `choose`:
+with a memory of its own, e.g. the PID baseline of `xrlflight.controllers.pid`) and
+verification (`discounted_returns`, many starts, each taking a given first action and then
+acting greedily). `rollout` is `rollout_policy` with the agent as the policy
+(`agent_policy`): its memory is the decomposed values `agent.q(obs)` of the observation it
+holds. The agent is an `Agent` (bare parameters are read as drDQN's). Both run `_scan` (one
+loop, whose `_advance` is one batched step with finished rollouts frozen); the agent's
+actions come from `choose`:
 
 - greedy: argmax_a sum_c Q_c(s, a), ties to the lowest index;
 - epsilon-greedy: with probability epsilon a uniform random action (needs `key`);
@@ -26,7 +28,8 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from xrlflight.agents import networks
+from xrlflight.agents import types
+from xrlflight.agents.agent import Agent
 from xrlflight.envs.core import FunctionalEnv
 
 
@@ -151,9 +154,21 @@ def _scan(env: FunctionalEnv, policy: Policy, memory, states, obs, num_steps: in
     return fields, jax.tree_util.tree_map(append, rec_memory, last_memory)
 
 
+def agent_policy(agent: Agent, *, actions=None, first_actions=None, epsilon: float = 0.0,
+                 key=None) -> Policy:
+    """The agent as a rollout Policy whose memory is its values q(obs) [N, A, C] (start it
+    with `agent.q(obs)`); its actions come from `choose`."""
+
+    def act(q, obs, k):
+        a = choose(q, k, actions=actions, first_actions=first_actions, epsilon=epsilon, key=key)
+        return a, q
+
+    return Policy(act=act, observe=lambda q, obs: agent.q(obs))
+
+
 def rollout(
     env: FunctionalEnv,
-    params,
+    agent,
     states,
     obs,
     num_steps: int,
@@ -163,26 +178,22 @@ def rollout(
     epsilon: float = 0.0,
     key=None,
 ) -> Trajectory:
-    """Fly N rollouts of the agent `params` for `num_steps` steps from `states` / `obs`
-    [N, ...], recording all (its policy: `choose`; its memory: the Q-values it holds).
+    """Fly N rollouts of `agent` (an Agent, or drDQN parameters) for `num_steps` steps from
+    `states` / `obs` [N, ...], recording all (its policy: `agent_policy`).
 
     Compile it with `jax.jit(rollout, static_argnames=("env", "num_steps"))` or inside a
     jitted caller; `env` is hashable only by identity, so build it once.
     """
-
-    def act(q, obs, k):
-        a = choose(q, k, actions=actions, first_actions=first_actions, epsilon=epsilon, key=key)
-        return a, q
-
-    agent = Policy(act=act, observe=lambda q, obs: networks.q_values(params, obs))
-    q0 = networks.q_values(params, obs)
-    traj, rec_q = _scan(env, agent, q0, states, obs, num_steps)
+    agent = types.as_agent(agent)
+    policy = agent_policy(agent, actions=actions, first_actions=first_actions,
+                          epsilon=epsilon, key=key)
+    traj, rec_q = _scan(env, policy, agent.q(obs), states, obs, num_steps)
     return Trajectory(**traj, q=rec_q)
 
 
 def discounted_returns(
     env: FunctionalEnv,
-    params,
+    agent,
     states,
     first_actions,
     gamma,
@@ -193,7 +204,7 @@ def discounted_returns(
     hold_steps: int = 1,
 ):
     """Discounted returns [N, C] of taking first_actions[i] in states[i] (held for
-    `hold_steps` steps: a manoeuvre, agents/manoeuvres.py), then greedy.
+    `hold_steps` steps: a manoeuvre, agents/drdqn/manoeuvres.py), then greedy.
 
     At a time-limit truncation the agent's own greedy Q of the last state is added,
     discounted, exactly as the training target bootstraps (a true termination adds nothing):
@@ -204,17 +215,17 @@ def discounted_returns(
     (G [N, C], alive [N] as float: 1 where a rollout had not ended by then).
     sum_rewards: the rewards are summed first (a non-decomposed agent, C = 1).
     """
+    agent = types.as_agent(agent)
     n = first_actions.shape[0]
     step = _batched_step(env, n)
-    obs0 = jnp.zeros((n, networks.obs_dim(params)))
-    n_types = networks.q_values(params, obs0[:1]).shape[-1]
+    n_types = agent.q(jnp.zeros((1, agent.obs_dim))).shape[-1]
 
     def body(carry):
         k, states, actions, alive, discount, total = carry
         new, obs, reward, term, trunc = step(states, actions)
         if sum_rewards:
             reward = jnp.sum(reward, axis=-1, keepdims=True)
-        q_next = networks.q_values(params, obs)  # [N, A, C]
+        q_next = agent.q(obs)  # [N, A, C]
         greedy = jnp.argmax(q_next.sum(-1), axis=-1)
         q_greedy = jnp.take_along_axis(q_next, greedy[:, None, None], axis=1)[:, 0]
         boot = jnp.where((trunc & ~term)[:, None], gamma * q_greedy, 0.0) if bootstrap else 0.0

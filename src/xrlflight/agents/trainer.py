@@ -3,9 +3,11 @@
 `make_trainer(env, cfg, chunk_episodes, num_seeds=K)` returns pure functions: `init(key)`
 (K = 1) or `init(keys [K, 2])`, and `train_chunk(carry) -> (carry, metrics)`, which runs
 `chunk_episodes` whole episodes of every seed (acting, replay, sampling, updates, target syncs,
-epsilon per episode) inside one `lax.scan`. The host calls it repeatedly, carrying the state
-between chunks, so that checkpoints, logs and progress happen between chunks without leaving
-compiled code for a step.
+epsilon per episode) inside one `lax.scan`. What is the agent type's (its parameters, its
+behaviour policy, its replay row and its update) comes from its `Learner`
+(`agents/agent.py`), looked up by `cfg.method` (`agents/types.py`); this loop is the rest.
+The host calls it repeatedly, carrying the state between chunks, so that checkpoints, logs
+and progress happen between chunks without leaving compiled code for a step.
 
 One step serves every K. The per-seed work (environment step, action, replay write, update)
 is written once for one seed and `vmap`ped over seeds when K > 1. The control flow is shared:
@@ -34,28 +36,12 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from xrlflight.agents import drdqn, manoeuvres, networks, replay
+from xrlflight.agents import drdqn, types
+from xrlflight.agents.agent import Learner, TrainCarry
 from xrlflight.envs.core import FunctionalEnv
 
-
-@jax.tree_util.register_dataclass
-@dataclass(frozen=True)
-class TrainCarry:
-    """Everything needed to continue training exactly (checkpointed as is).
-
-    With K > 1 seeds every leaf has a leading seed axis of size K. The manoeuvre heads
-    (`agents/manoeuvres.py`) and their optimizer state are None for an agent without them.
-    """
-
-    params: Any
-    target_params: Any
-    opt_state: Any
-    replay: replay.Replay
-    key: jax.Array
-    global_step: jax.Array  # int32 environment steps so far
-    episode: jax.Array  # int32 episodes completed
-    manoeuvre_params: Any = None
-    manoeuvre_opt_state: Any = None
+__all__ = ["EpisodeCarry", "TrainCarry", "Trainer", "make_trainer", "seed_keys", "select",
+           "stack", "unstack"]
 
 
 @jax.tree_util.register_dataclass
@@ -68,14 +54,11 @@ class EpisodeCarry:
     obs: jax.Array
     action: jax.Array  # the action to take next
     hold_left: jax.Array  # the steps `action` stays committed, this one included (1: free)
-    value: Any  # (V(obs) [C] of a frozen policy or None, the action is the greedy one) with
-    # manoeuvre heads, else None
+    info: Any  # what the agent type keeps about `action` (Learner.act), or None
     active: jax.Array  # bool: the episode has not ended
     eps: jax.Array  # epsilon of this episode (shared)
     ret: jax.Array  # [C] summed reward vector so far
-    loss_sum: jax.Array  # [nets] summed losses of the updates
-    manoeuvre_loss_sum: jax.Array  # [horizons] (empty without manoeuvre heads)
-    manoeuvre_valid_sum: jax.Array  # [horizons] summed valid shares of the samples
+    loss_sums: dict  # name -> [n] the summed loss metrics of the updates (Learner.loss_sizes)
     n_upd: jax.Array  # updates so far
     length: jax.Array  # steps so far
 
@@ -89,6 +72,7 @@ class Trainer:
     init: Callable[[jax.Array], TrainCarry]
     train_chunk: Callable[[TrainCarry], tuple[TrainCarry, dict]]
     optimizer: Any
+    learner: Learner
 
 
 def _where(mask, new, old):
@@ -112,118 +96,48 @@ def make_trainer(
         raise ValueError(f"num_seeds must be at least 1, got {num_seeds}")
     if chunk_episodes < 1:
         raise ValueError(f"chunk_episodes must be at least 1, got {chunk_episodes}")
-    optimizer = drdqn.make_optimizer(cfg)
-    n_types = env.num_rewards
-    n_nets = drdqn.num_nets(cfg, n_types)
-    mcfg = cfg.manoeuvres
-    use_m = mcfg.enabled
-    if use_m and not cfg.decomposed:
-        raise ValueError("manoeuvre heads need a decomposed agent (drdqn or drdsarsa)")
-    m_steps = manoeuvres.horizon_steps(mcfg, env.spec.dt_s)
-    dt_s = float(env.spec.dt_s or 1.0)
-    longest = max(m_steps, default=1)
-    m_optimizer = manoeuvres.make_optimizer(mcfg) if use_m else None
-    frozen = use_m and mcfg.freeze_policy
+    learner = types.agent_type(cfg.method).make_learner(env, cfg)
+    sizes = learner.loss_sizes
     lift = jax.vmap if num_seeds > 1 else (lambda f, **_: f)
     # Seeds share their control flow when there is one, or when no episode ends before the
     # time limit (the spec's fixed_length): then every seed steps, updates and syncs on the
     # same steps, the conds alone decide, and no mask is built.
     shared_flow = num_seeds == 1 or env.spec.fixed_length
 
-    def init_one(key: jax.Array) -> TrainCarry:
-        k_params, k_run = jax.random.split(key)
-        params = drdqn.init_params(
-            k_params, cfg, env.obs_dim, env.num_actions, n_types, env.spec.reward_ranges
-        )
-        m_params = m_opt = None
-        if use_m:
-            m_params = manoeuvres.init_params(
-                jax.random.fold_in(k_params, 1), mcfg, env.obs_dim, env.num_actions, n_types
-            )
-            m_opt = m_optimizer.init(m_params)
-        return TrainCarry(
-            params=params,
-            target_params=jax.tree_util.tree_map(jnp.copy, params),
-            opt_state=optimizer.init(params),
-            replay=replay.init_replay(cfg.buffer_size, env.obs_dim, n_types, holds=use_m,
-                                      values=frozen, greedy=use_m and mcfg.plan_heads),
-            key=k_run,
-            global_step=jnp.zeros((), jnp.int32),
-            episode=jnp.zeros((), jnp.int32),
-            manoeuvre_params=m_params,
-            manoeuvre_opt_state=m_opt,
-        )
-
     # ---- one seed ------------------------------------------------------------------------
-
-    def choose_one(k_act, params, obs, eps, hold_action, hold_left):
-        """The behaviour policy: epsilon-greedy, and held manoeuvres where the agent learns
-        their values (the extra key is folded off, so an agent without them draws as
-        before). Returns (action, hold_left, V(obs) of a frozen policy or None)."""
-        if not use_m:
-            return drdqn.epsilon_greedy(k_act, params, obs, eps, env.num_actions), hold_left, None
-        q = networks.q_values(params, obs)
-        action = drdqn.epsilon_greedy_q(k_act, q, eps, env.num_actions)
-        action, _, left = manoeuvres.behaviour(
-            jax.random.fold_in(k_act, 1), action, hold_action, hold_left, mcfg, longest,
-            env.num_actions,
-        )
-        best = jnp.argmax(q.sum(-1))
-        value = jnp.take_along_axis(q, best[None, None], axis=0)[0]
-        return action, left, (value if frozen else None, action == best)
 
     def begin_one(key, params, eps):
         key, k_reset, k_act = jax.random.split(key, 3)
         env_state, obs = env.reset(k_reset, env.params)
-        action, left, value = choose_one(k_act, params, obs, eps, jnp.zeros((), jnp.int32),
+        action, left, info = learner.act(k_act, params, obs, eps, jnp.zeros((), jnp.int32),
                                          jnp.zeros((), jnp.int32))
-        return key, env_state, obs, action, left, value
+        return key, env_state, obs, action, left, info
 
-    def act_one(key, env_state, obs, action, hold_left, value, params, buf, eps, active):
+    def act_one(key, env_state, obs, action, hold_left, info, params, buf, eps, active):
         """Step the environment, pick the next action, store the transition (if active)."""
         key, k_env, k_act, k_sample = jax.random.split(key, 4)
         env_state2, obs2, reward, term, trunc = env.step(k_env, env_state, action, env.params)
         done = term | trunc
         # a hold never runs on into the next episode
-        next_action, next_left, value2 = choose_one(
+        next_action, next_left, info2 = learner.act(
             k_act, params, obs2, eps, action, jnp.where(done, 0, hold_left)
         )
-        # value: (V(obs) of a frozen policy or None, whether `action` was the greedy one)
-        buf = replay.add(
-            buf, obs, action, drdqn.agent_reward(reward, cfg), obs2, next_action, term,
-            mask=active, episode_end=done, hold_left=hold_left if use_m else None,
-            values=(value[0], value2[0]) if frozen else None,
-            greedy=value[1] if use_m and mcfg.plan_heads else None,
-        )
-        return (key, k_sample, env_state2, obs2, next_action, next_left, value2, reward, done,
+        buf = learner.remember(buf, obs, action, reward, obs2, next_action, term, active, done,
+                               hold_left, info, info2)
+        return (key, k_sample, env_state2, obs2, next_action, next_left, info2, reward, done,
                 buf)
 
     def learn_one(params, target_params, opt_state, m_params, m_opt, buf, k_sample, do_update):
-        if frozen:  # the policy's heads stay as they are
-            new_params, new_opt, loss = params, opt_state, jnp.zeros(n_nets)
-        else:
-            batch = replay.sample(buf, k_sample, cfg.batch_size, cfg.n_step, cfg.gamma)
-            new_params, new_opt, loss = drdqn.update(
-                params, target_params, opt_state, batch, cfg, optimizer
-            )
-        new_m, new_m_opt = m_params, m_opt
-        m_loss = m_valid = jnp.zeros(len(m_steps))
-        if use_m:
-            batch = manoeuvres.sample_targets(
-                buf, jax.random.fold_in(k_sample, 1), target_params, mcfg, m_steps, cfg.gamma,
-                dt_s, env.num_actions,
-            )
-            new_m, new_m_opt, m_loss, m_valid = manoeuvres.update(
-                m_params, m_opt, batch, m_optimizer,
-                manoeuvres.num_outputs(mcfg, env.num_actions), n_types,
-            )
+        new_params, new_opt, new_m, new_m_opt, losses = learner.update(
+            params, target_params, opt_state, m_params, m_opt, buf, k_sample
+        )
         if shared_flow:  # the cond around this call is do_update itself
-            return new_params, new_opt, new_m, new_m_opt, loss, m_loss, m_valid
+            return new_params, new_opt, new_m, new_m_opt, losses
         params, opt_state, m_params, m_opt = _where(
             do_update, (new_params, new_opt, new_m, new_m_opt), (params, opt_state, m_params, m_opt)
         )
         zero = lambda x: jnp.where(do_update, x, 0.0)  # noqa: E731
-        return params, opt_state, m_params, m_opt, zero(loss), zero(m_loss), zero(m_valid)
+        return params, opt_state, m_params, m_opt, {k: zero(v) for k, v in losses.items()}
 
     v_begin = lift(begin_one, in_axes=(0, 0, None))
     v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None, None if shared_flow else 0))
@@ -235,9 +149,9 @@ def make_trainer(
         def live(e: EpisodeCarry) -> EpisodeCarry:
             c = e.train
             seed_mask = None if shared_flow else e.active
-            (key, k_sample, env_state2, obs2, next_action, next_left, value2, reward, done,
+            (key, k_sample, env_state2, obs2, next_action, next_left, info2, reward, done,
              buf) = v_act(
-                c.key, e.env_state, e.obs, e.action, e.hold_left, e.value, c.params, c.replay,
+                c.key, e.env_state, e.obs, e.action, e.hold_left, e.info, c.params, c.replay,
                 e.eps, seed_mask,
             )
             step = c.global_step + e.active
@@ -247,11 +161,9 @@ def make_trainer(
             )
             no_update = (
                 c.params, c.opt_state, c.manoeuvre_params, c.manoeuvre_opt_state,
-                jnp.zeros((*jnp.shape(e.active), n_nets)),
-                jnp.zeros((*jnp.shape(e.active), len(m_steps))),
-                jnp.zeros((*jnp.shape(e.active), len(m_steps))),
+                {k: jnp.zeros((*jnp.shape(e.active), n)) for k, n in sizes.items()},
             )
-            params, opt_state, m_params, m_opt, loss, m_loss, m_valid = jax.lax.cond(
+            params, opt_state, m_params, m_opt, losses = jax.lax.cond(
                 jnp.any(do_update),
                 lambda: v_learn(c.params, c.target_params, c.opt_state, c.manoeuvre_params,
                                 c.manoeuvre_opt_state, buf, k_sample, do_update),
@@ -262,19 +174,17 @@ def make_trainer(
                 target = jax.lax.cond(jnp.any(sync), lambda: params, lambda: c.target_params)
             else:
                 target = _where(sync, params, c.target_params)
-            key, env_state, obs, action, hold_left, value, ret, length = _where(
+            key, env_state, obs, action, hold_left, info, ret, length = _where(
                 seed_mask,
-                (key, env_state2, obs2, next_action, next_left, value2, e.ret + reward,
+                (key, env_state2, obs2, next_action, next_left, info2, e.ret + reward,
                  e.length + 1),
-                (c.key, e.env_state, e.obs, e.action, e.hold_left, e.value, e.ret, e.length),
+                (c.key, e.env_state, e.obs, e.action, e.hold_left, e.info, e.ret, e.length),
             )
             c = TrainCarry(params, target, opt_state, buf, key, step, c.episode, m_params, m_opt)
             return EpisodeCarry(
                 train=c, env_state=env_state, obs=obs, action=action, hold_left=hold_left,
-                value=value, active=e.active & ~done, eps=e.eps, ret=ret,
-                loss_sum=e.loss_sum + loss,
-                manoeuvre_loss_sum=e.manoeuvre_loss_sum + m_loss,
-                manoeuvre_valid_sum=e.manoeuvre_valid_sum + m_valid,
+                info=info, active=e.active & ~done, eps=e.eps, ret=ret,
+                loss_sums={k: e.loss_sums[k] + losses[k] for k in sizes},
                 n_upd=e.n_upd + do_update, length=length,
             )
 
@@ -284,20 +194,18 @@ def make_trainer(
 
     def run_episode(c: TrainCarry, episode_index):
         eps = drdqn.epsilon_at(episode_index, cfg)
-        key, env_state, obs, action, hold_left, value = v_begin(c.key, c.params, eps)
+        key, env_state, obs, action, hold_left, info = v_begin(c.key, c.params, eps)
         e = EpisodeCarry(
             train=dataclasses.replace(c, key=key),
             env_state=env_state,
             obs=obs,
             action=action,
             hold_left=hold_left,
-            value=value,
+            info=info,
             active=jnp.ones(seeds, bool),
             eps=eps,
-            ret=jnp.zeros((*seeds, n_types)),
-            loss_sum=jnp.zeros((*seeds, n_nets)),
-            manoeuvre_loss_sum=jnp.zeros((*seeds, len(m_steps))),
-            manoeuvre_valid_sum=jnp.zeros((*seeds, len(m_steps))),
+            ret=jnp.zeros((*seeds, env.num_rewards)),
+            loss_sums={k: jnp.zeros((*seeds, n)) for k, n in sizes.items()},
             n_upd=jnp.zeros(seeds, jnp.int32),
             length=jnp.zeros(seeds, jnp.int32),
         )
@@ -306,14 +214,10 @@ def make_trainer(
         updates = jnp.maximum(e.n_upd, 1)[..., None]
         metrics = {
             "return": e.ret,
-            "loss": e.loss_sum / updates,
             "updates": e.n_upd,
             "length": e.length,
             "epsilon": jnp.broadcast_to(eps, seeds),
-        }
-        if use_m:
-            metrics["manoeuvre_loss"] = e.manoeuvre_loss_sum / updates
-            metrics["manoeuvre_valid"] = e.manoeuvre_valid_sum / updates
+        } | {k: e.loss_sums[k] / updates for k, n in sizes.items() if n > 0}
         return c, metrics
 
     def train_chunk(c: TrainCarry) -> tuple[TrainCarry, dict]:
@@ -329,9 +233,10 @@ def make_trainer(
         cfg=cfg,
         chunk_episodes=chunk_episodes,
         num_seeds=num_seeds,
-        init=jax.jit(init_one if num_seeds == 1 else jax.vmap(init_one)),
+        init=jax.jit(learner.init if num_seeds == 1 else jax.vmap(learner.init)),
         train_chunk=jax.jit(train_chunk, donate_argnums=0),
-        optimizer=optimizer,
+        optimizer=learner.optimizer,
+        learner=learner,
     )
 
 

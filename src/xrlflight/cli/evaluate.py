@@ -3,8 +3,8 @@ and print its flight metrics; `--controller pid` flies the PID baseline through 
 environment instead, `--controller both` both side by side (a suite's default).
 
 Thin argument parsing: the flights are :func:`xrlflight.flights.flight.fly` and
-:func:`xrlflight.flights.pid.fly_pid`, the metrics :mod:`xrlflight.flights.evaluate`, suites
-:mod:`xrlflight.flights.suites`.
+:func:`xrlflight.flights.flight.fly_controller` with :class:`xrlflight.controllers.pid.PID`,
+the metrics :mod:`xrlflight.flights.evaluate`, suites :mod:`xrlflight.flights.suites`.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def controllers_of(args: argparse.Namespace, env) -> tuple[str, ...]:
     """Who flies: --controller as given; by default the agent, and for a suite the PID beside
     it where the PID can fly the agent's environment (`env`)."""
-    from xrlflight.flights.pid import can_fly
+    from xrlflight.controllers.pid import can_fly
 
     chosen = args.controller
     if chosen is None:
@@ -73,7 +73,7 @@ def controllers_of(args: argparse.Namespace, env) -> tuple[str, ...]:
 
 def load_pid_gains(args: argparse.Namespace):
     """(gains, label): --gains FILE or the shipped gains."""
-    from xrlflight.flights.pid import load_gains, shipped_gains
+    from xrlflight.controllers.pid import load_gains, shipped_gains
 
     if args.gains is None:
         return shipped_gains(), "shipped gains"
@@ -84,9 +84,9 @@ def load_pid_gains(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    from xrlflight.controllers.pid import PID
     from xrlflight.flights.evaluate import flight_metrics, format_metrics
-    from xrlflight.flights.flight import flight_env, fly
-    from xrlflight.flights.pid import fly_pid
+    from xrlflight.flights.flight import flight_env, fly, fly_controller
     from xrlflight.runs.agent_file import load_agent
 
     agent = load_agent(args.agent)
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     if "pid" in who:
         gains, label = load_pid_gains(args)
         title = f"PID baseline ({label}) in the environment of {agent_label(agent)} on {name}:"
-        results["pid"] = (flight_metrics(fly_pid(gains, env, name)), title)
+        results["pid"] = (flight_metrics(fly_controller(PID(gains), env, name)), title)
     if args.json:
         data = {k: m for k, (m, _) in results.items()}
         data = data if len(data) > 1 else next(iter(data.values()))
@@ -116,9 +116,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_suite(args: argparse.Namespace, agent) -> int:
+    from xrlflight.controllers.pid import PID
     from xrlflight.flights.evaluate import flight_metrics
-    from xrlflight.flights.flight import flight_env, fly
-    from xrlflight.flights.pid import fly_pid
+    from xrlflight.flights.flight import flight_env, fly, fly_controller
     from xrlflight.flights.suites import load_suite, suite_summary
 
     suite = load_suite(args.suite)
@@ -129,7 +129,7 @@ def run_suite(args: argparse.Namespace, agent) -> int:
         rows["agent"] = [{"name": p.name, **flight_metrics(fly(agent, p))} for p in suite.profiles]
     if "pid" in who:
         gains, label = load_pid_gains(args)
-        rows["pid"] = [{"name": name, **flight_metrics(fly_pid(gains, env, name))}
+        rows["pid"] = [{"name": name, **flight_metrics(fly_controller(PID(gains), env, name))}
                        for env, name in envs]
     summaries = {k: suite_summary(r) for k, r in rows.items()}
     if args.json:

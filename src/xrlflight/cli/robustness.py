@@ -109,7 +109,7 @@ def _run(args: argparse.Namespace) -> int:
     if not args.no_pid:
         gains = None
         if args.pid_gains is not None:
-            from xrlflight.flights.pid import load_gains
+            from xrlflight.controllers.pid import load_gains
 
             gains = load_gains(args.pid_gains)
         controllers.append(rb.pid_controller(gains))

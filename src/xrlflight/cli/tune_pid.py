@@ -1,7 +1,7 @@
 """`xrlflight tune-pid`: tune the PID baseline on training profiles and write its gains file.
 
-Thin argument parsing: the procedure is :func:`xrlflight.flights.pid_tuning.tune`, the file
-:func:`xrlflight.flights.pid.save_gains`.
+Thin argument parsing: the procedure is :func:`xrlflight.controllers.pid_tuning.tune`, the file
+:func:`xrlflight.controllers.pid.save_gains`.
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ def run(args: argparse.Namespace) -> int:
     from xrlflight import __version__
     from xrlflight.common import config_io
     from xrlflight.common.files import check_new_file
+    from xrlflight.controllers import pid_tuning
+    from xrlflight.controllers.pid import save_gains
     from xrlflight.envs import registry
-    from xrlflight.flights import pid_tuning
-    from xrlflight.flights.pid import save_gains
     from xrlflight.runs import config as cfg_mod
 
     # Every check of --out before the tuning (minutes): a folder, a suffix, an existing file.

@@ -24,6 +24,7 @@ from xrlflight.cli.common import (
     reference_of,
     seed_int,
 )
+from xrlflight.explain import THESIS, MSXOptions
 from xrlflight.flights.manoeuvre_values import horizon_name
 from xrlflight.flights.verify import DEFAULT_CONTINUATIONS, MODES
 
@@ -61,6 +62,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_thesis_switches(p)
     p.set_defaults(func=run)
     return p
+
+
+def msx_options(args: argparse.Namespace) -> MSXOptions:
+    """The MSX options of --no-alarm and --no-boundary-rule (default tolerances)."""
+    return THESIS.replace(equal_reward_alarm=not args.no_alarm,
+                          boundary_rule=not args.no_boundary_rule)
 
 
 def _modes(args, agent) -> tuple[str, ...]:
@@ -106,10 +113,7 @@ def run(args: argparse.Namespace) -> int:
             v = verify_flight(agent, flight, mode=mode, continuations=args.continuations,
                               seed=args.seed, horizon_s=horizon)
             elapsed = time.perf_counter() - t0
-            summary = summarise(
-                v, alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule,
-                flight=flight,
-            )
+            summary = summarise(v, options=msx_options(args), flight=flight)
             if "h_m" in flight.physical:  # an altitude in the readout: docs/verification.md
                 summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
             summary["reference"] = flight.reference
@@ -148,8 +152,7 @@ def run_suite(args: argparse.Namespace, agent, horizon) -> int:
     for mode in _modes(args, agent):
         results[mode] = verify_suite(
             agent, suite.profiles, mode=mode, continuations=args.continuations, seed=args.seed,
-            alarm=not args.no_alarm, boundary_rule=not args.no_boundary_rule,
-            horizon_s=horizon,
+            options=msx_options(args), horizon_s=horizon,
         )
         results[mode]["suite"] = suite.name
         results[mode]["agent"] = agent_name(agent)

@@ -9,17 +9,30 @@ from .alarm import ALARM_REL_TOL, comparison_scale, equal_reward_alarm
 from .comparison import Comparison, explain_comparison
 from .confidence import StatedMasks, resolved, stated_masks
 from .drx import DRXResult, drx, drx_detail, greedy_actions
-from .msx import BOUNDARY_TOL, MSXDetail, MSXMasks, msx, msx_detail, msx_masks
+from .msx import (
+    BOUNDARY_TOL,
+    PAPER,
+    THESIS,
+    MSXDetail,
+    MSXMasks,
+    MSXOptions,
+    msx,
+    msx_detail,
+    msx_masks,
+)
 from .rdx import QBars, q_bars, rdx, rdx_all, totals
 from .sentences import comparison_sentence, format_signed, sentence
 
 __all__ = [
     "ALARM_REL_TOL",
     "BOUNDARY_TOL",
+    "PAPER",
+    "THESIS",
     "Comparison",
     "DRXResult",
     "MSXDetail",
     "MSXMasks",
+    "MSXOptions",
     "QBars",
     "StatedMasks",
     "comparison_scale",

@@ -9,7 +9,7 @@ import numpy as np
 
 from ._validate import as_actions, as_q
 from .alarm import ALARM_REL_TOL, comparison_scale
-from .msx import BOUNDARY_TOL, msx_detail
+from .msx import BOUNDARY_TOL, MSXOptions, msx_detail, options_of
 from .rdx import rdx, totals
 
 
@@ -55,6 +55,7 @@ def explain_comparison(
     unresolved=None,
     uncertain: bool = False,
     uncertainty: float | None = None,
+    options: MSXOptions | None = None,
 ) -> Comparison:
     """RDX, MSX and the alarm of a1 over a2 for q [A, C] of one state (both modifications on).
 
@@ -63,6 +64,7 @@ def explain_comparison(
     unresolved [C] bool: types whose difference lies within the agent's uncertainty; MSX is
     then computed with them set to zero (the alarm still on the full difference);
     uncertain / uncertainty: the total difference lies within the bound `uncertainty`.
+    options: the alarm, the boundary rule and their tolerances as one MSXOptions.
     """
     q = as_q(q)
     if q.ndim != 2:
@@ -72,21 +74,14 @@ def explain_comparison(
     delta = rdx(q, i1, i2)
     scale = float(comparison_scale(q, i1, i2))
     skip = () if unresolved is None else tuple(int(c) for c in np.flatnonzero(unresolved))
-    r = msx_detail(
-        delta,
-        equal_reward_alarm=equal_reward_alarm,
-        boundary_rule=boundary_rule,
-        scale=scale,
-        rel_tol=rel_tol,
-        boundary_tol=boundary_tol,
-    )
+    opt = options_of(options, equal_reward_alarm, boundary_rule, rel_tol, boundary_tol)
+    r = msx_detail(delta, scale=scale, options=opt)
     if skip:  # MSX of the resolved types; the alarm and preference of the full difference
         alarm = r.alarm
         r = msx_detail(
             np.where(np.asarray(unresolved, bool), 0.0, delta),
-            boundary_rule=boundary_rule and not alarm,
-            rel_tol=rel_tol,
-            boundary_tol=boundary_tol,
+            options=opt.replace(equal_reward_alarm=False,
+                                boundary_rule=opt.boundary_rule and not alarm),
         )
         r = dataclasses.replace(r, alarm=alarm)
     tot = totals(q)

@@ -17,7 +17,7 @@ import numpy as np
 
 from ._validate import as_delta
 from .alarm import ALARM_REL_TOL, alarm_from_delta
-from .msx import BOUNDARY_TOL, msx_masks
+from .msx import BOUNDARY_TOL, MSXOptions, msx_masks, options_of
 
 
 class StatedMasks(NamedTuple):
@@ -45,19 +45,22 @@ def stated_masks(
     boundary_rule: bool = True,
     rel_tol: float = ALARM_REL_TOL,
     boundary_tol: float = BOUNDARY_TOL,
+    options: MSXOptions | None = None,
 ) -> StatedMasks:
     """MSX, alarm and the stated flag of many comparisons (module doc). Without uncertain and
-    unresolved this is `msx_masks` with the alarm and boundary rule as given."""
+    unresolved this is `msx_masks` with the alarm and boundary rule as given (`options`: all
+    of them as one MSXOptions)."""
     delta = as_delta(delta)
     lead = delta.shape[:-1]
-    if equal_reward_alarm:
-        alarm = np.broadcast_to(alarm_from_delta(delta, scale, rel_tol), lead)
+    opt = options_of(options, equal_reward_alarm, boundary_rule, rel_tol, boundary_tol)
+    if opt.equal_reward_alarm:
+        alarm = np.broadcast_to(alarm_from_delta(delta, scale, opt.alarm_rel_tol), lead)
     else:
         alarm = np.zeros(lead, bool)
     res = resolved(delta, unresolved)
-    kw = dict(rel_tol=rel_tol, boundary_tol=boundary_tol)
-    with_rule = msx_masks(res, boundary_rule=boundary_rule, **kw)
-    without = msx_masks(res, boundary_rule=False, **kw)
+    masks = opt.replace(equal_reward_alarm=False)
+    with_rule = msx_masks(res, options=masks)
+    without = msx_masks(res, options=masks.replace(boundary_rule=False))
     pick = alarm[..., None]  # the alarm suppresses the boundary rule, as in msx_masks
     unc = np.zeros(lead, bool) if uncertain is None else np.broadcast_to(uncertain, lead)
     return StatedMasks(

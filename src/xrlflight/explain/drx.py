@@ -17,7 +17,7 @@ from ._sums import seqsum
 from ._validate import as_finite
 from .alarm import ALARM_REL_TOL
 from .confidence import stated_masks
-from .msx import BOUNDARY_TOL, msx_masks
+from .msx import BOUNDARY_TOL, MSXOptions, msx_masks, options_of
 
 
 @dataclass(frozen=True)
@@ -67,13 +67,15 @@ def drx_detail(
     chosen=None,
     uncertain=None,
     unresolved=None,
+    options: MSXOptions | None = None,
 ) -> DRXResult:
     """DRX of q_segment [steps, A, C] with counts, shares and comparison tallies.
 
     chosen [steps]: the action compared with the others at each step (default: the greedy
     one; a manoeuvre explanation's plan); uncertain [steps, A] and unresolved [steps, A, C]:
     the agent's uncertainty (explain/confidence.py): an uncertain comparison adds no count,
-    as one under the alarm, and an unresolved type is never counted.
+    as one under the alarm, and an unresolved type is never counted. options: the alarm, the
+    boundary rule and their tolerances as one MSXOptions.
     """
     q = as_finite(q_segment, "q_segment", min_ndim=3)
     if q.ndim != 3:
@@ -89,22 +91,13 @@ def drx_detail(
     delta = q_best - q  # [S, A, C]: RDX(s_t, a*, a_k) for every a_k
     size = seqsum(np.abs(q))  # [S, A]
     scale = 0.5 * (np.take_along_axis(size, best[:, None], axis=1) + size)
+    opt = options_of(options, equal_reward_alarm, boundary_rule, rel_tol, boundary_tol)
     if uncertain is None and unresolved is None:
-        res = msx_masks(
-            delta,
-            equal_reward_alarm=equal_reward_alarm,
-            boundary_rule=boundary_rule,
-            scale=scale,
-            rel_tol=rel_tol,
-            boundary_tol=boundary_tol,
-        )
+        res = msx_masks(delta, scale=scale, options=opt)
         quiet = res.alarm
     else:
-        res = stated_masks(
-            delta, scale=scale, uncertain=uncertain, unresolved=unresolved,
-            equal_reward_alarm=equal_reward_alarm, boundary_rule=boundary_rule,
-            rel_tol=rel_tol, boundary_tol=boundary_tol,
-        )
+        res = stated_masks(delta, scale=scale, uncertain=uncertain, unresolved=unresolved,
+                           options=opt)
         quiet = ~res.stated
     alt = np.arange(n_actions)[None, :] != best[:, None]  # [S, A]: a_k != a*
     used = alt & ~quiet
@@ -121,15 +114,11 @@ def drx(
     boundary_rule: bool = False,
     rel_tol: float = ALARM_REL_TOL,
     boundary_tol: float = BOUNDARY_TOL,
+    options: MSXOptions | None = None,
 ) -> np.ndarray:
     """DRX counts per reward type (int array [C]) for q_segment [steps, A, C].
 
     Defaults are Algorithm 2 as published. See :func:`drx_detail` for shares and tallies.
     """
-    return drx_detail(
-        q_segment,
-        equal_reward_alarm=equal_reward_alarm,
-        boundary_rule=boundary_rule,
-        rel_tol=rel_tol,
-        boundary_tol=boundary_tol,
-    ).counts
+    opt = options_of(options, equal_reward_alarm, boundary_rule, rel_tol, boundary_tol)
+    return drx_detail(q_segment, options=opt).counts

@@ -15,10 +15,16 @@ For Delta = RDX(s, a1, a2) over C reward types (docs/explanations.md has the ful
   the paper defines; it only suppresses the boundary rule.
 - boundary rule (flag): if the alarm is not raised and sum(MSX+) - sum|MSX-| < 0.03 sum(MSX+),
   append the next positive type of the list to MSX+ (if any is left). MSX- is not recomputed.
+
+The flags and their tolerances are one record, `MSXOptions` (`PAPER`: the definition above,
+`THESIS`: both modifications on); every function here, in `comparison`, `confidence` and
+`drx` takes it as `options=` (the separate keywords remain as shorthand; `options`, when
+given, replaces them).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -28,6 +34,52 @@ from ._validate import as_delta, as_delta_vector, as_tol
 from .alarm import ALARM_REL_TOL, alarm_from_delta, alarm_scalar
 
 BOUNDARY_TOL = 0.03
+
+
+@dataclass(frozen=True)
+class MSXOptions:
+    """How MSX+ and MSX- are chosen (module doc); the defaults are the paper's definition.
+
+    equal_reward_alarm: the alarm (`explain.alarm`) at `alarm_rel_tol` of the comparison's
+    size; when raised it suppresses the boundary rule. boundary_rule: the rule at
+    `boundary_tol` of sum MSX+. Tolerances are finite and >= 0 (ValueError naming the field).
+    """
+
+    equal_reward_alarm: bool = False
+    boundary_rule: bool = False
+    alarm_rel_tol: float = ALARM_REL_TOL
+    boundary_tol: float = BOUNDARY_TOL
+
+    def __post_init__(self):
+        object.__setattr__(self, "equal_reward_alarm", bool(self.equal_reward_alarm))
+        object.__setattr__(self, "boundary_rule", bool(self.boundary_rule))
+        object.__setattr__(self, "alarm_rel_tol", as_tol(self.alarm_rel_tol, "alarm_rel_tol"))
+        object.__setattr__(self, "boundary_tol", as_tol(self.boundary_tol, "boundary_tol"))
+
+    def replace(self, **changes) -> MSXOptions:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return {
+            "equal_reward_alarm": self.equal_reward_alarm,
+            "boundary_rule": self.boundary_rule,
+            "alarm_rel_tol": self.alarm_rel_tol,
+            "boundary_tol": self.boundary_tol,
+        }
+
+
+PAPER = MSXOptions()
+THESIS = MSXOptions(equal_reward_alarm=True, boundary_rule=True)
+
+
+def options_of(options: MSXOptions | None, equal_reward_alarm: bool, boundary_rule: bool,
+               rel_tol: float, boundary_tol: float) -> MSXOptions:
+    """`options` if given, else the record of the separate keywords."""
+    if options is not None:
+        if not isinstance(options, MSXOptions):
+            raise TypeError(f"options must be MSXOptions, got {type(options).__name__}")
+        return options
+    return MSXOptions(equal_reward_alarm, boundary_rule, rel_tol, boundary_tol)
 
 
 @dataclass(frozen=True)
@@ -51,11 +103,13 @@ def msx_detail(
     scale: float | None = None,
     rel_tol: float = ALARM_REL_TOL,
     boundary_tol: float = BOUNDARY_TOL,
+    options: MSXOptions | None = None,
 ) -> MSXDetail:
     """MSX of one comparison with the intermediate quantities. delta: [C]; scale: see msx."""
     values = [float(x) for x in as_delta_vector(delta)]
-    rel_tol = as_tol(rel_tol, "rel_tol")
-    boundary_tol = as_tol(boundary_tol, "boundary_tol")
+    opt = options_of(options, equal_reward_alarm, boundary_rule, rel_tol, boundary_tol)
+    equal_reward_alarm, boundary_rule = opt.equal_reward_alarm, opt.boundary_rule
+    rel_tol, boundary_tol = opt.alarm_rel_tol, opt.boundary_tol
     if scale is not None:
         scale = as_tol(scale, "scale")
     pos = sorted((i for i, x in enumerate(values) if x > 0), key=lambda i: (-values[i], i))
@@ -106,6 +160,7 @@ def msx(
     scale: float | None = None,
     rel_tol: float = ALARM_REL_TOL,
     boundary_tol: float = BOUNDARY_TOL,
+    options: MSXOptions | None = None,
 ) -> tuple[tuple[int, ...], tuple[int, ...]]:
     """(MSX+, MSX-) of one comparison as tuples of type indices, in the order they were chosen.
 
@@ -114,15 +169,13 @@ def msx(
     :func:`~xrlflight.explain.alarm.comparison_scale` of the Q-values; None falls back to
     sum|Delta| / 2) and, when raised, only suppresses the boundary rule: the sets are still the
     paper's (use :func:`explain_comparison` to get the alarm itself). ``boundary_rule`` turns
-    on the 3 % rule. Raises ValueError for NaN/inf, an empty or multi-dimensional delta.
+    on the 3 % rule (`options`: all of them as one MSXOptions). Raises ValueError for NaN/inf,
+    an empty or multi-dimensional delta.
     """
     r = msx_detail(
         delta,
-        equal_reward_alarm=equal_reward_alarm,
-        boundary_rule=boundary_rule,
         scale=scale,
-        rel_tol=rel_tol,
-        boundary_tol=boundary_tol,
+        options=options_of(options, equal_reward_alarm, boundary_rule, rel_tol, boundary_tol),
     )
     return r.plus, r.minus
 
@@ -151,14 +204,16 @@ def msx_masks(
     scale=None,
     rel_tol: float = ALARM_REL_TOL,
     boundary_tol: float = BOUNDARY_TOL,
+    options: MSXOptions | None = None,
 ) -> MSXMasks:
     """MSX of many comparisons at once; same definitions and float results as :func:`msx`.
 
     delta: [..., C]; scale: None or broadcastable to delta.shape[:-1].
     """
     delta = as_delta(delta)
-    rel_tol = as_tol(rel_tol, "rel_tol")
-    boundary_tol = as_tol(boundary_tol, "boundary_tol")
+    opt = options_of(options, equal_reward_alarm, boundary_rule, rel_tol, boundary_tol)
+    equal_reward_alarm, boundary_rule = opt.equal_reward_alarm, opt.boundary_rule
+    rel_tol, boundary_tol = opt.alarm_rel_tol, opt.boundary_tol
     n_types = delta.shape[-1]
     lead = delta.shape[:-1]
     ranks = np.arange(n_types)

@@ -1,6 +1,9 @@
-"""Fly a trained agent greedily and record everything: the record every consumer reads.
+"""Fly a trained agent greedily, or a controller, and record everything: the record every
+consumer reads.
 
-The whole flight is one compiled rollout (`xrlflight.agents.rollout`). Decision k is taken at
+The whole flight is one compiled rollout (`xrlflight.agents.rollout`), the same for an agent
+(`fly`: the seam's `Agent`, greedy on its values) and a controller (`fly_controller`: a
+policy with a memory of its own, `xrlflight.controllers`). Decision k is taken at
 t_k = k * dt_s in state s_k; `q[k]` are the decomposed Q-values there and `action[k]` the
 greedy choice. The record keeps the environment state at every step (`states`) and the
 environment itself, so verification and explanations continue from any decision without
@@ -18,6 +21,8 @@ import jax
 import numpy as np
 
 from xrlflight.agents import rollout
+from xrlflight.agents.agent import Agent
+from xrlflight.controllers import Controller
 from xrlflight.envs import registry
 from xrlflight.envs.core import FunctionalEnv
 from xrlflight.envs.references import ReferenceProfile, resolve_profiles
@@ -32,7 +37,7 @@ class Flight:
     t_s: np.ndarray  # [n + 1] (steps for an environment without time)
     obs: np.ndarray  # [n + 1, obs_dim]
     # [n + 1, actions, C] decomposed Q at each state; None for a controller without Q-values
-    # (a classical baseline such as `xrlflight.flights.pid`: only evaluated, never explained)
+    # (a classical baseline such as `xrlflight.controllers.pid`: evaluated, never explained)
     q: np.ndarray | None
     action: np.ndarray  # [n] action index taken at t_k (the agent's: greedy)
     reward: np.ndarray  # [n, C] reward vector of step k (on the state reached)
@@ -62,13 +67,17 @@ class Flight:
 
 
 @partial(jax.jit, static_argnames=("static",))
-def _fly(params, key, env_params, static):
+def _fly(pilot, key, env_params, static):
+    """One episode of `pilot` (an Agent or a Controller) from the environment's reset."""
     env = FunctionalEnv.from_static(static, env_params)
     state, obs = env.reset(key, env.params)
     add_axis = lambda x: jax.numpy.asarray(x)[None]  # noqa: E731
-    traj = rollout.rollout(
-        env, params, jax.tree_util.tree_map(add_axis, state), obs[None], env.max_steps
-    )
+    states, obs = jax.tree_util.tree_map(add_axis, state), obs[None]
+    if isinstance(pilot, Agent):
+        traj = rollout.rollout(env, pilot, states, obs, env.max_steps)
+    else:
+        traj = rollout.rollout_policy(env, pilot.policy(env), pilot.engage(env, obs), states,
+                                      obs, env.max_steps)
     traj = jax.tree_util.tree_map(lambda x: x[0], traj)
     phys = jax.vmap(env.physical, in_axes=(0, None))(traj.states, env.params)
     return traj, phys
@@ -102,8 +111,18 @@ def fly(
     flies them; `seed` draws the start where the environment's reset is random)."""
     env, name = flight_env(agent, reference)
     traj, phys = jax.device_get(
-        _fly(agent.params, jax.random.PRNGKey(seed), env.params, env.static)
+        _fly(agent.agent, jax.random.PRNGKey(seed), env.params, env.static)
     )
+    return record_flight(env, name, traj, phys)
+
+
+def fly_controller(controller: Controller, env: FunctionalEnv, name: str, *,
+                   seed: int = 0) -> Flight:
+    """`controller`'s flight through `env` (one episode; `name` names its reference): the
+    same Flight record as an agent's, without Q-values (`q` is None). ValueError where the
+    controller cannot fly `env`."""
+    ready = controller.check(env)
+    traj, phys = jax.device_get(_fly(ready, jax.random.PRNGKey(seed), env.params, env.static))
     return record_flight(env, name, traj, phys)
 
 

@@ -5,7 +5,7 @@ s_k, whose first action is the one it took) with holding each other action a for
 and then following the plan. The values are laid out as the one-step Q-values are, [k, a, C],
 so every explanation function reads them unchanged: at the chosen action the plan's value
 V_c(s_k), at every other action V_c(s_k) - D_c(s_k, a, h), D the agent's learned gap
-(agents/manoeuvres.py), held to the sign of the type's reward range (a penalty type's value is
+(agents/drdqn/manoeuvres.py), held to the sign of the type's reward range (a penalty type's value is
 never positive). The horizon None is the thesis's comparison, one step (a taken once,
 then the plan): the one-step Q-values themselves.
 
@@ -22,8 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from xrlflight.agents.drdqn import head_signs
 
 ERROR_BOUNDS_KEY = "manoeuvre_error_bounds"  # agent meta: calibrate()'s bounds by horizon
 STEP_KEY = "step"  # the one-step comparison's key and name
@@ -107,7 +105,7 @@ def learned(agent, flight, horizon_s: float | None) -> ManoeuvreValues:
     values = value[:, None, :] - gaps.mean(1)
     # a held manoeuvre earns what any action sequence can: a type whose rewards are never
     # positive (its range in the spec) has no positive value, and the reverse
-    signs = np.asarray(head_signs(agent.config.agent, agent.spec.reward_ranges))
+    signs = np.asarray(agent.q_signs)
     values = np.where(signs < 0, np.minimum(values, 0.0), values)
     values = np.where(signs > 0, np.maximum(values, 0.0), values)
     values[rows, chosen] = value

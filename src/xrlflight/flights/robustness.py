@@ -41,7 +41,7 @@ from xrlflight.common.table_files import (
 from xrlflight.envs.citation_disturbances import Perturbations, short_period
 from xrlflight.envs.references import ReferenceProfile
 from xrlflight.flights.evaluate import flight_metrics
-from xrlflight.flights.flight import Flight, flight_env, fly
+from xrlflight.flights.flight import Flight, flight_env, fly, fly_controller
 from xrlflight.runs.agent_file import TrainedAgent
 
 CASE_FILE_KEYS = ("name", "description", "suite", "baseline", "case")
@@ -275,15 +275,15 @@ def agent_controller(name: str = "agent") -> Controller:
 
 
 def pid_controller(gains=None, name: str = "PID") -> Controller:
-    """The PID baseline of `flights.pid` (gains: default the shipped ones) in the agent's
+    """The PID baseline of `controllers.pid` (gains: default the shipped ones) in the agent's
     environment, reading the agent's sensors."""
-    from xrlflight.flights import pid
+    from xrlflight.controllers import pid
 
     gains = pid.shipped_gains() if gains is None else gains
 
     def fly_pid(agent, profile, seed):
         env, name_ = flight_env(agent, profile)
-        return pid.fly_pid(gains, env, name_, seed=seed)
+        return fly_controller(pid.PID(gains), env, name_, seed=seed)
 
     return Controller(name, fly_pid)
 

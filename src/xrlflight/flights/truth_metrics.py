@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xrlflight.explain import comparison_scale, stated_masks
+from xrlflight.explain import THESIS, MSXOptions, comparison_scale, stated_masks
 
 SIGN_DECIMALS = 9  # signs of values within 1e-9 of zero count as zero (as in the verify summary)
 
@@ -95,12 +95,12 @@ def truth_metrics(
     names,
     signs,
     *,
-    alarm: bool = True,
-    boundary_rule: bool = True,
+    options: MSXOptions = THESIS,
     uncertain=None,
     unresolved=None,
 ) -> dict:
-    """The metrics of the module doc for decisions [n] (any subset of a flight or a suite).
+    """The metrics of the module doc for decisions [n] (any subset of a flight or a suite),
+    with MSX chosen under `options` (default: both thesis modifications on).
 
     uncertain [n, A] and unresolved [n, A, C] (flights/manoeuvre_values.py): comparisons and
     types within the agent's uncertainty; MSX never names an unresolved type, and the
@@ -114,7 +114,7 @@ def truth_metrics(
     steps, alts, d_pred, s_pred = comparisons(predicted, greedy)
     _, _, d_real, _ = comparisons(verified, greedy)
     m_pred = stated_masks(
-        d_pred, scale=s_pred, equal_reward_alarm=alarm, boundary_rule=boundary_rule,
+        d_pred, scale=s_pred, options=options,
         uncertain=None if uncertain is None else np.asarray(uncertain)[steps, alts],
         unresolved=None if unresolved is None else np.asarray(unresolved)[steps, alts],
     )

@@ -46,18 +46,18 @@ MAX_CONTINUATIONS = 1024  # as the command-line options (cli/common.py)
 
 
 @partial(jax.jit, static_argnames=("static", "sum_rewards", "hold_steps"))
-def _realised(params, env_params, start_states, first_actions, gamma, horizon, *, static,
+def _realised(agent, env_params, start_states, first_actions, gamma, horizon, *, static,
               sum_rewards, hold_steps=1):
     env = FunctionalEnv.from_static(static, env_params)
     return rollout.discounted_returns(
-        env, params, start_states, first_actions, gamma, horizon, sum_rewards=sum_rewards,
+        env, agent, start_states, first_actions, gamma, horizon, sum_rewards=sum_rewards,
         hold_steps=hold_steps,
     )
 
 
 def realised_q(
     env: FunctionalEnv,
-    params,
+    agent,
     start_states,
     first_actions,
     gamma: float,
@@ -68,7 +68,8 @@ def realised_q(
     hold_steps: int = 1,
 ) -> np.ndarray:
     """Realised Q [N, C] of the greedy policy after taking first_actions[i] in start_states[i]
-    (held for `hold_steps` steps: the value of a manoeuvre).
+    (held for `hold_steps` steps: the value of a manoeuvre). agent: the seam's Agent
+    (`TrainedAgent.agent`; bare drDQN parameters are read as such).
 
     horizon: the most steps any rollout can need (e.g. the episode length). group_by: optional
     [N] remaining-steps bound per rollout; rollouts are then sorted by it and run in
@@ -81,7 +82,7 @@ def realised_q(
 
     def run(states, actions):
         total, alive = _realised(
-            params, env.params, states, actions, gamma, horizon, static=env.static,
+            agent, env.params, states, actions, gamma, horizon, static=env.static,
             sum_rewards=not decomposed, hold_steps=int(hold_steps),
         )
         _check_finished(alive)
@@ -140,9 +141,7 @@ class FlightVerification:
 
 
 def _signs(agent) -> tuple[float, ...]:
-    from xrlflight.agents.drdqn import head_signs
-
-    return head_signs(agent.config.agent, agent.spec.reward_ranges)
+    return agent.q_signs
 
 
 def verify_flight(
@@ -214,7 +213,7 @@ def _verify(agent, flight, mode, continuations, seed, hold: int) -> FlightVerifi
     states = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[steps]), flight.states)
     others = realised_q(
         env,
-        agent.params,
+        agent.agent,
         states,
         actions,
         gamma,
@@ -264,7 +263,7 @@ def _verify_expected(agent, flight, entry, k: int, seed: int, hold: int) -> Flig
         states = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[steps, draws]),
                                         cont.states)
         return realised_q(
-            env_k, agent.params, states, actions, agent.config.agent.gamma, env.max_steps,
+            env_k, agent.agent, states, actions, agent.config.agent.gamma, env.max_steps,
             decomposed=agent.decomposed, group_by=env.max_steps - steps, hold_steps=hold_steps,
         )
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xrlflight.explain import comparison_scale, msx_masks, stated_masks
+from xrlflight.explain import THESIS, MSXOptions, comparison_scale, msx_masks, stated_masks
 from xrlflight.flights.evaluate import envelope_summary, format_envelope
 from xrlflight.flights.manoeuvre_values import horizon_key
 from xrlflight.flights.truth_metrics import comparisons, contradiction, truth_metrics
@@ -87,21 +87,20 @@ def confidence_of(v: FlightVerification, at=None) -> dict:
 def summarise(
     v: FlightVerification,
     *,
-    alarm: bool = True,
-    boundary_rule: bool = True,
+    options: MSXOptions = THESIS,
     max_listed: int = 50,
     flight=None,
 ) -> dict:
-    """The verification summary; with `flight` (the verified Flight) also its "envelope"."""
+    """The verification summary, MSX chosen under `options` (default: both thesis
+    modifications on); with `flight` (the verified Flight) also its "envelope"."""
     pred, real, greedy = v.predicted, v.realised, v.greedy
     names = list(v.q_names)
     steps, alts, d_pred, s_pred = comparisons(pred, greedy)
     _, _, d_real, _ = comparisons(real, greedy)
     s_real = comparison_scale(real[steps], greedy[steps], alts)
     conf = {k: None if m is None else m[steps, alts] for k, m in confidence_of(v).items()}
-    m_pred = stated_masks(d_pred, equal_reward_alarm=alarm, boundary_rule=boundary_rule,
-                          scale=s_pred, **conf)
-    m_real = msx_masks(d_real, equal_reward_alarm=alarm, boundary_rule=boundary_rule, scale=s_real)
+    m_pred = stated_masks(d_pred, scale=s_pred, options=options, **conf)
+    m_real = msx_masks(d_real, scale=s_real, options=options)
 
     q_err = np.abs(pred - real)  # [n, A, C]
     rdx_err = np.abs(d_pred - d_real)  # [K, C]
@@ -148,7 +147,8 @@ def summarise(
         "q_names": names,
         "n_decisions": int(pred.shape[0]),
         "n_comparisons": int(steps.size),
-        "options": {"equal_reward_alarm": alarm, "boundary_rule": boundary_rule},
+        "options": {"equal_reward_alarm": options.equal_reward_alarm,
+                    "boundary_rule": options.boundary_rule},
         "per_type": per_type,
         "greedy_is_best_realised_share": float(np.mean(best_real == greedy)),
         "msx_plus_agreement_share": float(np.mean((m_pred.plus == m_real.plus).all(-1))),
@@ -158,7 +158,7 @@ def summarise(
         "mode": v.mode,
         "continuations": v.continuations,
         "horizon": horizon_key(v.horizon_s),
-        "truth": _truth(v, alarm=alarm, boundary_rule=boundary_rule),
+        "truth": _truth(v, options=options),
     }
     if v.exact is not None:
         out["continuations_exact_share"] = float(np.mean(v.exact))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from xrlflight.explain import THESIS, MSXOptions
 from xrlflight.flights.flight import fly
 from xrlflight.flights.manoeuvre_values import horizon_key
 from xrlflight.flights.truth_metrics import truth_metrics
@@ -26,13 +27,12 @@ ROW_KEYS = (
 
 def verify_suite(
     agent, profiles, *, mode: str = "expected", continuations: int = DEFAULT_CONTINUATIONS,
-    seed: int = 0, alarm: bool = True, boundary_rule: bool = True,
-    horizon_s: float | None = None,
+    seed: int = 0, options: MSXOptions = THESIS, horizon_s: float | None = None,
 ) -> dict:
     """Fly and verify `agent` on each profile; the rows and the pooled metrics (at the
-    manoeuvre horizon `horizon_s`; None: the one-step comparison)."""
+    manoeuvre horizon `horizon_s`; None: the one-step comparison; MSX under `options`)."""
     rows, pooled, heights = [], [], []
-    options = dict(alarm=alarm, boundary_rule=boundary_rule)
+    options = dict(options=options)
     for profile in profiles:
         flight = fly(agent, profile)
         v = verify_flight(agent, flight, mode=mode, continuations=continuations, seed=seed,

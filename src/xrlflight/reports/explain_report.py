@@ -24,6 +24,7 @@ import numpy as np
 from xrlflight.explain import (
     ALARM_REL_TOL,
     BOUNDARY_TOL,
+    MSXOptions,
     comparison_sentence,
     drx_detail,
     explain_comparison,
@@ -46,8 +47,9 @@ NON_DECOMPOSED_NOTE = (
 
 
 @dataclass(frozen=True)
-class ExplainOptions:
-    """How comparisons and DRX are computed. Defaults: both thesis modifications on."""
+class ExplainOptions(MSXOptions):
+    """How comparisons and DRX are computed: the MSX options (`explain.MSXOptions`, one
+    record) with both thesis modifications on by default."""
 
     equal_reward_alarm: bool = True
     boundary_rule: bool = True
@@ -57,24 +59,7 @@ class ExplainOptions:
     def compare(self, q, a1: int, a2: int, **confidence):
         """`explain_comparison` of a1 against a2 on q [actions, C] under these options
         (`confidence`: its unresolved, uncertain and uncertainty arguments)."""
-        return explain_comparison(
-            q,
-            a1,
-            a2,
-            equal_reward_alarm=self.equal_reward_alarm,
-            boundary_rule=self.boundary_rule,
-            rel_tol=self.alarm_rel_tol,
-            boundary_tol=self.boundary_tol,
-            **confidence,
-        )
-
-    def to_dict(self) -> dict:
-        return {
-            "equal_reward_alarm": bool(self.equal_reward_alarm),
-            "boundary_rule": bool(self.boundary_rule),
-            "alarm_rel_tol": float(self.alarm_rel_tol),
-            "boundary_tol": float(self.boundary_tol),
-        }
+        return explain_comparison(q, a1, a2, options=self, **confidence)
 
 
 # ---- argument parsing ----------------------------------------------------------------------
@@ -351,14 +336,7 @@ def explain_segment(
     """DRX of decisions [first, end) (q_segment [end - first, A, C]); `manoeuvre`: drx_detail's
     chosen, uncertain and unresolved of a manoeuvre explanation."""
     options = options or ExplainOptions()
-    r = drx_detail(
-        q_segment,
-        equal_reward_alarm=options.equal_reward_alarm,
-        boundary_rule=options.boundary_rule,
-        rel_tol=options.alarm_rel_tol,
-        boundary_tol=options.boundary_tol,
-        **manoeuvre,
-    )
+    r = drx_detail(q_segment, options=options, **manoeuvre)
     return {
         "label": label,
         "t_start_s": float(t_start_s),

@@ -14,7 +14,9 @@ from typing import Any
 import jax
 import numpy as np
 
-from xrlflight.agents import drdqn, manoeuvres, networks
+from xrlflight.agents import types
+from xrlflight.agents.agent import Agent
+from xrlflight.agents.drdqn import manoeuvres
 from xrlflight.common import config_io
 from xrlflight.envs.spec import EnvSpec
 from xrlflight.runs import checkpoint
@@ -63,7 +65,9 @@ MANOEUVRE_TREE = "manoeuvre"  # the prefix of the manoeuvre heads' entries in an
 
 @dataclass(frozen=True)
 class TrainedAgent:
-    """A loaded agent: call `q(obs)` for decomposed Q-values [..., actions, C] and, where it
+    """A loaded agent: its file's parameters, configuration and names, behind the agent seam
+    (`agents/agent.py`): `act(obs)` the greedy actions, `q(obs, actions=None)` decomposed
+    values [..., candidates, C], `agent` the seam record that compiled code flies; where it
     learned them, `plan_gaps(obs, horizon_s)` for its manoeuvre values."""
 
     params: Any
@@ -72,10 +76,20 @@ class TrainedAgent:
     action_names: tuple[str, ...]
     meta: dict
     path: Path | None = None
-    manoeuvre_params: Any = None  # agents/manoeuvres.py; None: no manoeuvre heads
+    manoeuvre_params: Any = None  # agents/drdqn/manoeuvres.py; None: no manoeuvre heads
 
-    def q(self, obs) -> jax.Array:
-        return networks.q_values(self.params, obs)
+    @property
+    def agent(self) -> Agent:
+        """The seam record (a pytree: pass it into compiled code)."""
+        return Agent(kind=types.agent_type(self.config.agent.method).kind, params=self.params)
+
+    def q(self, obs, actions=None) -> jax.Array:
+        """Decomposed values [..., candidates, C] of every action (None) or the given ones."""
+        return self.agent.q(obs, actions)
+
+    def act(self, obs) -> jax.Array:
+        """The greedy actions [...]."""
+        return self.agent.act(obs)
 
     @property
     def horizons_s(self) -> tuple[float, ...]:
@@ -99,9 +113,6 @@ class TrainedAgent:
         )
         return gaps[..., self.horizons_s.index(horizon_s), :, :]
 
-    def greedy(self, obs) -> jax.Array:
-        return drdqn.greedy_action(self.params, obs)
-
     @property
     def spec(self) -> EnvSpec:
         """The spec of the environment the agent was trained on."""
@@ -114,7 +125,15 @@ class TrainedAgent:
     @property
     def q_names(self) -> tuple[str, ...]:
         """Names of the Q components: the reward types, or ("total",) for DQN."""
-        return self.reward_names if self.decomposed else ("total",)
+        return types.agent_type(self.config.agent.method).q_names(self.config.agent,
+                                                                  self.reward_names)
+
+    @property
+    def q_signs(self) -> tuple[float, ...]:
+        """Per Q component, the sign its values are bounded to by the reward ranges of the
+        spec: -1 never positive, +1 never negative, 0 either."""
+        return types.agent_type(self.config.agent.method).q_signs(self.config.agent,
+                                                                  self.spec.reward_ranges)
 
 
 def save_agent(path: str | Path, params, config: TrainConfig, meta: dict,
@@ -148,12 +167,13 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
         raise checkpoint.CheckpointError(
             f"{path}: bad configuration in agent file: {err}"
         ) from None
-    first = arrays.get(jax.tree_util.keystr((jax.tree_util.SequenceKey(0),) * 2))
-    if first is None or first.ndim != 3:
+    kind = types.agent_type(config.agent.method)
+    obs_dim = kind.file_obs_dim(arrays)
+    if obs_dim is None:
         raise checkpoint.CheckpointError(f"{path}: no first-layer weights [C, obs, out] found")
     template = jax.eval_shape(
-        lambda k: drdqn.init_params(
-            k, config.agent, int(first.shape[1]), len(action_names), len(reward_names),
+        lambda k: kind.template(
+            k, config.agent, obs_dim, len(action_names), len(reward_names),
             config.spec.reward_ranges,
         ),
         jax.random.PRNGKey(0),
@@ -169,7 +189,7 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
             )
         m_template = jax.eval_shape(
             lambda k: manoeuvres.init_params(
-                k, mcfg, int(first.shape[1]), len(action_names), len(reward_names)
+                k, mcfg, obs_dim, len(action_names), len(reward_names)
             ),
             jax.random.PRNGKey(0),
         )

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from xrlflight.agents.drdqn import AgentConfig
-from xrlflight.agents.manoeuvres import ManoeuvreConfig
+from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig
 from xrlflight.common.config_io import ConfigError, from_dict
 from xrlflight.envs import registry
 from xrlflight.envs.citation import CitationConfig, RewardConfig

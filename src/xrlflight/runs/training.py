@@ -25,7 +25,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from xrlflight.agents import manoeuvres
 from xrlflight.agents import trainer as trainer_mod
 from xrlflight.common import config_io
 from xrlflight.common.files import folder_lock
@@ -260,7 +259,7 @@ def _warm_started(carry, cfg: TrainConfig, tr, k: int):
             )
         m_params = jax.tree_util.tree_map(lambda a, t: jnp.asarray(a, t.dtype),
                                           agent.manoeuvre_params, m_template)
-        m_opt = manoeuvres.make_optimizer(cfg.agent.manoeuvres).init(m_params)
+        m_opt = tr.learner.manoeuvre_optimizer.init(m_params)
         if k > 1:
             m_params, m_opt = (trainer_mod.stack([x] * k) for x in (m_params, m_opt))
         extra = {"manoeuvre_params": m_params, "manoeuvre_opt_state": m_opt}

@@ -25,7 +25,9 @@ than one increment away), the cap on p or the limiter acts, in the direction of 
 saturation, and |I| stays within `integral_limit_deg_s`.
 
 Everything the controller reads comes from the observation through `env.sensed`, as the agent
-sees it (sensor noise in the observation reaches it too).
+sees it (sensor noise in the observation reaches it too). `PID(gains)` is the controller as
+`xrlflight.controllers.Controller`: `xrlflight.flights.flight.fly_controller` flies it on the
+same rollout as an agent.
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ from __future__ import annotations
 import math
 import textwrap
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 
 import jax
@@ -44,7 +45,6 @@ from xrlflight.agents import rollout
 from xrlflight.common import config_io
 from xrlflight.common.files import write_text_atomic
 from xrlflight.envs.core import FunctionalEnv
-from xrlflight.flights.flight import Flight, record_flight
 
 # What the law reads from `env.sensed` (readout units).
 SENSED_KEYS = ("theta_error_deg", "q_deg_s", "theta_deg", "alpha_deg", "h_m", "n_g",
@@ -256,23 +256,30 @@ def fly_one(gains: PIDGains, key, env: FunctionalEnv) -> rollout.Trajectory:
     return jax.tree_util.tree_map(lambda x: x[0], traj)
 
 
-@partial(jax.jit, static_argnames=("static",))
-def _fly(gains, key, env_params, static):
-    env = FunctionalEnv.from_static(static, env_params)
-    traj = fly_one(gains, key, env)
-    return traj, jax.vmap(env.physical, in_axes=(0, None))(traj.states, env.params)
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class PID:
+    """The PID baseline as a Controller (`xrlflight.controllers`): its gains are the data,
+    so a batch of gains flies as one program."""
 
+    gains: PIDGains
 
-def fly_pid(gains: PIDGains, env: FunctionalEnv, name: str, *, seed: int = 0) -> Flight:
-    """The PID's flight through `env` (one episode; `name` names its reference): the same
-    Flight record as an agent's, without Q-values (`q` is None)."""
-    check_env(env)
-    gains = check_gains(gains)
-    as_arrays = jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.result_type(float)), gains)
-    traj, phys = jax.device_get(
-        _fly(as_arrays, jax.random.PRNGKey(seed), env.params, env.static)
-    )
-    return record_flight(env, name, traj, phys)
+    name = "PID"
+
+    def check(self, env: FunctionalEnv) -> PID:
+        """The controller with its gains as float arrays, once `env` and the gains are checked
+        (ValueError otherwise)."""
+        check_env(env)
+        gains = check_gains(self.gains)
+        return PID(jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.result_type(float)),
+                                          gains))
+
+    def policy(self, env: FunctionalEnv) -> rollout.Policy:
+        return pid_policy(self.gains, env)
+
+    def engage(self, env: FunctionalEnv, obs) -> PIDMemory:
+        """The memory on engagement from the observations obs [N, obs_dim]."""
+        return engage(env.sensed(obs, env.params))
 
 
 def can_fly(env: FunctionalEnv) -> bool:

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import optax
 
 from xrlflight.agents import networks
-from xrlflight.agents.manoeuvres import ManoeuvreConfig
+from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig
 
 METHODS = ("drdqn", "dqn", "drdsarsa", "dsarsa")
 
@@ -62,7 +62,7 @@ class AgentConfig:
     double_q: bool = False  # decomposed Double DQN targets
     bounded_heads: bool = False  # outputs bounded by the sign of each reward type's range
     n_step: int = 1  # n-step returns: the target sums n rewards before it bootstraps
-    # learned values of manoeuvres beside the one-step heads (agents/manoeuvres.py)
+    # learned values of manoeuvres beside the one-step heads (agents/drdqn/manoeuvres.py)
     manoeuvres: ManoeuvreConfig = field(default_factory=ManoeuvreConfig)
 
     def __post_init__(self):

@@ -1,4 +1,4 @@
-"""Tuning the PID baseline (`xrlflight.flights.pid`) on training profiles: a grid, then a
+"""Tuning the PID baseline (`xrlflight.controllers.pid`) on training profiles: a grid, then a
 compass search, on one documented cost (docs/pid-baseline.md).
 
 Cost of a gain set, on P training profiles (never an evaluation suite's):
@@ -38,10 +38,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from xrlflight.controllers.pid import PIDGains, check_env, check_gains, fly_one
 from xrlflight.envs import registry
 from xrlflight.envs.core import FunctionalEnv
 from xrlflight.envs.references import resolve_profiles
-from xrlflight.flights.pid import PIDGains, check_env, check_gains, fly_one
 
 
 @dataclass(frozen=True)

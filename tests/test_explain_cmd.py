@@ -274,6 +274,7 @@ def test_text_output(tiny_agent_path, capsys):
     assert "MSX boundary rule off" in out and "equal-reward alarm on" in out
     assert "DRX per segment" in out and "I 0-5 s" in out and "II 5-30 s" in out
     assert "figures: none" in out
+    assert "\naircraft: Cessna Citation 500" in out  # the model it flew, named
 
 
 def test_reference_file_and_default_times(tiny_agent_path, tmp_path, capsys):

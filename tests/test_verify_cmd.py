@@ -67,6 +67,7 @@ def test_verify_command_json_and_figures(tiny_agent_path, tmp_path, capsys):
     )
     s = json.loads(capsys.readouterr().out)
     assert s["schema"] == "xrlflight-verify/2" and s["n_decisions"] == 600
+    assert s["aircraft"].startswith("Cessna Citation 500")  # every output names the aircraft
     assert set(s["per_type"]) == {"theta tracking", "load factor", "altitude"}
     # both targets: the expected one first (the viewer's verdicts), the realised one beside
     assert s["mode"] == "expected" and s["continuations"] == 16
@@ -142,6 +143,7 @@ def test_verify_a_suite_pools_every_profile(tiny_agent_path, tmp_path, capsys):
     assert main(argv) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["schema"] == "xrlflight-verify-suite/1" and s["suite"] == "two"
+    assert s["aircraft"].startswith("Cessna Citation 500")
     assert [r["name"] for r in s["profiles"]] == ["scenario-1", "random-100000"]
     assert s["truth"]["decisions"] == 1200
     assert sum(b["truth"]["decisions"] for b in s["by_altitude"]) == 1200
@@ -149,6 +151,7 @@ def test_verify_a_suite_pools_every_profile(tiny_agent_path, tmp_path, capsys):
                  "--mode", "realised"]) == 0
     text = capsys.readouterr().out
     assert "all profiles pooled" in text and "realised values" in text
+    assert "on the Cessna Citation 500" in text
 
 
 def test_truth_table_of_a_study_folder(tiny_agent_path, tmp_path, capsys):

@@ -118,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
                 summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
             summary["reference"] = flight.reference
             summary["agent"] = agent_name(agent)
+            summary["aircraft"] = agent.spec.aircraft
             summary["wall_time_s"] = round(elapsed, 3)
             if args.out and not summaries:  # the figures of the first (the verdicts') mode
                 summary["figures"] = write_figures(v, flight, args.out)
@@ -132,7 +133,8 @@ def run(args: argparse.Namespace) -> int:
         print(
             format_summary(
                 s,
-                f"verification of {agent_label(agent)} on {flight.reference}, {s['mode']} mode, "
+                f"verification of {agent_label(agent)} on {flight.reference}"
+                f"{flown_on(agent)}, {s['mode']} mode, "
                 f"manoeuvres of {horizon_name(horizon, agent.spec.dt_s)} "
                 f"({s['wall_time_s']:.2f} s of rollouts)",
             )
@@ -141,6 +143,11 @@ def run(args: argparse.Namespace) -> int:
     for f in main.get("figures", []):
         print(f"figure: {f}")
     return 0
+
+
+def flown_on(agent) -> str:
+    """' on the <aircraft>' where the environment names one (nothing for a grid world)."""
+    return f" on the {agent.spec.aircraft}" if agent.spec.aircraft else ""
 
 
 def run_suite(args: argparse.Namespace, agent, horizon) -> int:
@@ -156,6 +163,7 @@ def run_suite(args: argparse.Namespace, agent, horizon) -> int:
         )
         results[mode]["suite"] = suite.name
         results[mode]["agent"] = agent_name(agent)
+        results[mode]["aircraft"] = agent.spec.aircraft
     if args.json:
         first, *rest = results.values()
         if rest:
@@ -164,7 +172,8 @@ def run_suite(args: argparse.Namespace, agent, horizon) -> int:
         return 0
     for mode, r in results.items():
         print(format_suite(r, f"verification of {agent_label(agent)} on suite {suite.name} "
-                              f"({len(suite.profiles)} profiles), {mode} mode, manoeuvres of "
+                              f"({len(suite.profiles)} profiles){flown_on(agent)}, {mode} "
+                              "mode, manoeuvres of "
                               f"{horizon_name(horizon, agent.spec.dt_s)}"))
         print()
     return 0

@@ -485,6 +485,7 @@ def explain_flight(
             "name": shipped_name(agent.path) or (None if agent.path is None else str(agent.path)),
             "method": summary["method"],
             "decomposed": bool(agent.decomposed),
+            "aircraft": agent.spec.aircraft or None,  # the model flown (the spec's words)
             "seed": summary.get("seed"),
             "episodes": summary.get("episodes"),
             "env_steps": summary.get("env_steps"),

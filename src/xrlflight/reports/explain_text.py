@@ -47,6 +47,7 @@ def format_report(report: dict) -> str:
     lines = [
         f"agent: {ag.get('name') or ag['path']} ({ag['method']}, seed {ag['seed']}, "
         f"{ag['episodes']} episodes)",
+        *([f"aircraft: {ag['aircraft']}"] if ag.get("aircraft") else []),
         f"reference: {ref['name']} ({ref['duration_s']:g} s, {ref['n_decisions']} decisions of "
         f"{ref['dt_s']:g} s)",
         "modifications: equal-reward alarm "

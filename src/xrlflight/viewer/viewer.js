@@ -100,6 +100,7 @@
     $("page-title").textContent = "Why did the autopilot do that? " + ag.method + " agent on " + ref.name;
     const parts = [
       "agent: " + (ag.name || ag.path || "(in memory)") + " (" + ag.method + ", seed " + ag.seed + ", " + ag.episodes + " episodes)",
+      ...(ag.aircraft ? ["aircraft: " + ag.aircraft] : []),
       "reference: " + ref.name + " (" + fmtG(ref.duration_s) + " s, " + ref.n_decisions + " decisions every " + fmtG(ref.dt_s) + " s)",
       "equal-reward alarm " + (opt.equal_reward_alarm ? "on (" + fmtG(100 * opt.alarm_rel_tol) + " %)" : "off") +
         ", MSX boundary rule " + (opt.boundary_rule ? "on (" + fmtG(100 * opt.boundary_tol) + " %)" : "off"),

@@ -86,7 +86,13 @@ def test_it_flies_unseen_family_profiles(agent, index):
     assert m["outside_envelope"] is False
 
 
-@pytest.mark.parametrize("name", ["autopilot", "manoeuvres"])
+@pytest.mark.parametrize("name", sorted(SHIPPED_AGENTS))
+def test_every_shipped_agent_carries_its_run_files(name):
+    for file in RUN_FILES:
+        assert (SHIPPED_AGENTS[name].parent / file).is_file(), (name, file)
+
+
+@pytest.mark.parametrize("name", ["autopilot", "manoeuvres", "t37-linear", "t37"])
 def test_evaluate_json_matches_the_shipped_evaluation(capsys, name):
     assert main(["evaluate", "--agent", name, "--reference", "scenario-1", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)

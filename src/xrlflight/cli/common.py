@@ -10,7 +10,8 @@ import dataclasses
 
 AGENT_HELP = (
     "a shipped agent (manoeuvres, the default: the autopilot with learned manoeuvre values; "
-    "autopilot: the same policy, one-step explanations only; thesis: the thesis's agent), an "
+    "autopilot: the same policy, one-step explanations only; thesis: the thesis's agent; "
+    "t37-linear and t37: the autopilot on JSBSim's T-37, linearised and nonlinear), an "
     "exported agent file (agent.npz) or its run folder"
 )
 

@@ -214,7 +214,8 @@ def test_evaluate_keeps_its_nine_numbers_and_adds_the_envelope(capsys):
     got = json.loads(capsys.readouterr().out)
     from xrlflight.flights.control_metrics import CONTROL_KEYS
 
-    assert list(got) == [*METRIC_KEYS, *ENVELOPE_KEYS, *CONTROL_KEYS]
+    assert list(got) == [*METRIC_KEYS, *ENVELOPE_KEYS, *CONTROL_KEYS, "aircraft"]
+    assert got["aircraft"].startswith("Cessna Citation 500")
     shipped = json.loads((THESIS_AGENT.parent / "evaluation.json").read_text())["scenario-2"]
     assert {k: got[k] for k in METRIC_KEYS} == pytest.approx(shipped)
     assert got["outside_envelope"] is False

@@ -176,3 +176,14 @@ def test_truth_table_of_a_study_folder(tiny_agent_path, tmp_path, capsys):
     capsys.readouterr()
     assert main(["truth", str(tmp_path / "nowhere")]) == 2
     assert "no such study folder" in capsys.readouterr().err
+
+
+def test_altitude_bands_come_from_the_spec():
+    from xrlflight.envs import registry
+    from xrlflight.flights.verify_report import altitude_bands_of
+
+    assert altitude_bands_of(registry.env_spec("citation")) == (
+        (-np.inf, 1915.0), (1915.0, 1950.0), (1950.0, np.inf))  # the thesis's break at 1915 m
+    low, mid, high = altitude_bands_of(registry.env_spec("c172p-linear"))
+    assert mid == (1415.0, 1450.0)  # the Cessna 172's own floor and break, not the Citation's
+    assert altitude_bands_of(registry.env_spec("cliffworld")) == ((-np.inf, np.inf),)

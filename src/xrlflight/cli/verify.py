@@ -98,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
     from xrlflight.flights.verify import verify_flight
     from xrlflight.flights.verify_report import (
         altitude_bands,
+        altitude_bands_of,
         format_summary,
         summarise,
         write_figures,
@@ -115,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
             elapsed = time.perf_counter() - t0
             summary = summarise(v, options=msx_options(args), flight=flight)
             if "h_m" in flight.physical:  # an altitude in the readout: docs/verification.md
-                summary["by_altitude"] = altitude_bands(v, flight.physical["h_m"][: flight.n_steps])
+                summary["by_altitude"] = altitude_bands(
+                    v, flight.physical["h_m"][: flight.n_steps], altitude_bands_of(agent.spec))
             summary["reference"] = flight.reference
             summary["agent"] = agent_name(agent)
             summary["aircraft"] = agent.spec.aircraft

@@ -22,17 +22,28 @@ from xrlflight.flights.manoeuvre_values import horizon_key
 from xrlflight.flights.truth_metrics import comparisons, contradiction, truth_metrics
 from xrlflight.flights.verify import FlightVerification
 
-__all__ = ["altitude_bands", "comparisons", "contradiction", "format_summary", "summarise",
-           "write_figures"]
+__all__ = ["altitude_bands", "altitude_bands_of", "comparisons", "contradiction",
+           "format_summary", "summarise", "write_figures"]
 
 SCHEMA = "xrlflight-verify/2"
 
 
-ALTITUDE_BANDS_M = ((-np.inf, 1915.0), (1915.0, 1950.0), (1950.0, np.inf))
+BAND_ABOVE_M = 35.0  # the width of the band just above the spec's highest altitude limit
 
 
-def altitude_bands(v: FlightVerification, h_m: np.ndarray, bands=ALTITUDE_BANDS_M) -> list[dict]:
-    """Predicted vs realised Q and RDX per type, by the altitude of the decision (h_m [n])."""
+def altitude_bands_of(spec) -> tuple[tuple[float, float], ...]:
+    """Below the highest altitude limit of the spec (the Citation's 1915 m, where the thesis's
+    magnification starts), the 35 m above it, and higher; one band where it has none."""
+    tops = [lim.value for lim in spec.limits if lim.series == "h_m"]
+    if not tops:
+        return ((-np.inf, np.inf),)
+    top = float(max(tops))
+    return ((-np.inf, top), (top, top + BAND_ABOVE_M), (top + BAND_ABOVE_M, np.inf))
+
+
+def altitude_bands(v: FlightVerification, h_m: np.ndarray, bands) -> list[dict]:
+    """Predicted vs realised Q and RDX per type, by the altitude of the decision (h_m [n]), in
+    `bands` ((low, high) pairs in m: `altitude_bands_of(spec)`)."""
     steps, _, d_pred, _ = comparisons(v.predicted, v.greedy)
     _, _, d_real, _ = comparisons(v.realised, v.greedy)
     out = []

@@ -11,7 +11,7 @@ from xrlflight.flights.flight import fly
 from xrlflight.flights.manoeuvre_values import horizon_key
 from xrlflight.flights.truth_metrics import truth_metrics
 from xrlflight.flights.verify import DEFAULT_CONTINUATIONS, verify_flight
-from xrlflight.flights.verify_report import ALTITUDE_BANDS_M, confidence_of, signs_of
+from xrlflight.flights.verify_report import altitude_bands_of, confidence_of, signs_of
 
 SCHEMA = "xrlflight-verify-suite/1"
 ROW_KEYS = (
@@ -59,7 +59,7 @@ def verify_suite(
     if all(h is not None for h in heights):
         h_all = np.concatenate(heights)
         out["by_altitude"] = []
-        for lo, hi in ALTITUDE_BANDS_M:
+        for lo, hi in altitude_bands_of(agent.spec):
             at = (h_all >= lo) & (h_all < hi)
             sub = {k: v if v is None or not isinstance(v, np.ndarray) else v[at]
                    for k, v in options.items()}

@@ -251,10 +251,14 @@ def test_evaluate_flies_the_pid_in_the_agents_environment(capsys):
     alone = json.loads(capsys.readouterr().out)
     assert main(["evaluate", "--controller", "both", "--json"]) == 0
     both = json.loads(capsys.readouterr().out)
-    assert set(both) == {"agent", "pid"} and both["pid"] == alone
+    # the aircraft flown named once, beside the two flights' metrics
+    assert set(both) == {"agent", "pid", "aircraft"} and both["aircraft"] == alone.pop("aircraft")
+    assert both["pid"] == alone
     assert list(alone) == list(both["agent"])  # the same metrics, keyed the same
     assert main(["evaluate", "--controller", "pid"]) == 0
-    assert capsys.readouterr().out.startswith("PID baseline (shipped gains)")
+    printed = capsys.readouterr().out
+    assert printed.startswith("aircraft: Cessna Citation 500")
+    assert printed.splitlines()[1].startswith("PID baseline (shipped gains)")
     assert main(["evaluate", "--gains", str(pid.shipped_gains_path())]) == 2
     assert "--controller pid or both" in capsys.readouterr().err
 
@@ -276,3 +280,15 @@ def test_a_suite_shows_the_agent_beside_the_pid(tmp_path, capsys):
     assert main(["evaluate", "--suite", str(suite), "--controller", "agent", "--json"]) == 0
     agent_only = json.loads(capsys.readouterr().out)
     assert "pid" not in agent_only and agent_only["profiles"] == data["profiles"]
+
+
+def test_tuning_sits_about_each_aircrafts_own_limits():
+    from xrlflight.envs import registry
+
+    cost, start = pid_tuning.for_spec(registry.env_spec("citation"))
+    assert cost == pid_tuning.TuningCost() and start == pid_tuning.START  # the Citation's own
+    cost, start = pid_tuning.for_spec(registry.env_spec("c172p-linear"))
+    assert cost.h_floor_m == 1400.0 and start.h_guard_m == 1410.0  # the 172's floor, not 1900 m
+    assert (start.n_low_g, start.n_high_g) == (0.75, 1.25)
+    with pytest.raises(ValueError, match="no n_min_g, n_max_g, h_limit_m limit"):
+        pid_tuning.for_spec(registry.env_spec("cliffworld"))

@@ -66,14 +66,15 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     envs, names = pid_tuning.training_envs(cfg.env, cfg.env_config, args.profiles)
     progress = None if args.no_progress else (lambda line: print(line, file=sys.stderr))
-    result = pid_tuning.tune(pid_tuning.make_scorer(envs), progress=progress)
+    cost, start = pid_tuning.for_spec(envs[0].spec)  # about this aircraft's own limits
+    result = pid_tuning.tune(pid_tuning.make_scorer(envs, cost), start=start, progress=progress)
     seconds = time.perf_counter() - started
 
     reference = getattr(cfg.env_config, registry.entry(cfg.env).reference_field)
     header = pid_tuning.gains_header(
         result, command=f"xrlflight tune-pid {source} --profiles {args.profiles}",
         version=__version__, seconds=seconds, profiles=names,
-        reference=f"{cfg.env} reference {reference!r}",
+        reference=f"{cfg.env} reference {reference!r}", cost=cost,
     )
     save_gains(out, result.gains, header)
     print(pid_tuning.format_result(result, args.top))

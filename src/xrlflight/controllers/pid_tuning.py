@@ -28,6 +28,7 @@ rounds. The best end wins. Every try of a round, on every profile, is one vector
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Callable
@@ -64,6 +65,24 @@ START = PIDGains(
     n_low_g=0.75, n_high_g=1.25, kh_deg_per_m=0.05, h_guard_m=1910.0,
     integral_limit_deg_s=10.0, deadband_deg=0.05,
 )
+
+
+def for_spec(spec) -> tuple[TuningCost, PIDGains]:
+    """The cost and the search's starting point about an environment's own limits (its spec's
+    load-factor band and altitude floor: the Citation's give TuningCost() and START exactly):
+    the limiter 0.05 g inside the band, the guard's floor 10 m above the altitude floor."""
+    limits = spec.limit_values()
+    missing = [k for k in ("n_min_g", "n_max_g", "h_limit_m") if k not in limits]
+    if missing:
+        raise ValueError(f"the {spec.name} environment's spec has no {', '.join(missing)} limit "
+                         "to tune the PID's load-factor limiter and altitude guard about")
+    n_min, n_max, floor = limits["n_min_g"], limits["n_max_g"], limits["h_limit_m"]
+    cost = TuningCost(n_band_g=(n_min, n_max), h_floor_m=floor)
+    start = dataclasses.replace(START, n_low_g=round(n_min + 0.05, 6),
+                                n_high_g=round(n_max - 0.05, 6), h_guard_m=floor + 10.0)
+    return cost, start
+
+
 GRID = {
     "kp_deg_per_deg": (2.0, 4.0, 8.0, 12.0, 16.0, 24.0),
     "ki_deg_per_deg_s": (0.0, 0.1, 0.2, 0.5, 1.0),

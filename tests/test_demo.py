@@ -105,6 +105,7 @@ def test_demo_prints_the_key_decisions_with_their_sentences(demo):
             assert f"{seg['label']} {seg['t_start_s']:g}-{seg['t_end_s']:g} s" in text
         assert str(out / ref / "report.html") in text
     assert "verified" in text and re.search(r"done in \d+\.\d s", text)
+    assert "\naircraft: Cessna Citation 500" in text  # the aircraft it flew, named
 
 
 def test_demo_takes_under_two_minutes_on_the_tiny_agent(demo):

@@ -338,8 +338,9 @@ def flight_line(row: dict) -> str:
 
 
 def _aircraft_lines(out: DemoOutput) -> list[str]:
-    if out.trained_on is None:
-        return []
+    if out.trained_on is None:  # flown where it was trained: the aircraft named, as everywhere
+        flown = out.scenarios[0].explain["agent"].get("aircraft")
+        return [f"aircraft: {flown}"] if flown else []
     lines = [
         f"aircraft: {out.aircraft}, {out.aircraft_title}",
         f"  the agent ({out.moved_from or 'given'}) was trained on {out.trained_on}; it flies "

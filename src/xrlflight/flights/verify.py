@@ -144,6 +144,18 @@ def _signs(agent) -> tuple[float, ...]:
     return agent.q_signs
 
 
+def _check_request(mode: str, continuations) -> None:
+    """The mode and the number of continuations of a verification, checked before any work."""
+    if mode not in MODES:
+        raise ValueError(f"verification mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if isinstance(continuations, bool) or not isinstance(continuations, int | np.integer) or not (
+            1 <= continuations <= MAX_CONTINUATIONS):
+        raise ValueError(
+            f"continuations must be a whole number from 1 to {MAX_CONTINUATIONS} (the time "
+            f"and memory grow with it), got {continuations!r}"
+        )
+
+
 def verify_flight(
     agent, flight, *, mode: str = "realised", continuations: int = DEFAULT_CONTINUATIONS,
     seed: int = 0, horizon_s: float | None = None,
@@ -158,14 +170,7 @@ def verify_flight(
     are held for that long before the policy takes over, and the predicted values are the
     agent's learned manoeuvre values (flights/manoeuvre_values.py).
     """
-    if mode not in MODES:
-        raise ValueError(f"verification mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if isinstance(continuations, bool) or not isinstance(continuations, int | np.integer) or not (
-            1 <= continuations <= MAX_CONTINUATIONS):
-        raise ValueError(
-            f"continuations must be a whole number from 1 to {MAX_CONTINUATIONS} (the time "
-            f"and memory grow with it), got {continuations!r}"
-        )
+    _check_request(mode, continuations)
     from xrlflight.flights import manoeuvre_values
 
     learned = manoeuvre_values.learned(agent, flight, horizon_s)
@@ -182,11 +187,7 @@ def simulated_values(agent, flight, *, mode: str = "expected", continuations: in
     """The simulated values alone, for any hold (not only a learned horizon): every other
     action held for `hold_steps` steps, then the policy; `predicted` is the flight's one-step
     Q. What a perfect critic could state at a horizon (docs/results/manoeuvres/true_gaps.py)."""
-    if mode not in MODES:
-        raise ValueError(f"verification mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if not 1 <= continuations <= MAX_CONTINUATIONS:
-        raise ValueError(
-            f"continuations must be from 1 to {MAX_CONTINUATIONS}, got {continuations}")
+    _check_request(mode, continuations)
     if not 1 <= hold_steps <= flight.env.max_steps:
         raise ValueError(
             f"hold_steps must be from 1 to {flight.env.max_steps} steps, got {hold_steps}")

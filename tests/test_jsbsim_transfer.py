@@ -43,3 +43,29 @@ def test_an_agent_of_the_linearised_aircraft_is_flown_on_the_nonlinear_one(tiny_
     out = json.loads(text)
     assert list(out) == ["own: jsbsim-linear", "jsbsim"]  # its own model is not flown twice
     assert out["jsbsim"]["profiles"] == 1 and out["jsbsim"]["terminated_count"] == 0
+
+
+def test_each_aircraft_has_its_registered_pair():
+    from xrlflight.flights.jsbsim_transfer import aircraft_targets
+
+    assert aircraft_targets("T37") == ("jsbsim-linear", "jsbsim")
+    assert aircraft_targets("c172p") == ("c172p-linear", "c172p")
+    assert aircraft_targets("c310") is None
+
+
+def test_an_agent_of_another_aircraft_is_flown_on_its_own_aircraft_not_the_t37(
+        tiny_agent_path, tmp_path, capsys):
+    import json
+
+    from xrlflight.flights.jsbsim_transfer import export_moved
+
+    linear = export_moved(load_agent(tiny_agent_path), tmp_path / "c172.npz", "c172p-linear")
+    suite = tmp_path / "one.toml"
+    suite.write_text('name = "one"\ndescription = "scenario-2 only"\nprofiles = ["scenario-2"]\n')
+    exported = tmp_path / "moved.npz"
+    rc, text, err = run_cli(["jsbsim", "--agent", str(linear), "--suite", str(suite), "--json",
+                             "--export", str(exported)], capsys)
+    assert rc == 0, err
+    assert list(json.loads(text)) == ["own: c172p-linear", "c172p"]
+    moved = load_agent(exported)
+    assert moved.spec.name == "c172p" and moved.config.env_config.sim.aircraft == "c172p"

@@ -22,8 +22,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_agent_option(p)
     p.add_argument("--suite", default="pitch-family", metavar="NAME",
                    help="the evaluation suite (default pitch-family)")
-    p.add_argument("--aircraft", default="T37", metavar="NAME",
-                   help="the JSBSim aircraft where the agent's task names none (default T37)")
+    p.add_argument("--aircraft", default=None, metavar="NAME",
+                   help="the JSBSim aircraft to fly (default: the agent's own where its task "
+                        "names one, else T37)")
     p.add_argument("--export", default=None, metavar="FILE",
                    help="write the agent moved to the nonlinear aircraft (an agent file .npz)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --export file")
@@ -67,14 +68,22 @@ def _fly(args: argparse.Namespace, agent) -> int:
     from xrlflight.flights.suites import load_suite
 
     suite = load_suite(args.suite)
-    sim_config = jsbsim_sim.SimConfig(aircraft=args.aircraft)
-    try:
-        jsbsim_sim.check_config(sim_config)
-    except jsbsim_sim.JSBSimError as err:
-        raise ValueError(f"--aircraft {args.aircraft}: {err}") from None
-    # the models other than the agent's own (an agent of the linearised T-37: the nonlinear
+    own_sim = getattr(agent.config.env_config, "sim", None)
+    aircraft = args.aircraft or (own_sim.aircraft if own_sim is not None else "T37")
+    pair = jt.aircraft_targets(aircraft)
+    if pair is not None:  # a registered aircraft: its own trim, or the agent's where it is its
+        linear, nonlinear = pair
+        sim_config = own_sim if own_sim is not None and own_sim.aircraft == aircraft else None
+    else:  # another JSBSim aircraft: the T-37's environments at the default trim
+        linear, nonlinear = "jsbsim-linear", "jsbsim"
+        sim_config = jsbsim_sim.SimConfig(aircraft=aircraft)
+        try:
+            jsbsim_sim.check_config(sim_config)
+        except jsbsim_sim.JSBSimError as err:
+            raise ValueError(f"--aircraft {aircraft}: {err}") from None
+    # the models other than the agent's own (an agent of a linearised aircraft: the nonlinear
     # one only)
-    moved = {t: jt.moved_agent(agent, t, sim_config) for t in ("jsbsim-linear", "jsbsim")
+    moved = {t: jt.moved_agent(agent, t, sim_config) for t in (linear, nonlinear)
              if t != agent.spec.name}
     out = {}
     for name, a in (("own: " + agent.spec.name, agent), *moved.items()):
@@ -85,7 +94,7 @@ def _fly(args: argparse.Namespace, agent) -> int:
         if not args.json:
             print(jt.format_summary(name, s) + f" [{s['wall_s']:.1f} s]", flush=True)
     if args.export:
-        jt.export_moved(agent, args.export, "jsbsim", sim_config)
+        jt.export_moved(agent, args.export, nonlinear, sim_config)
         if not args.json:
             print(f"agent on the nonlinear aircraft: {args.export}")
     if args.json:

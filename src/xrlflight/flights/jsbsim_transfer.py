@@ -51,6 +51,24 @@ def moved_agent(agent: TrainedAgent, target: str = "jsbsim",
                                                                   env_config=env_config))
 
 
+def aircraft_targets(aircraft: str) -> tuple[str, str] | None:
+    """The registered (linearised, nonlinear) environments of JSBSim aircraft `aircraft`
+    (e.g. ("c172p-linear", "c172p")), or None where the registry has no pair for it."""
+    from xrlflight.envs.jsbsim_linear import JSBSimLinearConfig
+
+    linear = nonlinear = None
+    for name in targets():
+        cls = registry.entry(name).config_cls
+        sim = getattr(cls(), "sim", None)
+        if sim is None or sim.aircraft != aircraft:
+            continue
+        if issubclass(cls, JSBSimLinearConfig):
+            linear = linear or name
+        else:
+            nonlinear = nonlinear or name
+    return (linear, nonlinear) if linear and nonlinear else None
+
+
 # What an exported agent file's meta holds besides the training meta (save_agent writes these).
 _FILE_KEYS = ("format", "config", "reward_names", "action_names")
 

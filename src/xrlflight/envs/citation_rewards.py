@@ -44,6 +44,9 @@ class RewardConfig:
     n_margin_g: float = 0.1  # gradual: the ramp's width inside the band, g
     h_margin_m: float = 25.0  # gradual: the ramp's width above the floor, m
     gradual_cap: float = 5.0  # gradual: the largest penalty, in units of the limit's penalty
+    # An elevator-activity type, -w per deg/s of elevator rate (envs/elevator_command.py);
+    # 0: no such type (the thesis's three)
+    activity_per_deg_s: float = 0.0
 
 
 _REWARD_FIELDS = (

@@ -59,9 +59,10 @@ def _keyed_step(step):
 
 
 def action_space(spec: EnvSpec) -> spaces.Space:
-    """The Gymnasium action space of a spec: Discrete over its named actions, or, for a spec
-    with continuous actions only, a Box of their bounds (`EnvSpec.continuous_action`)."""
-    if spec.num_actions:
+    """The Gymnasium action space of a spec: a Box of the bounds of its continuous action
+    (`EnvSpec.continuous_action`; an environment that offers both was configured for it, as
+    the pitch task's "rate" command), else Discrete over its named actions."""
+    if spec.continuous_action is None:
         return spaces.Discrete(spec.num_actions)
     c = spec.continuous_action
     return spaces.Box(np.asarray(c.low, np.float32), np.asarray(c.high, np.float32),

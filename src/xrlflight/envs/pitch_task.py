@@ -30,6 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from xrlflight.common.plotting import PALETTE
+from xrlflight.envs import elevator_command as command
+from xrlflight.envs import shapes as shape_refs
 from xrlflight.envs.citation_rewards import (
     RewardConfig,
     RewardParams,
@@ -43,7 +45,6 @@ from xrlflight.envs.references import (
     ReferenceFamily,
     ReferenceProfile,
     change_tables,
-    resolve_profiles,
 )
 from xrlflight.envs.spec import EnvSpec, Limit, RewardType, Series
 
@@ -105,9 +106,11 @@ class PitchTaskConfig:
     An aircraft's configuration is this plus its own fields (`CitationConfig`: RK4 substeps
     and perturbations; the JSBSim ones: `sim`, the aircraft and its trim). `reference` names
     the reference profiles flown: "training" (the two training tasks, one drawn per episode),
-    "family", "scenario-1", "scenario-2", or a profile file; code may also pass a
-    ReferenceProfile or a list of names and profiles. The rewards' altitude thresholds and
-    the observation bounds are absolute: an aircraft trimmed elsewhere sets its own defaults.
+    "family", "shapes" (steps, ramps, sinusoids, doublets and 3-2-1-1 inputs within the
+    aircraft's limits, envs/shapes.py), "scenario-1", "scenario-2", or a profile file; code
+    may also pass a ReferenceProfile or a list of names and profiles. The rewards' altitude
+    thresholds and the observation bounds are absolute: an aircraft trimmed elsewhere sets its
+    own defaults.
     """
 
     dt_s: float = 0.05  # agent step (20 Hz)
@@ -116,11 +119,17 @@ class PitchTaskConfig:
     # Elevator travel (ours, the thesis gives none): absolute deflection, deg. Saturation holds
     # the elevator at the stop; an increment past it does nothing.
     elevator_limits_deg: tuple[float, float] = (-15.0, 15.0)
+    # The command (envs/elevator_command.py): "increments" (the actions above) or "rate", a
+    # continuous elevator rate within +-elevator_rate_limit_deg_s (the spec's continuous_action)
+    elevator_command: str = "increments"
+    elevator_rate_limit_deg_s: float = 2.0
     obs_bounds: ObservationBounds = field(default_factory=ObservationBounds)
     reward: RewardConfig = field(default_factory=RewardConfig)
     reference: str = "training"
     # The random training family that reference "family" draws from.
     family: ReferenceFamily = field(default_factory=ReferenceFamily)
+    # The family of shapes that reference "shapes" draws from (envs/shapes.py).
+    shapes: shape_refs.ShapeFamily = field(default_factory=shape_refs.ShapeFamily)
     observation: str = "thesis"  # thesis | tracking
     # tracking: how many coming reference changes the preview shows, and how far ahead (s).
     preview_changes: int = 3
@@ -190,6 +199,7 @@ def check_task(config: PitchTaskConfig) -> None:
             f"{config.preview_changes} and {config.preview_horizon_s:g}"
         )
     check_reward_config(config.reward)
+    command.check_command(config)
 
 
 @dataclass(frozen=True)
@@ -249,6 +259,10 @@ class PitchParams:
     observation: str = field(default="thesis", metadata=dict(static=True))
     preview_changes: int = field(default=0, metadata=dict(static=True))
     preview_horizon_s: float = field(default=10.0, metadata=dict(static=True))
+    # The elevator command and the activity weight (envs/elevator_command.py)
+    elevator_command: str = field(default="increments", metadata=dict(static=True))
+    rate_limit_deg_s: float = field(default=2.0, metadata=dict(static=True))
+    activity_per_deg_s: float = field(default=0.0, metadata=dict(static=True))
 
     @property
     def num_profiles(self) -> int:
@@ -277,9 +291,12 @@ def make_params(
     if not lo < np.rad2deg(delta_e_trim_rad) < hi:
         raise ValueError(f"elevator_limits_deg {config.elevator_limits_deg} must contain trim "
                          f"(the trim elevator {np.rad2deg(delta_e_trim_rad):.3f} deg)")
-    profiles = resolve_profiles(
-        config.reference if reference is None else reference, config.family
-    )
+    chosen = config.reference if reference is None else reference
+    shapes = None  # "shapes" draws within this aircraft's limits
+    if isinstance(chosen, str) and chosen == shape_refs.SHAPES:
+        shapes = shape_refs.for_task(config.shapes, config.reward, y_trim[[YV, YH, YTHETA]],
+                                     envelope)
+    profiles = shape_refs.resolve(chosen, config.family, shapes)
     n = config.max_steps
     refs = np.stack([np.deg2rad(p.sample(config.dt_s, n)) for p in profiles])
     change_step, change_value = change_tables(refs)
@@ -315,6 +332,9 @@ def make_params(
         observation=config.observation,
         preview_changes=config.preview_changes if config.observation == "tracking" else 0,
         preview_horizon_s=float(config.preview_horizon_s),
+        elevator_command=config.elevator_command,
+        rate_limit_deg_s=float(config.elevator_rate_limit_deg_s),
+        activity_per_deg_s=float(config.reward.activity_per_deg_s),
     )
 
 
@@ -462,12 +482,14 @@ def reset_to_profile(
 
 
 def step(key: jax.Array, state: PitchState, action: jax.Array, params: PitchParams):
-    """One agent step: increment the elevator (saturated), step the aircraft, reward the new
-    state. Returns (state, obs, reward[3], terminated, truncated). The episode's end is a
-    truncation; the aircraft's end (`Aircraft.ended`: a diverged JSBSim flight) and, with
-    `terminate_outside_envelope`, a state outside the envelope are terminal."""
+    """One agent step: move the elevator by the action's increment or rate (saturated;
+    `elevator_command`), step the aircraft, reward the new state. Returns (state, obs,
+    reward[C], terminated, truncated). The episode's end is a truncation; the aircraft's end
+    (`Aircraft.ended`: a diverged JSBSim flight) and, with `terminate_outside_envelope`, a
+    state outside the envelope are terminal."""
     del key  # disturbances draw from the state's own key stream (citation_disturbances)
-    de_abs = state.delta_e_rad + params.delta_e_trim_rad + params.action_deltas_rad[action]
+    de_abs = state.delta_e_rad + params.delta_e_trim_rad + command.elevator_change_rad(action,
+                                                                                     params)
     de_abs = jnp.clip(de_abs, params.delta_e_min_rad, params.delta_e_max_rad)
     delta_e = de_abs - params.delta_e_trim_rad
     plant = params.model.advance(state.plant, delta_e, state.step, params)
@@ -479,6 +501,7 @@ def step(key: jax.Array, state: PitchState, action: jax.Array, params: PitchPara
     y = outputs(new, params)
     theta_error = theta_ref_at(new, params) - y[YTHETA]
     reward = reward_vector(theta_error, y[YN], y[YH], params.reward)
+    reward = command.with_activity(reward, state.delta_e_rad, delta_e, params)
     truncated = new.step >= params.max_steps
     terminated = params.terminate_outside_envelope & jnp.any(envelope_violations(new, params))
     ended = params.model.ended(new.plant)
@@ -506,6 +529,7 @@ def make_spec(config: PitchTaskConfig, *, name: str, title: str, envelope: tuple
               aircraft: str = "") -> EnvSpec:
     """The pitch task's spec on an aircraft (its name, title, envelope); the reward ranges
     follow from its RewardConfig, the limits from its reward thresholds."""
+    command.check_command(config)  # the spec is built before the parameters
     r = config.reward
     mag = max(r.magnification, 1.0)  # the worst step pays the magnified penalty
     worst = r.gradual_cap if r.shape == "gradual" else 1.0
@@ -528,7 +552,9 @@ def make_spec(config: PitchTaskConfig, *, name: str, title: str, envelope: tuple
                        load_text(r)),
             RewardType(alt, REWARD_COLOURS[2], mag * worst * min(r.h_penalty, 0.0), 0.0,
                        altitude_text(r)),
+            *filter(None, [command.activity_type(config)]),
         ),
+        continuous_action=command.continuous_action(config),
         max_steps=config.max_steps,
         fixed_length=fixed_length,
         dt_s=float(config.dt_s),

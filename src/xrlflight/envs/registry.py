@@ -10,7 +10,15 @@ from __future__ import annotations
 
 import dataclasses
 
-from xrlflight.envs import c172p, citation, cliffworld, jsbsim_linear, jsbsim_pitch
+from xrlflight.envs import (
+    bridge,
+    c172p,
+    citation,
+    cliffworld,
+    jsbsim_linear,
+    jsbsim_pitch,
+    lunar_lander,
+)
 from xrlflight.envs.core import EnvEntry, FunctionalEnv
 from xrlflight.envs.spec import EnvSpec
 
@@ -28,11 +36,16 @@ def names() -> tuple[str, ...]:
 
 
 def entry(name: str) -> EnvEntry:
+    """The entry of `name`: a registered one, or a foreign Gymnasium environment named
+    `gymnasium:ID`, `mo-gymnasium:ID` or `package.module:Class` (`envs/bridge.py`)."""
+    if name not in _REGISTRY and bridge.is_bridge_name(name):
+        register(bridge.entry_for(name))
     try:
         return _REGISTRY[name]
     except KeyError:
         raise ValueError(
-            f"unknown environment {name!r}; known: {', '.join(_REGISTRY)}"
+            f"unknown environment {name!r}; known: {', '.join(_REGISTRY)}, or "
+            "gymnasium:ID, mo-gymnasium:ID, package.module:Class"
         ) from None
 
 
@@ -71,6 +84,6 @@ def with_reference(name: str, config, reference):
 
 
 _BUILTIN = (citation.ENTRY, cliffworld.ENTRY, jsbsim_pitch.ENTRY, jsbsim_linear.ENTRY,
-            *c172p.ENTRIES)
+            *c172p.ENTRIES, lunar_lander.ENTRY)
 for _entry in _BUILTIN:
     register(_entry)

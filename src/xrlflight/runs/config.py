@@ -267,6 +267,19 @@ def _jsbsim_finetune() -> TrainConfig:
     return dataclasses.replace(base, agent=agent, episodes=300)
 
 
+def _lunar_lander() -> TrainConfig:
+    """drDQN on Lunar Lander's eight reward types (envs/lunar_lander.py, docs/foreign-envs.md):
+    the usual DQN settings for it (two layers of 128, Adam 5e-4, an update every 4 steps,
+    target sync every 1000), Double DQN, epsilon from 1 to 0.02 over 500 episodes."""
+    agent = AgentConfig(
+        hidden=(128, 128), init_std=None, learning_rate=5e-4, batch_size=64,
+        buffer_size=100_000, target_update_steps=1000, epsilon_start=1.0, epsilon_end=0.02,
+        epsilon_decay_episodes=500, learning_starts=1000, train_every_steps=4, double_q=True,
+    )
+    return TrainConfig(env="lunar-lander", episodes=1500, agent=agent,
+                       checkpoint_every_episodes=50)
+
+
 PRESETS = {
     # The thesis's drDQN (Table 2, SPEC section 4) on the two training tasks.
     "thesis": TrainConfig(),
@@ -293,6 +306,8 @@ PRESETS = {
     "manoeuvres-plan": _manoeuvres("advantage", plan_heads=True, episodes=300),
     # The two levers that lowered the bound in the ablation, together at the full budget.
     "autopilot-manoeuvres-ensemble-plan": _manoeuvres("advantage", ensemble=3, plan_heads=True),
+    # A foreign environment through the reward-vector bridge (envs/bridge.py).
+    "lunar-lander": _lunar_lander(),
 }
 # Presets that continue another agent: they need its weights (`init_agent`, --init-from).
 PRESETS_NEEDING_INIT = (

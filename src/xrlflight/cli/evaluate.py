@@ -124,13 +124,18 @@ def run_suite(args: argparse.Namespace, agent) -> int:
     suite = load_suite(args.suite)
     envs = [flight_env(agent, p) for p in suite.profiles]
     who = controllers_of(args, envs[0][0])
+    # a suite with classes of shapes: each row says its class (the tables group by it)
+    named = [{"name": p.name, "class": c} for p, c in zip(suite.profiles, suite.classes,
+                                                           strict=True)] if suite.classes \
+        else [{"name": p.name} for p in suite.profiles]
     rows = {}
     if "agent" in who:
-        rows["agent"] = [{"name": p.name, **flight_metrics(fly(agent, p))} for p in suite.profiles]
+        rows["agent"] = [{**n, **flight_metrics(fly(agent, p))}
+                         for n, p in zip(named, suite.profiles, strict=True)]
     if "pid" in who:
         gains, label = load_pid_gains(args)
-        rows["pid"] = [{"name": name, **flight_metrics(fly_controller(PID(gains), env, name))}
-                       for env, name in envs]
+        rows["pid"] = [{**n, **flight_metrics(fly_controller(PID(gains), env, name))}
+                       for n, (env, name) in zip(named, envs, strict=True)]
     summaries = {k: suite_summary(r) for k, r in rows.items()}
     if args.json:
         first = who[0]
@@ -158,11 +163,13 @@ def run_suite(args: argparse.Namespace, agent) -> int:
 
 
 def suite_table(names: list[str], who: tuple[str, ...], rows: dict, summaries: dict) -> str:
-    """One row per profile, then the mean and worst; for two controllers each figure has a
-    column per controller, side by side."""
+    """One row per profile, then the mean and worst (and per class of shape, where the suite
+    has classes); for two controllers each figure has a column per controller, side by
+    side."""
     from xrlflight.flights.suites import SUITE_COLUMNS
 
-    width = max(len(n) for n in names) + 2
+    classes = summaries[who[0]].get("by_class", {})
+    width = max(len(n) for n in [*names, *(f"worst {c} (999)" for c in classes)]) + 2
     cell = 14 if len(who) == 1 else 9
     envelope = {None: "none", False: "inside", True: "OUTSIDE"}
 
@@ -187,6 +194,11 @@ def suite_table(names: list[str], who: tuple[str, ...], rows: dict, summaries: d
                      + "/".join(envelope[r["outside_envelope"]] for r in per))
     lines.append("mean".ljust(width) + cells([summaries[k]["mean"] for k in who]))
     lines.append("worst".ljust(width) + cells([summaries[k]["worst"] for k in who]))
+    for shape_class, first in summaries[who[0]].get("by_class", {}).items():
+        per = [first] + [summaries[k]["by_class"][shape_class] for k in who[1:]]
+        label = f"{shape_class} ({first['profiles']})"
+        lines.append(f"mean {label}".ljust(width) + cells([s["mean"] for s in per]))
+        lines.append(f"worst {label}".ljust(width) + cells([s["worst"] for s in per]))
     counts = [summaries[k]["outside_envelope_count"] for k in who]
     if len(who) == 1:
         lines.append(f"outside the envelope: {counts[0]} of {len(names)} profiles")

@@ -7,22 +7,34 @@ series the actions move (`EnvSpec.control_key`), and the limits are `EnvSpec.lim
 (steps 1..n); steps and the control signal use every state.
 
 theta_nmae
-    mean |theta_ref - theta| over steps 1..n, divided by the range (max - min) of theta_ref over
-    those steps. A constant reference (range below 1e-9) divides by ``NMAE_FALLBACK_DEG`` = 1 deg
-    instead; ``theta_nmae_basis`` says which: "reference range" or "fallback 1 deg".
+    the normalised mean absolute error of the flight-control RL work on the Citation (Dally &
+    van Kampen 2022; Teirlinck & van Kampen 2024): mean |theta_ref - theta| over steps 1..n,
+    divided by the range (max - min) of theta_ref over those steps; a number without unit
+    (deg over deg). A constant reference (range below 1e-9 deg: a hold) has no range to divide
+    by and divides by ``NMAE_FALLBACK_DEG`` = 1 deg instead, so that it reads as the mean
+    error in deg; ``theta_nmae_basis`` says which: "reference range" or "fallback 1 deg".
 control_activity_deg_s
     sum over the flight of |delta_e[k+1] - delta_e[k]| divided by the flight's duration
-    t_n - t_0 (control units per second: deg/s for an elevator in deg).
+    t_n - t_0 (control units per second: deg/s for an elevator in deg): the mean |elevator
+    rate| over the flight.
+control_second_difference_deg_s2
+    mean over k = 1..n-1 of |delta_e[k+1] - 2 delta_e[k] + delta_e[k-1]| / dt_s**2 (deg/s^2):
+    how abruptly the elevator's rate changes. 0 for a held or steadily moving elevator; an
+    elevator reversing a 0.1 deg increment every 0.05 s step reads 80 deg/s^2. Smaller is
+    smoother; 0 for fewer than three states.
 control_smoothness
     the share of the control signal's power at frequencies at or above ``HF_CUTOFF_HZ`` = 1 Hz:
     the signal over every state is detrended (least-squares line removed), its one-sided power
     spectrum (``numpy.fft.rfft``, DC bin excluded) is split at the cutoff. 0 for a constant or
     straight-line signal (no power left); 1 if all of it is fast. Smaller is smoother.
 steps
-    one entry per change of theta_ref between consecutive states (the initial level is not a
-    step): t_s (time of the first state on the new level), from_deg, to_deg; overshoot_deg:
-    the largest excursion of theta beyond to_deg in the direction of the step, from the step
-    until the next step (or the end), 0 if none; overshoot_share = overshoot_deg / |step|;
+    one entry per step of theta_ref: a change between consecutive states k-1 and k with the
+    reference held on either side (equal at k-2 and k-1, where there is a k-2; equal at k and
+    k+1, where there is a k+1), so that the samples of a ramp or a sinusoid, changing at
+    every state, are no steps; the initial level is not a step either. t_s (time of the
+    first state on the new level), from_deg, to_deg; overshoot_deg: the largest excursion of
+    theta beyond to_deg in the direction of the step, from the step until the next step (or
+    the end), 0 if none; overshoot_share = overshoot_deg / |step|;
     settling_time_s: the time from the step to the first state from which
     |theta - theta_ref| stays within the band max(``SETTLE_SHARE`` = 5 % of |step|,
     ``SETTLE_MIN_DEG`` = 0.2 deg) until the next step; None if the last state before the next
@@ -50,6 +62,7 @@ CONTROL_KEYS = (
     "theta_nmae_basis",
     "control_activity_deg_s",
     "control_smoothness",
+    "control_second_difference_deg_s2",
     "steps",
     "time_outside_limits_s",
 )
@@ -85,6 +98,14 @@ def control_activity(u: np.ndarray, t_s: np.ndarray) -> float:
     return float(np.sum(np.abs(np.diff(u))) / duration) if duration > 0 else 0.0
 
 
+def second_difference(u: np.ndarray, dt_s: float) -> float:
+    """Mean |second difference| of the control signal over dt_s**2 (see the module doc)."""
+    u = np.asarray(u, float)
+    if u.size < 3:
+        return 0.0
+    return float(np.mean(np.abs(u[2:] - 2.0 * u[1:-1] + u[:-2])) / dt_s**2)
+
+
 def high_frequency_share(u: np.ndarray, dt_s: float, cutoff_hz: float = HF_CUTOFF_HZ) -> float:
     """Share of the detrended signal's power (DC excluded) at frequencies >= cutoff_hz."""
     u = np.asarray(u, float)
@@ -103,7 +124,11 @@ def high_frequency_share(u: np.ndarray, dt_s: float, cutoff_hz: float = HF_CUTOF
 
 def step_responses(t_s: np.ndarray, theta: np.ndarray, theta_ref: np.ndarray) -> list[dict]:
     """One dict per change of theta_ref (see the module doc), over every state."""
-    changes = np.flatnonzero(np.abs(np.diff(theta_ref)) > 1e-9) + 1
+    moved = np.abs(np.diff(theta_ref)) > 1e-9  # moved[k - 1]: a change from k - 1 to k
+    changes = np.flatnonzero(moved) + 1
+    held_before = np.concatenate([[True], ~moved[:-1]])[changes - 1]
+    held_after = np.concatenate([~moved[1:], [True]])[changes - 1]
+    changes = changes[held_before & held_after]
     if not changes.size:
         return []
     ends = [*changes[1:], theta_ref.size]
@@ -169,5 +194,6 @@ def control_metrics(flight: Flight) -> dict:
         u = flight.physical[u_key]
         out["control_activity_deg_s"] = control_activity(u, flight.t_s)
         out["control_smoothness"] = high_frequency_share(u, flight.dt_s)
+        out["control_second_difference_deg_s2"] = second_difference(u, flight.dt_s)
     out["time_outside_limits_s"] = time_outside_limits(flight)
     return out

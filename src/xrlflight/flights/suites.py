@@ -13,11 +13,13 @@ A suite is a TOML file (the shipped ones in ``xrlflight/data/suites/``, e.g. ``p
     theta_ref_range_deg = [-5.0, 5.0]
     min_segment_s = 3.0
 
-Generator seeds ``xrlflight.envs.references.EVALUATION_SEEDS`` (100000-199999) are reserved
-for evaluation: a suite's [random] seeds must be among them, and the training profiles
-("family", "training") are refused. A profile file named in a suite file is relative to the
-suite file's folder (`xrlflight.common.table_files`). Errors (``SuiteError``) name the suite
-and the key.
+and shapes with their classes (`xrlflight.flights.suite_shapes`: [shape_limits], [[shape]],
+[[shapes]]; the shipped ``shapes`` suite). Generator seeds
+``xrlflight.envs.references.EVALUATION_SEEDS`` (100000-199999) are reserved for evaluation: a
+suite's [random] and [[shapes]] seeds must be among them, and the training profiles
+("family", "training", "shapes") are refused. A profile file named in a suite file is
+relative to the suite file's folder (`xrlflight.common.table_files`). Errors
+(``SuiteError``) name the suite and the key.
 """
 
 from __future__ import annotations
@@ -47,10 +49,12 @@ from xrlflight.envs.references import (
     random_profile,
     resolve_profiles,
 )
+from xrlflight.envs.shapes import CLASSES, SHAPES
+from xrlflight.flights.suite_shapes import TABLE_KEYS, suite_shapes
 
 PACKAGE = "xrlflight.data.suites"
 
-SUITE_KEYS = ("name", "description", "profiles", "random")
+SUITE_KEYS = ("name", "description", "profiles", "random", *TABLE_KEYS)
 RANDOM_KEYS = (
     "first_seed", "last_seed", "duration_s", "n_segments", "theta_ref_range_deg", "min_segment_s",
 )
@@ -61,6 +65,9 @@ SUITE_COLUMNS = (
     ("theta_error_max_deg", "max|err| deg", True),
     ("load_factor_outside_share", "n outside", True),
     ("altitude_min_m", "h min m", False),
+    ("control_activity_deg_s", "act deg/s", True),
+    ("control_smoothness", "HF share", True),
+    ("control_second_difference_deg_s2", "d2u deg/s2", True),
 )
 
 
@@ -83,6 +90,9 @@ class Suite:
     # sha256 of the suite's text and of every profile it flies (files named in it included):
     # what a cached result of the suite is keyed by
     digest: str = ""
+    # each profile's class of shape (steps, ramps, sinusoids, manoeuvres; "" for none): the
+    # groups of the suite tables; () where no profile has one
+    classes: tuple[str, ...] = ()
 
 
 def builtin_suites() -> tuple[str, ...]:
@@ -117,7 +127,7 @@ def _suite(table: TableFile) -> Suite:
         raise SuiteError(f"suite {source}: key 'profiles' must be a list of strings")
     profiles: list[ReferenceProfile] = []
     for i, item in enumerate(listed):
-        if item in (TRAINING, FAMILY):  # training profiles are never evaluation profiles
+        if item in (TRAINING, FAMILY, SHAPES):  # training profiles are never evaluation ones
             raise SuiteError(
                 f"suite {source}: key 'profiles[{i}]': {item!r} names training profiles; a "
                 "suite flies evaluation profiles (scenario-1, scenario-2, profile files, or a "
@@ -130,6 +140,10 @@ def _suite(table: TableFile) -> Suite:
             raise SuiteError(f"suite {source}: key 'profiles[{i}]': {err}") from None
     if "random" in data:
         profiles.extend(_random_profiles(data["random"], source))
+    classes = [""] * len(profiles)
+    for profile, shape_class in suite_shapes(data, source, SuiteError):
+        profiles.append(profile)
+        classes.append(shape_class)
     if not profiles:
         raise SuiteError(f"suite {source}: no profiles (give 'profiles' or a [random] table)")
     if len(profiles) > MAX_SUITE_PROFILES:
@@ -139,7 +153,8 @@ def _suite(table: TableFile) -> Suite:
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
         raise SuiteError(f"suite {source}: profile {dup!r} is listed twice")
-    return Suite(name, description, tuple(profiles), _digest(data, profiles))
+    return Suite(name, description, tuple(profiles), _digest(data, profiles),
+                 tuple(classes) if any(classes) else ())
 
 
 def _digest(data: dict, profiles: list[ReferenceProfile]) -> str:
@@ -208,7 +223,19 @@ def _random_profiles(table, source: str) -> list[ReferenceProfile]:
 
 def suite_summary(rows: list[dict]) -> dict:
     """Mean and worst of each SUITE_COLUMNS figure over the profiles' metrics, and how many
-    profiles left the envelope (None-valued figures are left out of the mean and worst)."""
+    profiles left the envelope (None-valued figures are left out of the mean and worst);
+    where rows carry a "class" (a suite with classes), the same per class under "by_class"
+    (the classes of shapes in their order, then any others as they come)."""
+    out = _summary(rows)
+    named = [r.get("class") for r in rows if r.get("class")]
+    if named:
+        order = [c for c in CLASSES if c in named] + list(dict.fromkeys(
+            c for c in named if c not in CLASSES))
+        out["by_class"] = {c: _summary([r for r in rows if r.get("class") == c]) for c in order}
+    return out
+
+
+def _summary(rows: list[dict]) -> dict:
     mean, worst = {}, {}
     for key, _, larger_is_worse in SUITE_COLUMNS:
         values = [r[key] for r in rows if r.get(key) is not None]

@@ -92,7 +92,8 @@ def test_every_shipped_agent_carries_its_run_files(name):
         assert (SHIPPED_AGENTS[name].parent / file).is_file(), (name, file)
 
 
-@pytest.mark.parametrize("name", ["autopilot", "manoeuvres", "t37-linear", "t37"])
+@pytest.mark.parametrize("name", ["autopilot", "manoeuvres", "t37-linear", "t37",
+                                  "c172p-linear"])
 def test_evaluate_json_matches_the_shipped_evaluation(capsys, name):
     assert main(["evaluate", "--agent", name, "--reference", "scenario-1", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)

@@ -35,6 +35,8 @@ SHIPPED_AGENTS = {
     # linearisation, and that agent continued on the nonlinear aircraft.
     "t37-linear": _AGENTS / "t37-linear-drdqn" / "agent.npz",
     "t37": _AGENTS / "t37-nonlinear-drdqn" / "agent.npz",
+    # The Cessna 172's (docs/jsbsim.md, docs/results/c172p/): the autopilot on its linearisation.
+    "c172p-linear": _AGENTS / "c172p-linear-drdqn" / "agent.npz",
 }
 DEFAULT_AGENT = "manoeuvres"
 SHIPPED_AGENT = SHIPPED_AGENTS[DEFAULT_AGENT]
@@ -168,12 +170,14 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
             f"{path}: bad configuration in agent file: {err}"
         ) from None
     kind = types.agent_type(config.agent.method)
+    num_actions = (len(action_names) if kind.action_size is None
+                   else kind.action_size(config.spec))
     obs_dim = kind.file_obs_dim(arrays)
     if obs_dim is None:
         raise checkpoint.CheckpointError(f"{path}: no first-layer weights [C, obs, out] found")
     template = jax.eval_shape(
         lambda k: kind.template(
-            k, config.agent, obs_dim, len(action_names), len(reward_names),
+            k, config.agent, obs_dim, num_actions, len(reward_names),
             config.spec.reward_ranges,
         ),
         jax.random.PRNGKey(0),

@@ -257,3 +257,16 @@ def test_autopilot_preset_is_the_documented_task():
     assert cfg.spec.obs_dim == 15
     thesis = preset("thesis")
     assert thesis.env_config.observation == "thesis" and not thesis.agent.double_q
+
+
+def test_activity_presets_are_the_autopilot_and_its_manoeuvres_plus_the_activity_type():
+    base, act = preset("autopilot"), preset("autopilot-activity")
+    w = act.env_config.reward.activity_per_deg_s
+    assert w == 0.002 and base.env_config.reward.activity_per_deg_s == 0.0
+    assert act.replace(env_config=base.env_config) == base  # nothing else changes
+    assert act.spec.reward_names[-1] == "elevator activity"
+    # the type's range is the fastest step's price: one 0.1 deg increment per 0.05 s
+    assert act.spec.reward_types[-1].low == pytest.approx(-w * 2.0)
+    heads = preset("autopilot-activity-manoeuvres")
+    assert heads.env_config == act.env_config
+    assert heads.agent.manoeuvres == preset("autopilot-manoeuvres").agent.manoeuvres

@@ -191,14 +191,22 @@ def _cliffworld(method: str) -> TrainConfig:
     )
 
 
-def _autopilot(method: str = "drdqn") -> TrainConfig:
+# The elevator-activity weight of the activity autopilot (docs/manoeuvres.md, "a policy that
+# holds"): an increment (2 deg/s for one step) costs 0.004, what 0.12 deg of theta error costs
+# a step, so working the elevator for 1 s costs about the median true gain of doing so (0.09).
+ACTIVITY_PER_DEG_S = 0.002
+
+
+def _autopilot(method: str = "drdqn", activity_per_deg_s: float = 0.0) -> TrainConfig:
     # An autopilot for any reference of the family (docs/autopilot.md): trained on the random
     # reference family, observing its flight plan, with rewards whose types mean what their
-    # names say (gradual, no x10 above 1915 m), decomposed Double DQN and sign-bounded heads.
+    # names say (gradual, no x10 above 1915 m), decomposed Double DQN and sign-bounded heads;
+    # with activity_per_deg_s > 0 a fourth type prices the elevator's work.
     env_config = CitationConfig(
         reference="family",
         observation="tracking",
-        reward=RewardConfig(shape="gradual", magnification=1.0),
+        reward=RewardConfig(shape="gradual", magnification=1.0,
+                            activity_per_deg_s=activity_per_deg_s),
     )
     agent = AgentConfig(
         method=method,
@@ -213,12 +221,13 @@ def _autopilot(method: str = "drdqn") -> TrainConfig:
 
 
 def _manoeuvres(form: str = "advantage", ensemble: int = 1, episodes: int = 1000,
-                freeze: bool = True, plan_heads: bool = False) -> TrainConfig:
+                freeze: bool = True, plan_heads: bool = False,
+                activity_per_deg_s: float = 0.0) -> TrainConfig:
     # Learned manoeuvre values (docs/manoeuvres.md) for the autopilot's policy: its one-step
     # heads taken from the shipped autopilot (`--init-from autopilot`) and frozen, so that
     # the values belong to the policy that flies, and heads for holding each action 0.25,
     # 0.5 and 1 s learned from its own 20 Hz replay with held manoeuvres in the behaviour.
-    base = _autopilot()
+    base = _autopilot(activity_per_deg_s=activity_per_deg_s)
     manoeuvres = ManoeuvreConfig(
         horizons_s=(0.25, 0.5, 1.0), form=form, ensemble=ensemble, freeze_policy=freeze,
         hold_probability=0.03, oversample=8, default_horizon_s=1.0, plan_heads=plan_heads,
@@ -286,6 +295,9 @@ PRESETS = {
     "thesis-dqn": TrainConfig(agent=AgentConfig(method="dqn")),
     "autopilot": _autopilot(),
     "autopilot-dqn": _autopilot("dqn"),
+    # the autopilot with an elevator-activity type, and its manoeuvre values (--init-from it)
+    "autopilot-activity": _autopilot(activity_per_deg_s=ACTIVITY_PER_DEG_S),
+    "autopilot-activity-manoeuvres": _manoeuvres(activity_per_deg_s=ACTIVITY_PER_DEG_S),
     "ablation-base": _ablation(levers=False),
     "ablation-all": _ablation(levers=True),
     "cliffworld-drdqn": _cliffworld("drdqn"),
@@ -311,7 +323,8 @@ PRESETS = {
 }
 # Presets that continue another agent: they need its weights (`init_agent`, --init-from).
 PRESETS_NEEDING_INIT = (
-    "jsbsim-finetune", "autopilot-manoeuvres", "manoeuvres-direct", "manoeuvres-advantage",
+    "jsbsim-finetune", "autopilot-manoeuvres", "autopilot-activity-manoeuvres",
+    "manoeuvres-direct", "manoeuvres-advantage",
     "manoeuvres-ensemble", "manoeuvres-plan", "autopilot-manoeuvres-ensemble-plan",
 )
 

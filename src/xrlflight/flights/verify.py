@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from xrlflight.agents import rollout
-from xrlflight.envs import registry
+from xrlflight.envs import bridge, registry
 from xrlflight.envs.core import FunctionalEnv
 
 N_GROUPS = 8  # rollouts sorted by length into equal-size groups: one compiled shape
@@ -194,7 +194,25 @@ def simulated_values(agent, flight, *, mode: str = "expected", continuations: in
     return _verify(agent, flight, mode, continuations, seed, int(hold_steps))
 
 
+def check_replay(flight) -> None:
+    """ValueError unless a flight on an environment whose states are re-simulated from the
+    episode's seed and actions (a foreign Gymnasium one, `envs/bridge.py`; a Box2D world
+    cannot be copied) replays exactly: else every value verified would be another episode's."""
+    env = flight.env
+    if not bridge.is_replayed(env):
+        return
+    seed = int(np.asarray(flight.states.seed)[0])
+    at = bridge.replay_mismatch(env, seed, np.asarray(flight.action), np.asarray(flight.obs))
+    if at is not None:
+        raise ValueError(
+            f"cannot verify on {env.spec.name}: re-simulating the episode from its seed "
+            f"({seed}) and its {flight.n_steps} actions gives another observation at step "
+            f"{at}; verification re-simulates the states it compares, so it needs an "
+            "environment whose reset(seed=...) and actions determine its episode")
+
+
 def _verify(agent, flight, mode, continuations, seed, hold: int) -> FlightVerification:
+    check_replay(flight)
     if mode == "expected":
         entry = registry.entry(agent.config.env)
         if entry.continuations is not None:

@@ -18,6 +18,10 @@ from xrlflight.envs.core import FunctionalEnv
 
 def make_learner(env: FunctionalEnv, cfg: algorithm.AgentConfig) -> Learner:
     """drDQN (and DQN, drDSARSA, DSARSA by `cfg.method`) with its manoeuvre heads, for `env`."""
+    if not env.spec.discrete:
+        raise ValueError(
+            f"{cfg.method} needs a discrete action space, and {env.spec.name} has continuous "
+            "actions only: give it discrete actions (a wrapper) or train a continuous agent type")
     optimizer = algorithm.make_optimizer(cfg)
     n_types = env.num_rewards
     n_nets = algorithm.num_nets(cfg, n_types)

@@ -1,0 +1,76 @@
+"""Lunar Lander's eight reward types (envs/lunar_lander.py) against Gymnasium's own reward."""
+
+import jax
+import numpy as np
+import pytest
+
+pytest.importorskip("Box2D", reason="Lunar Lander needs gymnasium[box2d] (the project installs it)")
+
+from gymnasium.envs.box2d.lunar_lander import heuristic
+
+from xrlflight.envs import bridge, lunar_lander, registry
+
+
+def episode(env, seed, policy):
+    """Every step's (reward, components, terminated) of one episode."""
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = []
+    while True:
+        action = policy(obs, rng)
+        obs, reward, term, trunc, info = env.step(action)
+        out.append((reward, info[bridge.COMPONENTS_KEY], term))
+        if term or trunc:
+            return out
+
+
+def test_the_eight_types_sum_to_gymnasiums_reward_on_every_step_terminal_included():
+    env = lunar_lander.DecomposedLunarLander()
+    ends = set()
+    policies = (lambda o, rng: int(rng.integers(4)), lambda o, rng: heuristic(env.unwrapped, o))
+    for seed in range(3):
+        for policy in policies:
+            steps = episode(env, seed, policy)
+            for reward, parts, _ in steps:
+                assert tuple(parts) == lunar_lander.NAMES
+                assert abs(sum(parts.values()) - reward) <= 1e-9 * max(1.0, abs(reward))
+            reward, parts, term = steps[-1]
+            if term:  # the terminal +-100 replaces the step's reward: one type pays it
+                paid = {k: v for k, v in parts.items() if v != 0.0}
+                assert paid in ({"crash": -100.0}, {"live": 100.0})
+                ends.add(next(iter(paid)))
+    assert ends == {"crash", "live"}  # random crashes, the heuristic lands
+
+
+def test_the_spec_names_types_bounds_actions_and_a_track():
+    spec = registry.env_spec("lunar-lander")
+    assert spec.reward_names == lunar_lander.NAMES and spec.max_steps == 1000
+    crash, live, main, side = spec.reward_types[:4]
+    assert crash.never_positive and live.never_negative and main.never_positive
+    assert side.never_positive and spec.num_actions == 4 and spec.dt_s == 0.02
+    assert bridge.track_of(registry.make_env("lunar-lander")) == ("x_m", "y_m")
+
+
+def test_the_compiled_environment_is_gymnasiums_step_for_step_and_replays_exactly():
+    env = registry.make_env("lunar-lander")
+    direct = lunar_lander.DecomposedLunarLander()
+    state, obs = env.reset(jax.random.PRNGKey(1), env.params)
+    seed = int(state.seed)
+    first, _ = direct.reset(seed=seed)
+    assert np.array_equal(np.asarray(obs), first)
+    step = jax.jit(env.step)
+    actions, observed = [], [np.asarray(obs)]
+    for k in range(60):
+        a = k % 4
+        state, obs, r, term, trunc = step(jax.random.PRNGKey(k), state, a, env.params)
+        o2, reward, t2, _, info = direct.step(a)
+        assert np.array_equal(np.asarray(obs), o2) and bool(term) == t2
+        assert np.allclose(np.asarray(r).sum(), reward, atol=1e-4)
+        actions.append(a)
+        observed.append(o2)
+        if t2:
+            break
+    assert bridge.replay_mismatch(env, seed, np.array(actions, np.int32),
+                                  np.stack(observed)) is None
+    readout = env.physical(state, env.params)
+    assert set(readout) >= {"x_m", "y_m", "angle_deg", "left_leg"}

@@ -117,3 +117,31 @@ def test_train_cli_init_from_and_the_finetune_preset(tmp_path, source, capsys, m
     base = config.preset("jsbsim-autopilot")
     assert ft.env == "jsbsim" and ft.env_config == base.env_config
     assert ft.agent.epsilon_start < base.agent.epsilon_start and ft.episodes < base.episodes
+
+
+def test_a_run_that_adds_a_reward_type_takes_the_agents_networks_for_its_own_types(tmp_path,
+                                                                                   source):
+    from xrlflight.envs.citation import RewardConfig
+
+    env = CitationConfig(episode_s=2.0, reward=RewardConfig(activity_per_deg_s=0.002))
+    cfg = _cfg(seed=5, init_agent=str(source), episodes=1, env_config=env)
+    tr = training.make_group_trainer(cfg)
+    fresh = tr.init(jax.random.PRNGKey(5))
+    warm = training._warm_started(fresh, warm_start.with_digest(cfg), tr, 1)
+    own = load_agent(source).params
+    for got, mine, new in zip(_leaves(warm.params), _leaves(own), _leaves(fresh.params),
+                              strict=True):
+        assert got.shape[0] == 4 and mine.shape[0] == 3
+        np.testing.assert_array_equal(got[:3], mine)  # the agent's three types
+        np.testing.assert_array_equal(got[3:], new[3:])  # the added type: the run's own start
+    assert training.train_run(cfg, tmp_path / "warm", progress=False).episodes == 1
+
+
+def test_types_other_than_added_after_the_agents_own_are_refused(tmp_path, source):
+    from xrlflight.envs.citation import RewardConfig
+
+    env = CitationConfig(episode_s=2.0, reward=RewardConfig(activity_per_deg_s=0.002))
+    cfg = _cfg(init_agent=str(source), env_config=env,
+               agent=dataclasses.replace(SMALL, method="dqn"))
+    with pytest.raises(ValueError, match="may only add types"):
+        training.train_run(cfg, tmp_path / "warm", progress=False)

@@ -220,6 +220,16 @@ def _autopilot(method: str = "drdqn", activity_per_deg_s: float = 0.0) -> TrainC
     return TrainConfig(env="citation", env_config=env_config, episodes=6000, agent=agent)
 
 
+def _activity_finetune() -> TrainConfig:
+    # The autopilot continued with the activity type added (`--init-from autopilot`: its three
+    # networks, a fresh one for the new type; runs/warm_start.py): the policy learns what its
+    # increments cost from the policy it was, at a tenth of the scratch run's steps.
+    base = _autopilot(activity_per_deg_s=ACTIVITY_PER_DEG_S)
+    agent = dataclasses.replace(base.agent, epsilon_start=0.1, epsilon_end=0.05,
+                                epsilon_decay_episodes=300)
+    return dataclasses.replace(base, agent=agent, episodes=1500)
+
+
 def _manoeuvres(form: str = "advantage", ensemble: int = 1, episodes: int = 1000,
                 freeze: bool = True, plan_heads: bool = False,
                 activity_per_deg_s: float = 0.0) -> TrainConfig:
@@ -298,6 +308,7 @@ PRESETS = {
     # the autopilot with an elevator-activity type, and its manoeuvre values (--init-from it)
     "autopilot-activity": _autopilot(activity_per_deg_s=ACTIVITY_PER_DEG_S),
     "autopilot-activity-manoeuvres": _manoeuvres(activity_per_deg_s=ACTIVITY_PER_DEG_S),
+    "autopilot-activity-finetune": _activity_finetune(),
     "ablation-base": _ablation(levers=False),
     "ablation-all": _ablation(levers=True),
     "cliffworld-drdqn": _cliffworld("drdqn"),
@@ -324,6 +335,7 @@ PRESETS = {
 # Presets that continue another agent: they need its weights (`init_agent`, --init-from).
 PRESETS_NEEDING_INIT = (
     "jsbsim-finetune", "autopilot-manoeuvres", "autopilot-activity-manoeuvres",
+    "autopilot-activity-finetune",
     "manoeuvres-direct", "manoeuvres-advantage",
     "manoeuvres-ensemble", "manoeuvres-plan", "autopilot-manoeuvres-ensemble-plan",
 )

@@ -270,7 +270,9 @@ def test_a_suite_shows_the_agent_beside_the_pid(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert "beside the PID baseline (shipped gains)" in lines[0]
     assert lines[2].split()[:3] == ["profile", "agent", "pid"]
-    assert lines[3].startswith("scenario-1 ") and len(lines[3].split()) == 1 + 10 + 1
+    from xrlflight.flights.suites import SUITE_COLUMNS  # a column per figure and controller
+    assert lines[3].startswith("scenario-1 ")
+    assert len(lines[3].split()) == 1 + 2 * len(SUITE_COLUMNS) + 1
     assert lines[-1] == "outside the envelope: agent 0, pid 0 of 2 profiles"
     assert main(["evaluate", "--suite", str(suite), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)

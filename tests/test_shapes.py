@@ -184,3 +184,18 @@ def test_the_summary_groups_by_class_in_the_classes_order():
     assert s["by_class"]["steps"]["mean"]["theta_error_mean_deg"] == 2.0
     assert s["by_class"]["steps"]["profiles"] == 2
     assert "by_class" not in suite_summary([{"theta_error_mean_deg": 1.0}])
+
+
+def test_the_training_profiles_of_a_shapes_task_for_tuning_and_verification():
+    from xrlflight.controllers.pid_tuning import training_envs
+
+    cfg = CitationConfig(reference="shapes", shapes=sh.ShapeFamily(n_profiles=8))
+    env = registry.make_env("citation", cfg)
+    profiles = sh.training_profiles(cfg, env)
+    assert profiles == dataclasses.replace(cfg.shapes, limits=sh.limits_of(env)).profiles()
+    with pytest.raises(ValueError, match="give its environment"):
+        sh.training_profiles(cfg)
+    assert sh.training_profiles(CitationConfig(reference="family")) == \
+        CitationConfig().family.profiles()
+    envs, names = training_envs("citation", cfg, 2)
+    assert list(names) == [p.name for p in profiles[:2]]

@@ -43,6 +43,7 @@ from xrlflight.controllers.pid import PIDGains, check_env, check_gains, fly_one
 from xrlflight.envs import registry
 from xrlflight.envs.core import FunctionalEnv
 from xrlflight.envs.references import resolve_profiles
+from xrlflight.envs.shapes import SHAPES, training_profiles
 
 
 @dataclass(frozen=True)
@@ -129,8 +130,13 @@ def training_envs(env_name: str, env_config, n_profiles: int) -> tuple[list[Func
     field = registry.entry(env_name).reference_field
     if field is None:
         raise ValueError(f"the {env_name} environment flies no reference profiles to tune on")
-    # The family a configuration draws from is its own (None: the default family).
-    profiles = resolve_profiles(getattr(env_config, field), getattr(env_config, "family", None))
+    # The family a configuration draws from is its own (None: the default family); the
+    # shapes draw within the aircraft's limits (its environment).
+    if getattr(env_config, field) == SHAPES:
+        profiles = training_profiles(env_config, registry.make_env(env_name, env_config))
+    else:
+        profiles = resolve_profiles(getattr(env_config, field),
+                                    getattr(env_config, "family", None))
     if n_profiles < 1 or n_profiles > len(profiles):
         raise ValueError(
             f"--profiles must be between 1 and {len(profiles)} (the training reference has "

@@ -39,7 +39,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from xrlflight.envs.references import change_tables, resolve_profiles
+from xrlflight.envs.references import change_tables
+from xrlflight.envs.shapes import training_profiles
 
 # A training profile agrees with the flown reference to within this (float32 resolution of a
 # reference; profile levels are 0.01 deg = 1.7e-4 rad apart at the finest).
@@ -102,12 +103,15 @@ def make_continuations(training_config):
     `profile`). Cached per configuration: the training profiles and their sampled bank are
     built once for every flight verified (a suite).
     """
-    training = resolve_profiles(training_config.reference, training_config.family)
     banks: dict[tuple[float, int], np.ndarray] = {}
+    drawn: list = []  # the training profiles, resolved once ("shapes": the flight's aircraft)
 
     def continuations(env, states, k: int, seed: int = 0) -> Continuations:
         if k < 1:
             raise ValueError(f"the number of continuations must be at least 1, got {k}")
+        if not drawn:
+            drawn.append(training_profiles(training_config, env))
+        training = drawn[0]
         params = env.params
         n_steps = params.max_steps
         grid = (float(params.dt_s), int(n_steps))

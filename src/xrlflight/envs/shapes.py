@@ -403,3 +403,16 @@ def for_task(shapes: ShapeFamily, reward, trim_v_h_theta, envelope) -> ShapeFami
     return replace(shapes, limits=shape_limits(
         v_trim_m_s=v, h_trim_m=h, h_break_m=reward.h_break_m,
         n_band_g=(reward.n_min_g, reward.n_max_g), theta_room_deg=room))
+
+
+def training_profiles(config, env=None) -> tuple[ReferenceProfile, ...]:
+    """The profiles a pitch task configuration's `reference` names (with its `family` and
+    its `shapes`); "shapes" without limits of its own draws within the limits of `env`, the
+    task's aircraft (`limits_of`), which it then needs."""
+    shapes = getattr(config, "shapes", None)
+    if config.reference == SHAPES and (shapes is None or shapes.limits is None):
+        if env is None:
+            raise ProfileError("reference 'shapes' draws within the aircraft's limits: give "
+                               "its environment")
+        shapes = replace(shapes or ShapeFamily(), limits=limits_of(env))
+    return resolve(config.reference, getattr(config, "family", None), shapes)

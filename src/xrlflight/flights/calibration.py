@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from xrlflight.envs import registry
+from xrlflight.envs import registry, shapes
 from xrlflight.envs.references import resolve_profiles
 from xrlflight.flights.flight import fly
 from xrlflight.flights.manoeuvre_values import ERROR_BOUNDS_KEY, horizon_key
@@ -39,7 +39,10 @@ def training_profiles(agent: TrainedAgent, count: int):
         raise ValueError(f"the {agent.spec.name} environment flies no reference profiles")
     field = registry.entry(agent.config.env).reference_field
     cfg = agent.config.env_config
-    profiles = resolve_profiles(getattr(cfg, field), getattr(cfg, "family", None))
+    if getattr(cfg, field) == shapes.SHAPES:  # drawn within the aircraft's limits: its env
+        profiles = shapes.training_profiles(cfg, registry.make_env(agent.config.env, cfg))
+    else:
+        profiles = resolve_profiles(getattr(cfg, field), getattr(cfg, "family", None))
     return profiles[: max(1, count)]
 
 

@@ -50,7 +50,7 @@ def test_an_agent_is_a_pytree_whose_kind_is_static():
 
 
 def test_every_method_has_a_type_and_an_unknown_one_is_named():
-    assert set(types.TYPES) == set(drdqn.METHODS)
+    assert set(types.TYPES) == set(drdqn.ALL_METHODS)
     assert all(types.agent_type(m) is drdqn.TYPE for m in drdqn.METHODS)
     with pytest.raises(ValueError, match="agent.method must be one of drdqn, dqn"):
         types.agent_type("sac")

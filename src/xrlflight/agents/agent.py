@@ -3,7 +3,8 @@
 An `Agent` is a type's pure functions (`AgentKind`, static) and its parameters (a pytree, so
 an Agent passes through `jax.jit` and `vmap` as data):
 
-    agent.act(obs [..., obs_dim])           -> actions [...]          (the greedy policy)
+    agent.act(obs [..., obs_dim])           -> actions [...]          (the greedy policy;
+                                               or [..., action_dim]   a continuous one's)
     agent.q(obs [..., obs_dim], actions)    -> [..., candidates, C]   (decomposed values)
 
 `q` gives each candidate action's decomposed value, one entry per Q type (the reward types,
@@ -34,13 +35,17 @@ class AgentKind:
     """An agent type's inference, as pure functions of (params, obs, ...).
 
     q(params, obs, actions): [..., candidates, C] (see the module doc); act(params, obs):
-    the greedy actions [...]; obs_dim(params): the observation size the parameters take.
+    the greedy actions [...] (discrete) or action vectors [..., action_dim] (continuous: the
+    policy's deterministic command); obs_dim(params): the observation size the parameters
+    take; continuous: whether its actions are vectors of a continuous space (rollouts then
+    fly `act`, not the best candidate of `q`).
     """
 
     name: str
     q: Callable[[Any, jax.Array, Any], jax.Array]
     act: Callable[[Any, jax.Array], jax.Array]
     obs_dim: Callable[[Any], int]
+    continuous: bool = False
 
 
 @partial(jax.tree_util.register_dataclass, data_fields=["params"], meta_fields=["kind"])
@@ -101,7 +106,10 @@ class Learner:
       learning step (losses: name -> [n], summed over an episode's updates);
     loss_sizes: name -> n of those metrics (n = 0: the metric is not logged);
     optimizer, manoeuvre_optimizer: the optimizers of `params` and `manoeuvre_params` (None
-    without them); a warm start re-initialises them.
+    without them; anything with `init(params)`); a warm start re-initialises them;
+    sync_target(params, target_params) -> target_params: the target sync every
+      `target_update_steps` (None: a copy of `params`; SAC-D: Polyak averaging);
+    target_of(params) -> target_params: a fresh target (None: a copy of `params`).
     """
 
     init: Callable
@@ -111,6 +119,8 @@ class Learner:
     loss_sizes: dict[str, int]
     optimizer: Any
     manoeuvre_optimizer: Any = None
+    sync_target: Callable | None = None
+    target_of: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -122,7 +132,10 @@ class AgentType:
     `jax.eval_shape` for their shapes, to read a file); file_obs_dim(arrays) -> the
     observation size of the parameters stored in an agent file, or None when none fit;
     q_names(cfg, reward_names) and q_signs(cfg, reward_ranges): the names and the sign bound
-    (-1 never positive, +1 never negative, 0 either) of its Q types.
+    (-1 never positive, +1 never negative, 0 either) of its Q types; action_size(spec): the
+    `num_actions` its template takes (None: the spec's discrete actions; a continuous type:
+    its action dimension); extra_metrics(cfg): the names of the metrics its update logs
+    besides one loss per Q type (`Learner.update`'s "extra" entry; a metrics column each).
     """
 
     name: str
@@ -132,3 +145,5 @@ class AgentType:
     file_obs_dim: Callable[[dict], int | None]
     q_names: Callable
     q_signs: Callable
+    action_size: Callable | None = None
+    extra_metrics: Callable = lambda cfg: ()

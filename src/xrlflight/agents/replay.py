@@ -17,10 +17,10 @@ import jax.numpy as jnp
 @dataclass(frozen=True)
 class Replay:
     obs: jax.Array  # [N, obs_dim] float32
-    action: jax.Array  # [N] int32
+    action: jax.Array  # [N] int32 action indices, or [N, action_dim] float32 action vectors
     reward: jax.Array  # [N, C] float32
     next_obs: jax.Array  # [N, obs_dim] float32
-    next_action: jax.Array  # [N] int32, the action taken at next_obs (for SARSA targets)
+    next_action: jax.Array  # like `action`: the action taken at next_obs (SARSA targets)
     terminated: jax.Array  # [N] bool: true end, no bootstrap (time limits are not stored here)
     episode_end: jax.Array  # [N] bool: the episode ended here (terminated or truncated)
     pos: jax.Array  # int32 next write index
@@ -43,15 +43,21 @@ class Replay:
 
 
 def init_replay(capacity: int, obs_dim: int, num_rewards: int, holds: bool = False,
-                values: bool = False, greedy: bool = False) -> Replay:
+                values: bool = False, greedy: bool = False,
+                action_dim: int | None = None) -> Replay:
     """An empty buffer; `holds`: also record each row's `hold_left`; `values`: also store a
-    frozen policy's values (`value_obs`, `value_next`)."""
+    frozen policy's values (`value_obs`, `value_next`); `action_dim`: store float32 action
+    vectors of that size (a continuous action space) instead of int32 indices."""
+    if action_dim is None:
+        action_shape, action_dtype = (capacity,), jnp.int32
+    else:
+        action_shape, action_dtype = (capacity, action_dim), jnp.float32
     return Replay(
         obs=jnp.zeros((capacity, obs_dim), jnp.float32),
-        action=jnp.zeros((capacity,), jnp.int32),
+        action=jnp.zeros(action_shape, action_dtype),
         reward=jnp.zeros((capacity, num_rewards), jnp.float32),
         next_obs=jnp.zeros((capacity, obs_dim), jnp.float32),
-        next_action=jnp.zeros((capacity,), jnp.int32),
+        next_action=jnp.zeros(action_shape, action_dtype),
         terminated=jnp.zeros((capacity,), bool),
         episode_end=jnp.zeros((capacity,), bool),
         pos=jnp.zeros((), jnp.int32),

@@ -15,6 +15,10 @@ actions come from `choose`:
 - a given action sequence `actions [N, T]` (acting greedily after it runs out);
 - `first_actions [N]` overrides the first action of any of them.
 
+An agent of a continuous action space (`AgentKind.continuous`) flies its own policy,
+`agent.act(obs)` (action vectors [N, action_dim]), with the same given actions ([N, T, d])
+and first actions ([N, d]); its memory is then the values of its default candidates.
+
 Arrays carry a leading rollout axis N. A batch of one steps the environment unbatched, so a
 lone flight is computed exactly as the Gymnasium environment computes it.
 """
@@ -159,11 +163,32 @@ def agent_policy(agent: Agent, *, actions=None, first_actions=None, epsilon: flo
     """The agent as a rollout Policy whose memory is its values q(obs) [N, A, C] (start it
     with `agent.q(obs)`); its actions come from `choose`."""
 
-    def act(q, obs, k):
-        a = choose(q, k, actions=actions, first_actions=first_actions, epsilon=epsilon, key=key)
-        return a, q
+    if agent.kind.continuous:
+        if key is not None:
+            raise ValueError("epsilon-greedy exploration is for discrete actions; a continuous "
+                             "agent flies its own policy")
+
+        def act(q, obs, k):
+            return _given(agent.act(obs), k, actions, first_actions), q
+    else:
+
+        def act(q, obs, k):
+            a = choose(q, k, actions=actions, first_actions=first_actions, epsilon=epsilon,
+                       key=key)
+            return a, q
 
     return Policy(act=act, observe=lambda q, obs: agent.q(obs))
+
+
+def _given(action, k, actions=None, first_actions=None):
+    """A continuous policy's action vectors [N, d] at step k, replaced by the given ones
+    (actions [N, T, d] while k < T; first_actions [N, d] at k = 0)."""
+    if actions is not None:
+        given = actions[:, jnp.minimum(k, actions.shape[1] - 1)]
+        action = jnp.where(k < actions.shape[1], given, action)
+    if first_actions is not None:
+        action = jnp.where(k == 0, first_actions, action)
+    return action
 
 
 def rollout(
@@ -216,6 +241,9 @@ def discounted_returns(
     sum_rewards: the rewards are summed first (a non-decomposed agent, C = 1).
     """
     agent = types.as_agent(agent)
+    if agent.kind.continuous:
+        raise ValueError("verification by simulation compares discrete actions; a continuous "
+                         f"agent ({agent.kind.name}) has no verified explanations yet")
     n = first_actions.shape[0]
     step = _batched_step(env, n)
     n_types = agent.q(jnp.zeros((1, agent.obs_dim))).shape[-1]

@@ -6,10 +6,11 @@ its package plus its line below.
 
 from __future__ import annotations
 
-from xrlflight.agents import drdqn
+from xrlflight.agents import drdqn, sacd
 from xrlflight.agents.agent import Agent, AgentType
 
 TYPES: dict[str, AgentType] = {method: drdqn.TYPE for method in drdqn.METHODS}
+TYPES["sacd"] = sacd.TYPE  # SAC-D, a continuous elevator (agents/sacd/)
 
 
 def agent_type(method: str) -> AgentType:

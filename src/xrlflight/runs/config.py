@@ -9,6 +9,7 @@ from typing import Any
 
 from xrlflight.agents.drdqn import AgentConfig
 from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig
+from xrlflight.agents.sacd import SACDConfig
 from xrlflight.common.config_io import ConfigError, from_dict
 from xrlflight.envs import registry
 from xrlflight.envs.citation import CitationConfig, RewardConfig
@@ -299,12 +300,32 @@ def _lunar_lander() -> TrainConfig:
                        checkpoint_every_episodes=50)
 
 
+def _autopilot_sacd(activity_per_deg_s: float = 0.0) -> TrainConfig:
+    # SAC-D (agents/sacd/, docs/sacd.md) on the autopilot's task and family with a continuous
+    # elevator-rate command (within the 2 deg/s of the increments), optionally with the
+    # elevator-activity reward type: twin critics of 64-64 units per reward type, Adam 3e-4,
+    # batch 64, Polyak rate 0.005 every step, one update per step after 5000 steps, sign-bounded
+    # critics, the automatic temperature from 0.1, no epsilon (the policy samples).
+    base = _autopilot()
+    reward = dataclasses.replace(base.env_config.reward, activity_per_deg_s=activity_per_deg_s)
+    env_config = dataclasses.replace(base.env_config, elevator_command="rate", reward=reward)
+    agent = AgentConfig(
+        method="sacd", hidden=(64, 64), init_std=None, learning_rate=3e-4, batch_size=64,
+        learning_starts=5000, target_update_steps=1, bounded_heads=True, epsilon_start=0.0,
+        epsilon_end=0.0, epsilon_decay_episodes=1, sacd=SACDConfig(initial_alpha=0.1),
+    )
+    return TrainConfig(env="citation", env_config=env_config, episodes=3000, agent=agent)
+
+
 PRESETS = {
     # The thesis's drDQN (Table 2, SPEC section 4) on the two training tasks.
     "thesis": TrainConfig(),
     "thesis-dqn": TrainConfig(agent=AgentConfig(method="dqn")),
     "autopilot": _autopilot(),
     "autopilot-dqn": _autopilot("dqn"),
+    # SAC-D with a continuous elevator (docs/sacd.md), without and with the activity type.
+    "autopilot-sacd": _autopilot_sacd(),
+    "autopilot-sacd-activity": _autopilot_sacd(activity_per_deg_s=0.01),
     # the autopilot with an elevator-activity type, and its manoeuvre values (--init-from it)
     "autopilot-activity": _autopilot(activity_per_deg_s=ACTIVITY_PER_DEG_S),
     "autopilot-activity-manoeuvres": _manoeuvres(activity_per_deg_s=ACTIVITY_PER_DEG_S),

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from xrlflight import __version__
+from xrlflight.agents import types
 from xrlflight.common import config_io
 from xrlflight.common.files import LOCK_FILE, write_text_atomic
 from xrlflight.runs import checkpoint
@@ -92,6 +93,7 @@ def metric_columns(cfg: TrainConfig) -> list[str]:
     cols += [f"loss_{slug(n)}" for n in q_names(cfg)]
     cols += [f"{what}_{h:g}s" for what in ("manoeuvre_loss", "manoeuvre_valid")
              for h in cfg.agent.manoeuvres.horizons_s]
+    cols += list(types.agent_type(cfg.agent.method).extra_metrics(cfg.agent))
     cols += ["epsilon", "updates", "wall_time_s"]
     return cols
 

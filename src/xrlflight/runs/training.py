@@ -139,6 +139,7 @@ def _rows(m: dict, j: int, first_episode: int, steps_before: int, totals: list, 
                   if "manoeuvre_loss" in m else []),
                 *(np.asarray(m["manoeuvre_valid"][j, i], float).tolist()
                   if "manoeuvre_valid" in m else []),
+                *(np.asarray(m["extra"][j, i], float).tolist() if "extra" in m else []),
                 float(m["epsilon"][j, i]),
                 int(m["updates"][j, i]),
                 round(wall_s, 3),
@@ -263,9 +264,9 @@ def _warm_started(carry, cfg: TrainConfig, tr, k: int):
         if k > 1:
             m_params, m_opt = (trainer_mod.stack([x] * k) for x in (m_params, m_opt))
         extra = {"manoeuvre_params": m_params, "manoeuvre_opt_state": m_opt}
+    target_of = tr.learner.target_of or (lambda p: jax.tree_util.tree_map(jnp.copy, p))
     return dataclasses.replace(
-        carry, params=params, target_params=jax.tree_util.tree_map(jnp.copy, params),
-        opt_state=opt_state, **extra,
+        carry, params=params, target_params=target_of(params), opt_state=opt_state, **extra,
     )
 
 

@@ -10,6 +10,7 @@ read as before.
 """
 
 from xrlflight.agents.drdqn.algorithm import (
+    ALL_METHODS,
     METHODS,
     AgentConfig,
     agent_reward,
@@ -29,7 +30,7 @@ from xrlflight.agents.drdqn.algorithm import (
 from xrlflight.agents.drdqn.values import KIND, TYPE
 
 __all__ = [
-    "KIND", "METHODS", "TYPE", "AgentConfig", "agent_reward", "epsilon_at", "epsilon_greedy",
-    "epsilon_greedy_q", "greedy_action", "head_signs", "huber", "init_params", "losses",
-    "make_optimizer", "num_nets", "td_targets", "update",
+    "ALL_METHODS", "KIND", "METHODS", "TYPE", "AgentConfig", "agent_reward", "epsilon_at",
+    "epsilon_greedy", "epsilon_greedy_q", "greedy_action", "head_signs", "huber", "init_params",
+    "losses", "make_optimizer", "num_nets", "td_targets", "update",
 ]

@@ -34,15 +34,20 @@ import optax
 
 from xrlflight.agents import networks
 from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig
+from xrlflight.agents.sacd import config as sacd_config
 
 METHODS = ("drdqn", "dqn", "drdsarsa", "dsarsa")
+# Every method this configuration describes: drDQN's and the other types that read it, with
+# a table of their own (SAC-D: `sacd`, agents/sacd/).
+ALL_METHODS = METHODS + sacd_config.METHODS
 
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """Hyperparameters (defaults: the thesis's Table 2 and SPEC section 4)."""
+    """Hyperparameters (defaults: the thesis's Table 2 and SPEC section 4); SAC-D
+    (`method = "sacd"`, agents/sacd/) reads the shared ones and its own table `sacd`."""
 
-    method: str = "drdqn"  # drdqn | dqn | drdsarsa | dsarsa
+    method: str = "drdqn"  # drdqn | dqn | drdsarsa | dsarsa | sacd
     hidden: tuple[int, ...] = (128, 128, 128)
     init_std: float | None = 1.0 / 128  # weights and biases ~ N(0, 1/128); None: LeCun
     learning_rate: float = 5e-5
@@ -64,11 +69,13 @@ class AgentConfig:
     n_step: int = 1  # n-step returns: the target sums n rewards before it bootstraps
     # learned values of manoeuvres beside the one-step heads (agents/drdqn/manoeuvres.py)
     manoeuvres: ManoeuvreConfig = field(default_factory=ManoeuvreConfig)
+    # SAC-D's own settings (agents/sacd/config.py), read only by method "sacd"
+    sacd: sacd_config.SACDConfig = field(default_factory=sacd_config.SACDConfig)
 
     def __post_init__(self):
-        if self.method not in METHODS:
+        if self.method not in ALL_METHODS:
             raise ValueError(
-                f"agent.method must be one of {', '.join(METHODS)}, got {self.method!r}"
+                f"agent.method must be one of {', '.join(ALL_METHODS)}, got {self.method!r}"
             )
         checks = [
             ("learning_rate", self.learning_rate > 0),
@@ -96,7 +103,7 @@ class AgentConfig:
 
     @property
     def decomposed(self) -> bool:
-        return self.method in ("drdqn", "drdsarsa")
+        return self.method in ("drdqn", "drdsarsa", "sacd")
 
     @property
     def sarsa(self) -> bool:

@@ -29,7 +29,6 @@ waits for the others.
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -130,12 +129,11 @@ def make_trainer(
         return (key, k_sample, env_state2, obs2, next_action, next_left, info2, reward, done,
                 buf)
 
-    def learn_one(params, target_params, opt_state, m_params, m_opt, buf, k_sample, do_update,
-                  masked=not shared_flow):
+    def learn_one(params, target_params, opt_state, m_params, m_opt, buf, k_sample, do_update):
         new_params, new_opt, new_m, new_m_opt, losses = learner.update(
             params, target_params, opt_state, m_params, m_opt, buf, k_sample
         )
-        if not masked:  # the cond around this call is do_update itself, or all(do_update)
+        if shared_flow:  # the cond around this call is do_update itself
             return new_params, new_opt, new_m, new_m_opt, losses
         params, opt_state, m_params, m_opt = _where(
             do_update, (new_params, new_opt, new_m, new_m_opt), (params, opt_state, m_params, m_opt)
@@ -146,17 +144,6 @@ def make_trainer(
     v_begin = lift(begin_one, in_axes=(0, 0, None))
     v_act = lift(act_one, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None, None if shared_flow else 0))
     v_learn = lift(learn_one)
-    v_learn_all = lift(functools.partial(learn_one, masked=False))
-
-    def learn(c: TrainCarry, buf, k_sample, do_update):
-        """The update of the seeds that update; without masks when all of them do (the usual
-        step of K seeds in their episodes: a select of every parameter is not free)."""
-        args = (c.params, c.target_params, c.opt_state, c.manoeuvre_params,
-                c.manoeuvre_opt_state, buf, k_sample, do_update)
-        if shared_flow:
-            return v_learn(*args)
-        return jax.lax.cond(jnp.all(do_update), lambda: v_learn_all(*args),
-                            lambda: v_learn(*args))
 
     # ---- all seeds -----------------------------------------------------------------------
 
@@ -179,17 +166,17 @@ def make_trainer(
                 {k: jnp.zeros((*jnp.shape(e.active), n)) for k, n in sizes.items()},
             )
             params, opt_state, m_params, m_opt, losses = jax.lax.cond(
-                jnp.any(do_update), lambda: learn(c, buf, k_sample, do_update), lambda: no_update,
+                jnp.any(do_update),
+                lambda: v_learn(c.params, c.target_params, c.opt_state, c.manoeuvre_params,
+                                c.manoeuvre_opt_state, buf, k_sample, do_update),
+                lambda: no_update,
             )
             sync = e.active & (step % cfg.target_update_steps == 0)
             if shared_flow:
                 target = jax.lax.cond(jnp.any(sync), lambda: synced(params, c.target_params),
                                       lambda: c.target_params)
-            else:  # a select of every parameter only on the steps where a seed syncs
-                target = jax.lax.cond(
-                    jnp.any(sync), lambda: _where(sync, synced(params, c.target_params),
-                                                  c.target_params),
-                    lambda: c.target_params)
+            else:
+                target = _where(sync, synced(params, c.target_params), c.target_params)
             key, env_state, obs, action, hold_left, info, ret, length = _where(
                 seed_mask,
                 (key, env_state2, obs2, next_action, next_left, info2, e.ret + reward,

@@ -37,6 +37,13 @@ SensedFn = Callable[[jax.Array, Any], dict[str, jax.Array]]
 class FunctionalEnv:
     """A functional environment: its spec, its pure functions and its parameters.
 
+    A pytree whose one data field is `params`: the spec and the functions are static (part of
+    the tree's structure, so they must be hashable), and `config` stays on the host (None
+    inside compiled code). An environment is therefore an ordinary argument of a compiled
+    function: one compilation serves every parameter set of one spec and set of functions,
+    environments of one structure stack (`tree_map(lambda *x: np.stack(x), *envs)`) and
+    `vmap` over their parameters.
+
     Attributes:
         spec: what the environment is (`xrlflight.envs.spec.EnvSpec`).
         reset: `reset(key, params) -> (state, obs)`.
@@ -59,13 +66,13 @@ class FunctionalEnv:
 
     @property
     def static(self) -> tuple:
-        """The hashable part (spec and functions): a static argument of a compiled function,
-        with `params` traced, so that one compilation serves every parameter set."""
+        """The hashable part (spec and functions), for a caller that passes it apart from
+        `params`; an environment is itself a compiled function's argument (a pytree)."""
         return (self.spec, self.reset, self.step, self.physical, self.sensed)
 
     @classmethod
     def from_static(cls, static: tuple, params) -> FunctionalEnv:
-        """Rebuild an environment inside a compiled function from `static` and `params`."""
+        """The environment of `static` and `params` (the inverse of `static`)."""
         spec, reset, step, physical, sensed = static
         return cls(spec, reset, step, physical, params=params, sensed=sensed)
 
@@ -92,6 +99,21 @@ class FunctionalEnv:
     @property
     def max_steps(self) -> int:
         return self.spec.max_steps
+
+
+def _flatten(env: FunctionalEnv):
+    static = (env.spec, env.reset, env.step, env.physical, env.sensed)
+    return ((jax.tree_util.GetAttrKey("params"), env.params),), static
+
+
+def _unflatten(static: tuple, children) -> FunctionalEnv:
+    spec, reset, step, physical, sensed = static
+    return FunctionalEnv(spec, reset, step, physical, params=children[0], sensed=sensed)
+
+
+# The configuration is left out of the tree: it need not be hashable, and environments made
+# from different configurations with one spec share a compilation.
+jax.tree_util.register_pytree_with_keys(FunctionalEnv, _flatten, _unflatten)
 
 
 @dataclass(frozen=True)

@@ -74,3 +74,23 @@ def test_the_compiled_environment_is_gymnasiums_step_for_step_and_replays_exactl
                                   np.stack(observed)) is None
     readout = env.physical(state, env.params)
     assert set(readout) >= {"x_m", "y_m", "angle_deg", "left_leg"}
+
+
+@pytest.mark.slow  # a 1000-step episode explained decision by decision
+def test_the_demo_flies_unseen_episodes_and_the_report_draws_the_track(tmp_path):
+    from xrlflight.agents.drdqn import AgentConfig, algorithm
+    from xrlflight.demo import episode_names, run_demo
+    from xrlflight.runs.agent_file import load_agent, save_agent
+    from xrlflight.runs.config import TrainConfig
+
+    cfg = TrainConfig(env="lunar-lander", episodes=1, agent=AgentConfig(hidden=(8,)))
+    params = algorithm.init_params(jax.random.PRNGKey(0), cfg.agent, 8, 4, 8)
+    agent = load_agent(save_agent(tmp_path / "agent.npz", params, cfg, {}))
+    out = run_demo(agent, tmp_path / "demo", verify=False, figures=False,
+                   scenarios=episode_names(1), horizon_s=None)
+    (sc,) = out.scenarios
+    assert sc.reference == f"seed {bridge.SEED_SPACE}"
+    html = sc.report_path.read_text(encoding="utf-8")
+    assert '"track":{"x":"x_m","y":"y_m"' in html
+    assert len(sc.explain["instants"]) == 3 and sc.explain["reward_names"] == list(
+        lunar_lander.NAMES)

@@ -94,6 +94,45 @@ def within_flight(flight, instants_s, segments):
     return kept, cut
 
 
+# ---- foreign environments (envs/bridge.py): episodes named by their unseen seeds --------------
+
+EPISODES = 2  # the episodes the demo flies on an environment without references
+
+
+def is_episodic(agent) -> bool:
+    """Whether the agent's environment is a bridged one (Lunar Lander, ...): the demo then
+    flies episodes of seeds training never drew instead of reference profiles."""
+    from xrlflight.envs import bridge, registry
+
+    return bridge.is_bridge_name(agent.config.env) or \
+        registry.entry(agent.config.env).config_cls is bridge.BridgeConfig
+
+
+def episode_names(n: int = EPISODES) -> tuple[str, ...]:
+    from xrlflight.envs.bridge import SEED_SPACE
+
+    return tuple(f"seed {SEED_SPACE + i}" for i in range(n))
+
+
+def fly_episode(agent, name: str):
+    """The flight of an episode named "seed N"."""
+    from xrlflight.flights.episodes import fly_seed
+
+    word, _, seed = name.partition(" ")
+    if word != "seed" or not seed.isdigit():
+        raise ValueError(f"an episode is named 'seed N', got {name!r}")
+    return fly_seed(agent, int(seed))
+
+
+def episode_marks(flight) -> tuple[tuple[float, ...], tuple[tuple[float, float], ...]]:
+    """The instants (a quarter, half and near the end) and segments (the two halves) the demo
+    marks on an episode's flight."""
+    n, dt = flight.n_steps, flight.dt_s
+    instants = tuple(round(k * dt, 6) for k in sorted({n // 4, n // 2, max(0, n - 10)}))
+    half = round((n // 2) * dt, 6)
+    return instants, ((0.0, half), (half, round(n * dt, 6))) if n >= 4 else ()
+
+
 def default_out(aircraft: str = "own") -> Path:
     """results/demo, or results/demo-<aircraft> on another aircraft."""
     check_aircraft(aircraft)
@@ -159,11 +198,16 @@ def run_demo(
     from xrlflight.viewer import marked_instants, preset_segments, write_report
 
     spec = agent.spec
-    if not spec.references:
+    episodic = is_episodic(agent)
+    if not spec.references and not episodic:
         raise ValueError(
             f"the demo flies reference profiles, and the agent's environment ({spec.title}) "
             "has none"
         )
+    if episodic and aircraft != "own":
+        raise ValueError(f"--aircraft moves a pitch task's agent; {spec.title} has none")
+    if episodic and tuple(scenarios) == SCENARIOS:
+        scenarios = episode_names()
     verify, verify_mode, verify_note = demo_verification(aircraft, verify, verify_mode)
     t0 = time.perf_counter()
     out_dir = default_out(aircraft) if out_dir is None else Path(out_dir)
@@ -188,9 +232,13 @@ def run_demo(
     for ref in scenarios:
         if log:
             log(f"{ref}: flying ...")
-        folder = out_dir / ref
-        flight = fly(agent, ref)
-        instants, segments = within_flight(flight, marked_instants(ref), preset_segments(ref))
+        folder = out_dir / ref.replace(" ", "-")
+        if episodic:
+            flight = fly_episode(agent, ref)
+            instants, segments = episode_marks(flight)
+        else:
+            flight = fly(agent, ref)
+            instants, segments = within_flight(flight, marked_instants(ref), preset_segments(ref))
         if log:
             log(
                 f"{ref}: explaining {'and verifying ' if verify else ''}{flight.n_steps} "

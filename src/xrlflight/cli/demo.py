@@ -45,6 +45,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "the output folder as agent.npz",
     )
     p.add_argument(
+        "--env",
+        metavar="NAME",
+        default=None,
+        help="fly an agent of another environment instead: lunar-lander (Lunar Lander with "
+        "eight reward types, docs/foreign-envs.md; default agent: the shipped lunar-lander "
+        "one, or --agent) flies episodes of seeds training never drew, with the lander's track "
+        "in the report",
+    )
+    p.add_argument(
         "--out",
         metavar="DIR",
         default=None,
@@ -65,9 +74,14 @@ def run(args: argparse.Namespace) -> int:
     options = explain_options(args)
     # bad combinations (an expected mode on JSBSim) are refused before anything is loaded
     demo_verification(args.aircraft, not args.no_verify, args.verify_mode)
-    agent = load_agent_with_hint(args.agent)
+    agent = load_agent_with_hint(args.agent if args.agent or not args.env else args.env)
+    if args.env is not None and agent.config.env != args.env:
+        raise ValueError(f"--env {args.env}: the agent given flies {agent.config.env}; give an "
+                         f"agent trained on {args.env} with --agent")
     horizon = horizon_of(args, agent)  # the agent's default unless --horizon names one
     out_dir = default_out(args.aircraft) if args.out is None else args.out
+    if args.env is not None and args.out is None:
+        out_dir = default_out().with_name(f"demo-{args.env}")
     with folder_lock(out_dir):  # a second demo writing the same folder is refused
         out = run_demo(
             agent,

@@ -70,3 +70,27 @@ def evaluate_episodes(agent, episodes: int = 100, first_seed: int = bridge.SEED_
         "mean_length": float(np.concatenate(lengths).mean()),
         "returns": total.tolist(),
     }
+
+
+@partial(jax.jit, static_argnames=("static", "action_shape"))
+def _fly_seed(agent, params, seed, *, static, action_shape):
+    env = FunctionalEnv.from_static(static, params)
+    state, obs = bridge.seeded_reset(seed, params, env.spec, action_shape)
+    states, obs = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], state), obs[None]
+    traj = jax.tree_util.tree_map(lambda x: x[0],
+                                  rollout.rollout(env, agent, states, obs, env.max_steps))
+    return traj, jax.vmap(env.physical, in_axes=(0, None))(traj.states, params)
+
+
+def fly_seed(agent, seed: int):
+    """The greedy flight (`flights.flight.Flight`) of `agent` through the episode of `seed`
+    of its bridged environment (seeds from `bridge.SEED_SPACE` on: unseen in training)."""
+    from xrlflight.flights.flight import record_flight
+
+    env = registry.make_env(agent.config.env, agent.config.env_config)
+    if not bridge.is_replayed(env):
+        raise ValueError(f"{env.spec.name} is not a bridged environment: fly it with `fly`")
+    shape = bridge.host(env.params.key).described.action_shape
+    traj, phys = jax.device_get(_fly_seed(agent.agent, env.params, jnp.int32(seed),
+                                          static=env.static, action_shape=tuple(shape)))
+    return record_flight(env, f"seed {int(seed)}", traj, phys)

@@ -397,7 +397,27 @@ def build_report_data(
         "legend": [{"term": t, "text": x} for t, x in
                    (*LEGEND, *((HORIZON_LEGEND,) if carried != (None,) else ()))],
     }
+    track = _track(flight, series)
+    if track is not None:  # only where the environment names one (the page data is unchanged else)
+        data["track"] = track
     return data, instants
+
+
+def _track(flight: Flight, series: dict) -> dict | None:
+    """The path the page draws in the plane (a lander's x and height), where the environment
+    names one (`envs.bridge.track_of`): its two readout keys, their labels, and their values
+    added to the page's series where the time history does not draw them."""
+    from xrlflight.envs import bridge
+
+    keys = bridge.track_of(flight.env)
+    if keys is None:
+        return None
+    labels = {s.key: (s.label, s.unit) for s in flight.env.spec.series}
+    for k in keys:
+        series.setdefault(k, [_sig(v) for v in flight.physical[k]])
+    (x_label, x_unit), (y_label, y_unit) = (labels.get(k, (k, "")) for k in keys)
+    return {"x": keys[0], "y": keys[1], "x_title": f"{x_label} [{x_unit}]" if x_unit else x_label,
+            "y_title": f"{y_label} [{y_unit}]" if y_unit else y_label}
 
 
 # ---- the page ------------------------------------------------------------------------------

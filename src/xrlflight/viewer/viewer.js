@@ -559,6 +559,34 @@
     cursor = k;
     renderDecision();
     if (moved) scheduleDecision();
+    if (moved) moveTrackMarker();
+  }
+
+  // ---- the track (an environment that names one: a lander's path in the plane) -------------
+  // Drawn above the time history: the whole path, and a marker where the cursor is.
+  function initTrack() {
+    if (!D.track) return;
+    const T = D.track, S = D.series;
+    const div = el("div", { id: "track-plot", class: "plot", "data-testid": "track" });
+    const wrap = document.querySelector(".ts-wrap");
+    wrap.parentNode.insertBefore(div, wrap);
+    const traces = [
+      { type: "scatter", mode: "lines", x: S[T.x], y: S[T.y], name: "track", hoverinfo: "skip",
+        line: { color: "#555", width: 1.6 } },
+      { type: "scatter", mode: "markers", x: [S[T.x][cursor]], y: [S[T.y][cursor]], name: "now",
+        marker: { color: COL.instant, size: 11 }, hoverinfo: "skip" },
+    ];
+    const layout = { font: FONT, height: 320, margin: { l: 88, r: 16, t: 20, b: 44 }, showlegend: false,
+      xaxis: { title: { text: T.x_title }, zeroline: true, gridcolor: "#eee" },
+      yaxis: { title: { text: T.y_title }, zeroline: true, gridcolor: "#eee", scaleanchor: "x" },
+      plot_bgcolor: "#fff", paper_bgcolor: "#fff" };
+    P.newPlot(div, traces, layout, PLOT_CONFIG);
+  }
+  function moveTrackMarker() {
+    const div = $("track-plot");
+    if (!P || !D.track || !div) return;
+    const S = D.series;
+    P.restyle(div, { x: [[S[D.track.x][cursor]]], y: [[S[D.track.y][cursor]]] }, [1]);
   }
 
   // ---- segments ------------------------------------------------------------------------------
@@ -748,6 +776,7 @@
     loadPlotly().then((plotly) => {
       timing.plotly = performance.now();
       P = plotly;
+      initTrack();
       initTimeHistory();
       timing.history = performance.now();
       drawDecisionCharts();

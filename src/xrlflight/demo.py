@@ -104,8 +104,8 @@ def is_episodic(agent) -> bool:
     flies episodes of seeds training never drew instead of reference profiles."""
     from xrlflight.envs import bridge, registry
 
-    return bridge.is_bridge_name(agent.config.env) or \
-        registry.entry(agent.config.env).config_cls is bridge.BridgeConfig
+    name = agent.spec.name  # the registry name
+    return bridge.is_bridge_name(name) or registry.entry(name).config_cls is bridge.BridgeConfig
 
 
 def episode_names(n: int = EPISODES) -> tuple[str, ...]:

@@ -79,7 +79,8 @@ def test_the_target_takes_every_type_from_the_twin_with_the_lower_total_and_the_
     params, batch = _params(), _batch()
     target = jax.tree_util.tree_map(lambda x: x * 1.3, params["critic"])  # twins differ
     key = jax.random.PRNGKey(7)
-    y = np.asarray(algorithm.td_targets(params, target, batch, key, cfg))
+    y = np.asarray(jax.jit(algorithm.td_targets, static_argnums=4)(params, target, batch, key,
+                                                                    cfg))
     noise = np.asarray(jax.random.normal(key, (B, D)))
     a2, logp2 = _policy(params, np.asarray(batch["next_obs"]), noise, cfg)
     q2 = _critic({**params, "critic": target}, np.asarray(batch["next_obs"]), a2)
@@ -102,8 +103,8 @@ def test_the_critic_and_actor_losses_are_the_brute_force_ones():
     q = _critic(params, np.asarray(batch["obs"]), a_norm)
     np.testing.assert_allclose(per, (0.5 * (q - y[:, None]) ** 2).mean(0).sum(0), rtol=1e-5)
     key = jax.random.PRNGKey(11)
-    loss, logp = algorithm.actor_loss(params["actor"], params, params["critic"], batch["obs"],
-                                      key, cfg)
+    loss, logp = jax.jit(algorithm.actor_loss, static_argnums=5)(
+        params["actor"], params, params["critic"], batch["obs"], key, cfg)
     noise = np.asarray(jax.random.normal(key, (B, D)))
     a, want_logp = _policy(params, np.asarray(batch["obs"]), noise, cfg)
     qa = _critic(params, np.asarray(batch["obs"]), a).sum(-1).min(-1)
@@ -126,8 +127,9 @@ def test_an_update_changes_the_parts_it_learns_and_polyak_moves_the_target_by_ta
     cfg = _cfg()
     params, batch = _params(), _batch()
     opt = algorithm.make_optimizers(cfg)
-    new, _, loss, extra = algorithm.update(params, params["critic"], opt.init(params), batch,
-                                           jax.random.PRNGKey(0), cfg, opt)
+    step = jax.jit(algorithm.update, static_argnums=(5, 6))
+    new, _, loss, extra = step(params, params["critic"], opt.init(params), batch,
+                               jax.random.PRNGKey(0), cfg, opt)
     assert loss.shape == (C,) and extra.shape == (4,)
     for part in ("actor", "critic", "log_alpha"):
         assert not all(np.array_equal(a, b) for a, b in zip(

@@ -137,37 +137,42 @@ def host_pool(sim_key: str, workers: int) -> sim.SimPool:
     return pool
 
 
+# The callback takes one array and returns one: pure_callback's own cost (it puts every
+# operand on a device and checks every result) is per operand and result, and with the four
+# operands and two results of a step it was about half of a step's host time on one core.
+# Operand [..., max_steps + 3]: the elevator history (deg), then the step index, the elevator
+# of this step (deg) and skip (1: no simulation), all float32 (exact for steps below 2**24).
+# Result [..., NUM_READOUT + 1]: the readout's deviation from trim, then the end reason.
+_STEP, _ELEVATOR, _SKIP = -3, -2, -1
+
+
 @functools.lru_cache(maxsize=16)
 def _host_step(sim_key: str, workers: int = 1):
-    def step(history, step, delta_e_deg, skip):
-        history = np.asarray(history)
-        batch = np.shape(step)
-        h = history.reshape(-1, history.shape[-1])
-        k = np.asarray(step).reshape(-1)
-        d = np.asarray(delta_e_deg).reshape(-1)
-        s = np.asarray(skip).reshape(-1)
+    def step(packed):
+        packed = np.asarray(packed, np.float32)
+        batch = packed.shape[:-1]
+        p = packed.reshape(-1, packed.shape[-1])
         cache = host_cache(sim_key)
         trim = cache.trim_readout
-        y = np.zeros((k.size, NUM_READOUT), np.float32)
-        end = np.zeros(k.size, np.int32)
+        out = np.zeros((p.shape[0], NUM_READOUT + 1), np.float32)
         first: dict[bytes, int] = {}  # one simulation per distinct (history, elevator)
         todo, owner = [], {}
-        for i in range(k.size):
-            if s[i]:
+        for i, row in enumerate(p):
+            if row[_SKIP]:
                 continue
-            name = h[i, : k[i]].tobytes() + d[i].tobytes()
-            owner[i] = first.setdefault(name, i)
+            history, d = row[: int(row[_STEP])], row[_ELEVATOR]
+            owner[i] = first.setdefault(history.tobytes() + d.tobytes(), i)
             if owner[i] == i:
-                todo.append((i, h[i, : k[i]], d[i]))
+                todo.append((i, history, d))
         if workers > 1 and len(todo) > 1:
             results = host_pool(sim_key, workers).advance(todo)
         else:
             results = [cache.advance(hh, dd) for _, hh, dd in todo]
-        for (i, _, _), (out, code) in zip(todo, results, strict=True):
-            y[i], end[i] = out - trim, code
+        for (i, _, _), (readout, code) in zip(todo, results, strict=True):
+            out[i, :NUM_READOUT], out[i, NUM_READOUT] = readout - trim, code
         for i, j in owner.items():
-            y[i], end[i] = y[j], end[j]
-        return y.reshape(*batch, NUM_READOUT), end.reshape(batch)
+            out[i] = out[j]
+        return out.reshape(*batch, NUM_READOUT + 1)
 
     return step
 
@@ -175,15 +180,18 @@ def _host_step(sim_key: str, workers: int = 1):
 def simulate(plant: JSBSimPlant, step, delta_e_deg: jax.Array, skip: jax.Array,
              params: JSBSimParams):
     """(readout deviation [NUM_READOUT], end reason) after one step at delta_e_deg, computed on
-    the host (`jsbsim_sim.SimCache`); skipped (zeros) where `skip`."""
-    shapes = (
-        jax.ShapeDtypeStruct((NUM_READOUT,), jnp.float32),
-        jax.ShapeDtypeStruct((), jnp.int32),
+    the host (`jsbsim_sim.SimCache`); skipped (zeros) where `skip`. Under `vmap` the batch
+    shares one host call (the K seeds of a trainer, the rollouts of a verification)."""
+    f32 = jnp.float32
+    packed = jnp.concatenate([
+        plant.history_deg,
+        jnp.stack([jnp.asarray(step, f32), jnp.asarray(delta_e_deg, f32), jnp.asarray(skip, f32)]),
+    ])
+    out = jax.pure_callback(
+        _host_step(params.sim_key, params.workers),
+        jax.ShapeDtypeStruct((NUM_READOUT + 1,), f32), packed, vmap_method="broadcast_all",
     )
-    return jax.pure_callback(
-        _host_step(params.sim_key, params.workers), shapes, plant.history_deg, step,
-        jnp.asarray(delta_e_deg, jnp.float32), skip, vmap_method="broadcast_all",
-    )
+    return out[:NUM_READOUT], out[NUM_READOUT].astype(jnp.int32)
 
 
 # ---- the aircraft's pure functions (pitch_task.Aircraft) -------------------------------------

@@ -317,7 +317,7 @@ class SimCache:
             self.replayed_steps += history.size
         d = np.float32(delta_e_deg)
         out, status = sim.step(float(d))
-        self._live[np.append(history, d).tobytes()] = sim
+        self._live[history.tobytes() + d.tobytes()] = sim  # the history after this step
         while len(self._live) > self.capacity:
             self._live.popitem(last=False)
         return out, status

@@ -65,18 +65,6 @@ class FunctionalEnv:
     sensed: SensedFn | None = None
 
     @property
-    def static(self) -> tuple:
-        """The hashable part (spec and functions), for a caller that passes it apart from
-        `params`; an environment is itself a compiled function's argument (a pytree)."""
-        return (self.spec, self.reset, self.step, self.physical, self.sensed)
-
-    @classmethod
-    def from_static(cls, static: tuple, params) -> FunctionalEnv:
-        """The environment of `static` and `params` (the inverse of `static`)."""
-        spec, reset, step, physical, sensed = static
-        return cls(spec, reset, step, physical, params=params, sensed=sensed)
-
-    @property
     def name(self) -> str:
         return self.spec.name
 

@@ -21,11 +21,10 @@ from xrlflight.envs.core import FunctionalEnv
 SOLVED_RETURN = 200.0  # Lunar Lander's "solved": a mean return of 200 over 100 episodes
 
 
-@partial(jax.jit, static_argnames=("static", "action_shape"))
-def _returns(agent, params, seeds, *, static, action_shape):
-    env = FunctionalEnv.from_static(static, params)
-    states, obs = jax.vmap(lambda s: bridge.seeded_reset(s, params, env.spec, action_shape))(
-        seeds)
+@partial(jax.jit, static_argnames=("action_shape",))
+def _returns(agent, env: FunctionalEnv, seeds, *, action_shape):
+    states, obs = jax.vmap(
+        lambda s: bridge.seeded_reset(s, env.params, env.spec, action_shape))(seeds)
     traj = rollout.rollout(env, agent, states, obs, env.max_steps)
     alive = traj.alive[..., None]
     return (traj.reward * alive).sum(1), traj.alive.sum(1), (traj.terminated & traj.alive).any(1)
@@ -50,8 +49,8 @@ def evaluate_episodes(agent, episodes: int = 100, first_seed: int = bridge.SEED_
         part = seeds[i: i + batch]
         padded = np.concatenate([part, np.full(batch - part.size, part[0])]) \
             if part.size < batch and episodes > batch else part
-        r, n, t = jax.device_get(_returns(agent.agent, env.params, jnp.asarray(padded, jnp.int32),
-                                          static=env.static, action_shape=tuple(shape)))
+        r, n, t = jax.device_get(_returns(agent.agent, env, jnp.asarray(padded, jnp.int32),
+                                          action_shape=tuple(shape)))
         per_type.append(r[: part.size])
         lengths.append(n[: part.size])
         ended.append(t[: part.size])
@@ -72,14 +71,13 @@ def evaluate_episodes(agent, episodes: int = 100, first_seed: int = bridge.SEED_
     }
 
 
-@partial(jax.jit, static_argnames=("static", "action_shape"))
-def _fly_seed(agent, params, seed, *, static, action_shape):
-    env = FunctionalEnv.from_static(static, params)
-    state, obs = bridge.seeded_reset(seed, params, env.spec, action_shape)
+@partial(jax.jit, static_argnames=("action_shape",))
+def _fly_seed(agent, env: FunctionalEnv, seed, *, action_shape):
+    state, obs = bridge.seeded_reset(seed, env.params, env.spec, action_shape)
     states, obs = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], state), obs[None]
     traj = jax.tree_util.tree_map(lambda x: x[0],
                                   rollout.rollout(env, agent, states, obs, env.max_steps))
-    return traj, jax.vmap(env.physical, in_axes=(0, None))(traj.states, params)
+    return traj, jax.vmap(env.physical, in_axes=(0, None))(traj.states, env.params)
 
 
 def fly_seed(agent, seed: int):
@@ -91,6 +89,6 @@ def fly_seed(agent, seed: int):
     if not bridge.is_replayed(env):
         raise ValueError(f"{env.spec.name} is not a bridged environment: fly it with `fly`")
     shape = bridge.host(env.params.key).described.action_shape
-    traj, phys = jax.device_get(_fly_seed(agent.agent, env.params, jnp.int32(seed),
-                                          static=env.static, action_shape=tuple(shape)))
+    traj, phys = jax.device_get(_fly_seed(agent.agent, env, jnp.int32(seed),
+                                          action_shape=tuple(shape)))
     return record_flight(env, f"seed {int(seed)}", traj, phys)

@@ -94,3 +94,17 @@ def test_the_demo_flies_unseen_episodes_and_the_report_draws_the_track(tmp_path)
     assert '"track":{"x":"x_m","y":"y_m"' in html
     assert len(sc.explain["instants"]) == 3 and sc.explain["reward_names"] == list(
         lunar_lander.NAMES)
+
+
+def test_the_shipped_agent_is_solved_and_flies_as_its_evaluation_says():
+    import json
+
+    from xrlflight.flights.episodes import evaluate_episodes
+    from xrlflight.runs.agent_file import SHIPPED_AGENTS, load_agent
+
+    agent = load_agent("lunar-lander")
+    shipped = json.loads((SHIPPED_AGENTS["lunar-lander"].parent / "evaluation.json").read_text())
+    assert shipped["episodes"] == 100 and shipped["seeds"][0] == bridge.SEED_SPACE
+    assert shipped["mean_return"] >= 200.0 and shipped["solved"]
+    got = evaluate_episodes(agent, episodes=3)
+    np.testing.assert_allclose(got["returns"], shipped["returns"][:3], rtol=1e-6)

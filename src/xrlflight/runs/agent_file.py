@@ -37,6 +37,8 @@ SHIPPED_AGENTS = {
     "t37": _AGENTS / "t37-nonlinear-drdqn" / "agent.npz",
     # The Cessna 172's (docs/jsbsim.md, docs/results/c172p/): the autopilot on its linearisation.
     "c172p-linear": _AGENTS / "c172p-linear-drdqn" / "agent.npz",
+    # Lunar Lander with eight reward types (docs/foreign-envs.md): `demo --env lunar-lander`.
+    "lunar-lander": _AGENTS / "lunar-lander-drdqn" / "agent.npz",
 }
 DEFAULT_AGENT = "manoeuvres"
 SHIPPED_AGENT = SHIPPED_AGENTS[DEFAULT_AGENT]

@@ -24,6 +24,17 @@ def test_mo_lunar_lander_has_its_four_types_with_the_bounds_of_its_reward_space(
     assert np.asarray(r).shape == (4,) and np.asarray(r)[2] < 0  # the main engine burnt fuel
 
 
+def test_deep_sea_treasure_has_treasure_and_time_from_its_reward_space():
+    env = registry.make_env("mo-gymnasium:deep-sea-treasure-v0")
+    assert env.spec.reward_names == ("treasure", "time") and env.spec.max_steps == 100
+    assert env.spec.reward_ranges == ((0.0, pytest.approx(23.7)), (-1.0, -1.0))
+    state, obs = env.reset(jax.random.PRNGKey(0), env.params)
+    step = jax.jit(env.step)
+    state, obs, r, term, _ = step(jax.random.PRNGKey(0), state, 1, env.params)  # down: 0.7
+    assert np.asarray(r).tolist() == [pytest.approx(0.7), -1.0] and bool(term)
+
+
+@pytest.mark.slow  # a compiled trainer of its own (about half a minute)
 def test_deep_sea_treasure_trains_through_the_one_driver(tmp_path):
     cfg = TrainConfig(
         env="mo-gymnasium:deep-sea-treasure-v0", episodes=10, chunk_episodes=10,

@@ -3,10 +3,11 @@
 The task is `pitch_task`'s (actions, observation, rewards, references); the aircraft is a
 JSBSim one, stepped on the host. It is a `FunctionalEnv` like any other: the pure
 `reset`/`step`/`physical` run inside compiled code, and the aircraft's step reaches the
-simulator on the host through `jax.pure_callback` (`jsbsim_sim`). What a callback needs is in
-the state: the elevator history since the trim names the aircraft's state exactly, so a host
-that does not hold that state re-simulates it (JSBSim cannot copy a state); results depend
-only on the inputs, as `pure_callback` requires. The compiled trainer (checkpoints, exact
+simulator on the host (`jsbsim_sim`) through one host call per step (`host_call`, a leaner
+`jax.pure_callback`; a vmapped batch shares it). What the call needs is in the state: the
+elevator history since the trim names the aircraft's state exactly, so a host that does not
+hold that state re-simulates it (JSBSim cannot copy a state); results depend only on the
+inputs, as a pure host function must. The compiled trainer (checkpoints, exact
 resume), the one rollout, `explain`, `verify` and the report therefore fly it unchanged.
 
 A flight ends (terminated) on a non-finite state, ground contact or a stall; the aircraft's
@@ -28,6 +29,7 @@ from xrlflight.envs import jsbsim_sim as sim
 from xrlflight.envs import pitch_gym, pitch_task
 from xrlflight.envs.citation_continuations import make_continuations
 from xrlflight.envs.core import EnvEntry, FunctionalEnv
+from xrlflight.envs.host_call import host_call
 from xrlflight.envs.pitch_task import PitchParams, PitchState, PitchTaskConfig, with_reference
 from xrlflight.envs.spec import Bound, EnvSpec
 
@@ -137,9 +139,8 @@ def host_pool(sim_key: str, workers: int) -> sim.SimPool:
     return pool
 
 
-# The callback takes one array and returns one: pure_callback's own cost (it puts every
-# operand on a device and checks every result) is per operand and result, and with the four
-# operands and two results of a step it was about half of a step's host time on one core.
+# The host call takes one array and returns one (`host_call`: pure_callback's own cost, per
+# operand and result, was about half of a step's host time on one core with four and two).
 # Operand [..., max_steps + 3]: the elevator history (deg), then the step index, the elevator
 # of this step (deg) and skip (1: no simulation), all float32 (exact for steps below 2**24).
 # Result [..., NUM_READOUT + 1]: the readout's deviation from trim, then the end reason.
@@ -187,10 +188,7 @@ def simulate(plant: JSBSimPlant, step, delta_e_deg: jax.Array, skip: jax.Array,
         plant.history_deg,
         jnp.stack([jnp.asarray(step, f32), jnp.asarray(delta_e_deg, f32), jnp.asarray(skip, f32)]),
     ])
-    out = jax.pure_callback(
-        _host_step(params.sim_key, params.workers),
-        jax.ShapeDtypeStruct((NUM_READOUT + 1,), f32), packed, vmap_method="broadcast_all",
-    )
+    out = host_call(_host_step(params.sim_key, params.workers), packed, NUM_READOUT + 1)
     return out[:NUM_READOUT], out[NUM_READOUT].astype(jnp.int32)
 
 

@@ -135,3 +135,13 @@ def test_verification_re_simulates_a_foreign_environment(tmp_path):
     np.testing.assert_allclose(
         v.realised[0, flight.action[0]] - gamma * v.realised[1, flight.action[1]],
         flight.reward[0], atol=1e-5)
+
+
+def test_train_env_names_a_foreign_environment_and_refuses_one_without_types(tmp_path, capsys):
+    from xrlflight.cli import main
+
+    rc = main(["train", "--env", "gymnasium:CartPole-v1", "--out", str(tmp_path / "r"),
+               "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "reward_components" in err[0]
+    assert not (tmp_path / "r").exists()

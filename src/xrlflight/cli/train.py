@@ -18,6 +18,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--preset", metavar="NAME", help="a named configuration, e.g. thesis (the "
                    "default), autopilot, jsbsim-autopilot, jsbsim-linear-autopilot, "
                    "cliffworld-drdqn (the README lists them; an unknown name lists all)")
+    p.add_argument("--env", metavar="NAME", help="train on this environment instead, with its "
+                   "default settings and the agent of the preset or configuration: a registered "
+                   "name, gymnasium:ID, mo-gymnasium:ID or package.module:Class "
+                   "(docs/foreign-envs.md)")
     p.add_argument("--seed", type=seed_int, help="random seed, 0 <= seed < 2**31 (overrides the "
                    "configuration)")
     p.add_argument("--episodes", type=episodes_int,
@@ -51,6 +55,10 @@ def load_train_config(args: argparse.Namespace):
     else:
         cfg = None
     changes = {}
+    if getattr(args, "env", None):
+        if cfg is None:
+            raise ValueError("--env starts a new run; a resumed run keeps its environment")
+        changes |= {"env": args.env, "env_config": None}
     if args.seed is not None:
         changes["seed"] = args.seed
     if args.episodes is not None:

@@ -16,7 +16,7 @@ from xrlflight.envs.citation import CitationConfig, RewardConfig
 from xrlflight.flights.flight import fly
 from xrlflight.runs.agent_file import load_agent
 from xrlflight.runs.config import TrainConfig, make_env, preset
-from xrlflight.runs.training import train_run
+from xrlflight.runs.training import make_group_trainer, train_run
 
 QUIET = {"progress": False, "log": lambda s: None}
 OBS, D, C, B = 5, 1, 3, 6
@@ -168,6 +168,28 @@ def test_the_seam_gives_values_of_candidate_commands_and_the_mean_command():
     assert all(s == -1.0 for s in values.q_signs(None, [(-1.0, 0.0)] * C))
 
 
+def test_a_reward_scale_scales_the_critics_targets_and_the_seam_reports_task_units():
+    cfg, scaled = _cfg(bounded_heads=False), _cfg(bounded_heads=False,
+                                                  sacd=SACDConfig(initial_alpha=0.3,
+                                                                  reward_scale=8.0))
+    plain, params = _params(cfg=cfg), _params(cfg=scaled)
+    assert "reward_scale" not in plain and float(params["reward_scale"]) == 8.0
+    batch, key = _batch(), jax.random.PRNGKey(7)
+    y1 = np.asarray(algorithm.td_targets(plain, plain["critic"], batch, key, cfg))
+    y8 = np.asarray(algorithm.td_targets(params, plain["critic"], batch, key, scaled))
+    np.testing.assert_allclose(y8[:, :C] - y1[:, :C], 7.0 * np.asarray(batch["reward"]),
+                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(y8[:, C], y1[:, C], rtol=1e-6)  # the entropy bonus unscaled
+    # critics that learned 8 x the values (last layer x 8) report the plain critics' values
+    critic = [*plain["critic"][:-1], tuple(8.0 * x for x in plain["critic"][-1])]
+    obs = jax.random.normal(jax.random.PRNGKey(2), (7, OBS))
+    big = values.agent(params | {"critic": critic}).q(obs)
+    np.testing.assert_allclose(np.asarray(big), np.asarray(values.agent(plain).q(obs)),
+                               rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="agent.sacd.reward_scale"):
+        SACDConfig(reward_scale=0.0)
+
+
 def _run_cfg(**kw):
     env_config = CitationConfig(elevator_command="rate", reference="family", episode_s=3.0,
                                 observation="tracking",
@@ -207,15 +229,19 @@ def test_an_interrupted_sacd_run_resumes_bit_for_bit_and_its_agent_flies(tmp_pat
 
 
 def test_k_seeds_in_one_program_train_as_each_alone():
+    # the run test's compiled one-seed trainer (cached per process): only two seeds compile
     cfg = _run_cfg()
-    env = make_env(cfg)
-    one = trainer.make_trainer(env, cfg.agent, chunk_episodes=2)
-    two = trainer.make_trainer(env, cfg.agent, chunk_episodes=2, num_seeds=2)
-    c1, m1 = one.train_chunk(one.init(jax.random.PRNGKey(5)))
-    c2, m2 = two.train_chunk(two.init(trainer.seed_keys([5, 6])))
-    np.testing.assert_allclose(np.asarray(m2["return"][0]), np.asarray(m1["return"]),
-                               rtol=1e-4, atol=1e-4)
-    assert not np.allclose(np.asarray(m2["return"][0]), np.asarray(m2["return"][1]))
+    one, two = make_group_trainer(cfg), make_group_trainer(cfg, num_seeds=2)
+    c1, c2 = one.init(jax.random.PRNGKey(5)), two.init(trainer.seed_keys([5, 6]))
+    for _ in range(2):  # two one-episode chunks: updates start within the first
+        (c1, m1), (c2, m2) = one.train_chunk(c1), two.train_chunk(c2)
+        np.testing.assert_allclose(np.asarray(m2["return"][0]), np.asarray(m1["return"]),
+                                   rtol=1e-4, atol=1e-4)
+        assert not np.allclose(np.asarray(m2["return"][0]), np.asarray(m2["return"][1]))
+    assert int(c1.global_step) > cfg.agent.learning_starts
+    for x, y in zip(jax.tree_util.tree_leaves(c1.params), jax.tree_util.tree_leaves(c2.params),
+                    strict=True):
+        np.testing.assert_allclose(np.asarray(y[0]), np.asarray(x), rtol=1e-4, atol=1e-5)
 
 
 def test_sacd_needs_a_continuous_action_and_the_presets_have_one():

@@ -23,8 +23,10 @@ One Adam per part. `done` is true termination only (a time limit bootstraps).
 Parameters (one dict): "actor" and "critic" (stacked MLPs, `agents/networks.py`),
 "log_alpha", "action_low" and "action_high" (the spec's bounds: the physical action is
 low + (a + 1) / 2 (high - low) of the normalised a) and "signs" [C + 1] (each output's sign
-bound, `bounded_heads`; 0: none). Constants ride in the parameters so that every caller, and
-an agent file, evaluates the same function; no optimiser touches them.
+bound, `bounded_heads`; 0: none), and "reward_scale" where `sacd.reward_scale` is not 1 (the
+critics learn scale x the rewards; the seam divides by it; absent at 1, so that files made
+before it load as they were). Constants ride in the parameters so that every caller, and an
+agent file, evaluates the same function; no optimiser touches them.
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ def init_params(key, cfg, obs_dim: int, action_dim: int, num_rewards: int, rewar
     hidden = tuple(cfg.hidden)
     low = np.full(action_dim, -1.0) if action_low is None else np.asarray(action_low)
     high = np.full(action_dim, 1.0) if action_high is None else np.asarray(action_high)
-    return {
+    params = {
         "actor": networks.init_ensemble(k_actor, 1, (obs_dim, *hidden, 2 * action_dim),
                                         cfg.init_std),
         "critic": networks.init_ensemble(k_critic, 2, (obs_dim + action_dim, *hidden,
@@ -71,6 +73,10 @@ def init_params(key, cfg, obs_dim: int, action_dim: int, num_rewards: int, rewar
         "action_high": jnp.asarray(high, jnp.float32),
         "signs": jnp.asarray(output_signs(cfg, reward_ranges, num_rewards)),
     }
+    if cfg.sacd.reward_scale != 1.0:
+        params["reward_scale"] = jnp.asarray(cfg.sacd.reward_scale, jnp.float32)
+    return params
+
 
 
 def target_entropy(cfg, action_dim: int) -> float:
@@ -140,12 +146,15 @@ def lower_total(q) -> jax.Array:
 
 
 def td_targets(params: dict, target_critic, batch: dict, key, cfg) -> jax.Array:
-    """y [B, C + 1] (module doc): the reward types' and the entropy bonus's targets."""
+    """y [B, C + 1] (module doc): the reward types' and the entropy bonus's targets, the
+    rewards times `reward_scale` (the critics' units)."""
     a2, logp2 = sample(key, params, batch["next_obs"], cfg)
     q2 = lower_total(critic_values(target_critic, params["signs"], batch["next_obs"], a2))
     alpha = jnp.exp(params["log_alpha"])
     bonus = jnp.concatenate([jnp.zeros_like(batch["reward"]), (-alpha * logp2)[:, None]], -1)
-    reward = jnp.concatenate([batch["reward"], jnp.zeros_like(logp2)[:, None]], -1)
+    r = batch["reward"] if "reward_scale" not in params else batch["reward"] * params[
+        "reward_scale"]
+    reward = jnp.concatenate([r, jnp.zeros_like(logp2)[:, None]], -1)
     not_done = 1.0 - batch["terminated"].astype(q2.dtype)
     return reward + cfg.gamma * not_done[:, None] * (q2 + bonus)
 

@@ -22,7 +22,10 @@ class SACDConfig:
     (1 - tau) * target; `target_update_steps` = 1 syncs every step); actor_learning_rate,
     alpha_learning_rate: None takes the agent's `learning_rate`; initial_alpha: the entropy
     temperature at the start (learned: the automatic temperature); target_entropy: None is
-    -action_dim; log_std_min, log_std_max: the bounds of the actor's log standard deviation.
+    -action_dim; log_std_min, log_std_max: the bounds of the actor's log standard deviation;
+    reward_scale: the critics learn the reward vector times this (1: as the task gives it), so
+    that a task whose per-step rewards are hundredths stands well above the critics' fitting
+    noise; the agent's values (`Agent.q`) are divided by it again, in the task's units.
     """
 
     tau: float = 0.005
@@ -32,6 +35,7 @@ class SACDConfig:
     target_entropy: float | None = None
     log_std_min: float = -5.0
     log_std_max: float = 2.0
+    reward_scale: float = 1.0
 
     def __post_init__(self):
         checks = [
@@ -44,6 +48,7 @@ class SACDConfig:
             ("target_entropy", self.target_entropy is None
              or math.isfinite(self.target_entropy)),
             ("log_std_min", self.log_std_min < self.log_std_max),
+            ("reward_scale", self.reward_scale > 0 and math.isfinite(self.reward_scale)),
         ]
         for name, ok in checks:
             if not ok:

@@ -4,7 +4,8 @@ file layout.
 `q(params, obs, actions)` gives the reward types' values [..., K, C] of action vectors
 [..., K, action_dim] (physical units, the spec's), each candidate's from the twin whose total
 is the lower there (the estimate the actor is trained on). The entropy critic is the
-policy's own bonus, not a reward type, and is left out. `actions=None` asks for the default
+policy's own bonus, not a reward type, and is left out; values learned on scaled rewards
+(`sacd.reward_scale`) are divided back into the task's units. `actions=None` asks for the default
 candidates, four in this order:
 
     0  the actor's command (its deterministic action, `act`)
@@ -44,6 +45,8 @@ def q(params, obs, actions=None) -> jax.Array:
     a = algorithm.to_normalised(actions, params)
     values = algorithm.lower_total(
         algorithm.critic_values(params["critic"], params["signs"], obs_k, a))
+    if "reward_scale" in params:
+        return values[..., :-1] / params["reward_scale"]
     return values[..., :-1]
 
 

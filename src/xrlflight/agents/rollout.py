@@ -206,8 +206,8 @@ def rollout(
     """Fly N rollouts of `agent` (an Agent, or drDQN parameters) for `num_steps` steps from
     `states` / `obs` [N, ...], recording all (its policy: `agent_policy`).
 
-    Compile it with `jax.jit(rollout, static_argnames=("env", "num_steps"))` or inside a
-    jitted caller; `env` is hashable only by identity, so build it once.
+    Compile it with `jax.jit(rollout, static_argnames=("num_steps",))` or inside a jitted
+    caller; `env` is a pytree (its parameters traced, its spec and functions static).
     """
     agent = types.as_agent(agent)
     policy = agent_policy(agent, actions=actions, first_actions=first_actions,

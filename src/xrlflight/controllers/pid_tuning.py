@@ -33,7 +33,6 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -150,29 +149,26 @@ def training_envs(env_name: str, env_config, n_profiles: int) -> tuple[list[Func
     return envs, [p.name for p in chosen]
 
 
-def _groups(envs: list[FunctionalEnv]) -> list[tuple[tuple, object, np.ndarray]]:
-    """Environments whose parameters have one shape, stacked: [(static, params [P_i], index)]."""
+def _groups(envs: list[FunctionalEnv]) -> list[tuple[FunctionalEnv, np.ndarray]]:
+    """Environments of one structure (spec, functions, parameter shapes), stacked:
+    [(environment with parameters [P_i], index)]."""
     by_shape: dict = {}
     for i, env in enumerate(envs):
-        leaves, tree = jax.tree_util.tree_flatten(env.params)
-        signature = (env.static, tree, tuple(np.shape(x) for x in leaves))
-        by_shape.setdefault(signature, []).append(i)
-    out = []
-    for (static, _, _), index in by_shape.items():
-        stacked = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *(envs[i].params for i in index))
-        out.append((static, stacked, np.asarray(index)))
-    return out
+        leaves, tree = jax.tree_util.tree_flatten(env)
+        by_shape.setdefault((tree, tuple(np.shape(x) for x in leaves)), []).append(i)
+    return [(jax.tree_util.tree_map(lambda *xs: np.stack(xs), *(envs[i] for i in index)),
+             np.asarray(index)) for index in by_shape.values()]
 
 
-@partial(jax.jit, static_argnames=("static",))
-def _profile_figures(gains, env_params, static, n_low, n_high, h_floor):
+@jax.jit
+def _profile_figures(gains, envs: FunctionalEnv, n_low, n_high, h_floor):
     """[G, P] mean |theta error|, share of steps with n outside, share below the floor, control
-    activity (the spec's control series' total change per second)."""
+    activity (the spec's control series' total change per second); envs: P environments
+    stacked (`_groups`)."""
 
-    def one(g, params):
-        env = FunctionalEnv.from_static(static, params)
+    def one(g, env):
         traj = fly_one(g, jax.random.PRNGKey(0), env)
-        phys = jax.vmap(env.physical, in_axes=(0, None))(traj.states, params)
+        phys = jax.vmap(env.physical, in_axes=(0, None))(traj.states, env.params)
         alive = traj.alive.astype(jnp.result_type(float))
         steps = jnp.maximum(alive.sum(), 1.0)
         share = lambda x: jnp.sum(jnp.where(traj.alive, x, 0.0)) / steps  # noqa: E731
@@ -183,7 +179,7 @@ def _profile_figures(gains, env_params, static, n_low, n_high, h_floor):
                 share((h < h_floor).astype(alive.dtype)),
                 share(jnp.abs(jnp.diff(u))) / env.spec.dt_s)
 
-    return jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None))(gains, env_params)
+    return jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None))(gains, envs)
 
 
 def make_scorer(envs: list[FunctionalEnv], cost: TuningCost = TuningCost(),
@@ -199,9 +195,9 @@ def make_scorer(envs: list[FunctionalEnv], cost: TuningCost = TuningCost(),
             part = candidates[lo:lo + chunk]
             padded = part + [part[-1]] * (chunk - len(part))
             batch = jax.tree_util.tree_map(lambda *v: jnp.asarray(v, dtype), *padded)
-            for static, params, index in groups:
-                out = _profile_figures(batch, params, static, cost.n_band_g[0],
-                                       cost.n_band_g[1], cost.h_floor_m)
+            for stacked, index in groups:
+                out = _profile_figures(batch, stacked, cost.n_band_g[0], cost.n_band_g[1],
+                                       cost.h_floor_m)
                 for j, fig in enumerate(jax.device_get(out)):
                     figures[j, lo:lo + len(part)][:, index] = np.asarray(fig)[: len(part)]
         err, n_pct, h_pct, activity = figures[0], 100 * figures[1], 100 * figures[2], figures[3]

@@ -14,7 +14,6 @@ person reads.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
 from typing import Any
 
 import jax
@@ -66,10 +65,9 @@ class Flight:
         return k
 
 
-@partial(jax.jit, static_argnames=("static",))
-def _fly(pilot, key, env_params, static):
+@jax.jit
+def _fly(pilot, key, env: FunctionalEnv):
     """One episode of `pilot` (an Agent or a Controller) from the environment's reset."""
-    env = FunctionalEnv.from_static(static, env_params)
     state, obs = env.reset(key, env.params)
     add_axis = lambda x: jax.numpy.asarray(x)[None]  # noqa: E731
     states, obs = jax.tree_util.tree_map(add_axis, state), obs[None]
@@ -111,7 +109,7 @@ def fly(
     flies them; `seed` draws the start where the environment's reset is random)."""
     env, name = flight_env(agent, reference)
     traj, phys = jax.device_get(
-        _fly(agent.agent, jax.random.PRNGKey(seed), env.params, env.static)
+        _fly(agent.agent, jax.random.PRNGKey(seed), env)
     )
     return record_flight(env, name, traj, phys)
 
@@ -122,7 +120,7 @@ def fly_controller(controller: Controller, env: FunctionalEnv, name: str, *,
     same Flight record as an agent's, without Q-values (`q` is None). ValueError where the
     controller cannot fly `env`."""
     ready = controller.check(env)
-    traj, phys = jax.device_get(_fly(ready, jax.random.PRNGKey(seed), env.params, env.static))
+    traj, phys = jax.device_get(_fly(ready, jax.random.PRNGKey(seed), env))
     return record_flight(env, name, traj, phys)
 
 

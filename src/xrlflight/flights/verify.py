@@ -45,10 +45,9 @@ DEFAULT_CONTINUATIONS = 16
 MAX_CONTINUATIONS = 1024  # as the command-line options (cli/common.py)
 
 
-@partial(jax.jit, static_argnames=("static", "sum_rewards", "hold_steps"))
-def _realised(agent, env_params, start_states, first_actions, gamma, horizon, *, static,
+@partial(jax.jit, static_argnames=("sum_rewards", "hold_steps"))
+def _realised(agent, env: FunctionalEnv, start_states, first_actions, gamma, horizon, *,
               sum_rewards, hold_steps=1):
-    env = FunctionalEnv.from_static(static, env_params)
     return rollout.discounted_returns(
         env, agent, start_states, first_actions, gamma, horizon, sum_rewards=sum_rewards,
         hold_steps=hold_steps,
@@ -82,8 +81,8 @@ def realised_q(
 
     def run(states, actions):
         total, alive = _realised(
-            agent, env.params, states, actions, gamma, horizon, static=env.static,
-            sum_rewards=not decomposed, hold_steps=int(hold_steps),
+            agent, env, states, actions, gamma, horizon, sum_rewards=not decomposed,
+            hold_steps=int(hold_steps),
         )
         _check_finished(alive)
         return np.asarray(total)

@@ -109,3 +109,18 @@ def test_bad_sentence_input():
         sentence(1, "a", "b", ["x", "y"], [1.0, 2.0], (2,), ())
     with pytest.raises(ValueError, match="NaN"):
         sentence(1, "a", "b", ["x", "y"], [1.0, float("nan")], (0,), ())
+
+
+def test_the_sentences_name_an_autopilot_only_where_an_aircraft_flies():
+    import numpy as np
+
+    from xrlflight.envs import registry
+    from xrlflight.reports.explain_report import agent_noun, explain_instant
+
+    assert agent_noun(registry.env_spec("citation")) == "the autopilot"
+    assert agent_noun(registry.env_spec("cliffworld")) == "the agent"
+    q = np.array([[-1.0, -0.5], [-3.0, -0.5]])  # action 0 better on the first type
+    report = explain_instant(q, 1.0, 1.0, 20, {}, ("a", "b"), ("left", "right"),
+                             agent_noun="the agent")
+    sentence = report["comparisons"][0]["sentence"]
+    assert sentence.startswith("At 1") and " the agent chose left over right" in sentence

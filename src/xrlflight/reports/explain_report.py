@@ -231,6 +231,12 @@ def _finite(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+def agent_noun(spec) -> str:
+    """Who decides, for the sentences: "the autopilot" where the environment flies an aircraft
+    (its spec names one), "the agent" in any other (CliffWorld, Lunar Lander, a user's own)."""
+    return "the autopilot" if getattr(spec, "aircraft", "") else "the agent"
+
+
 def _names(idx: Sequence[int], names: Sequence[str]) -> list[str]:
     return [names[int(i)] for i in idx]
 
@@ -240,6 +246,7 @@ def explain_instant(
     action_names: Sequence[str], vs: int | None = None, options: ExplainOptions | None = None,
     q_realised=None, *, chosen: int | None = None, uncertain=None, unresolved=None,
     uncertainty: float | None = None, horizon: str | None = None,
+    agent_noun: str = "the autopilot",
 ) -> dict:
     """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``).
 
@@ -247,7 +254,8 @@ def explain_instant(
     the environment's ``spec.state_keys`` that the flight records). For a manoeuvre
     explanation (flights/manoeuvre_values.py) q_state holds the plan's value at `chosen` and
     each held alternative's elsewhere; uncertain [A] / unresolved [A, C] / uncertainty are the
-    agent's uncertainty and `horizon` names the manoeuvre ('1 s').
+    agent's uncertainty and `horizon` names the manoeuvre ('1 s'). agent_noun: who decides,
+    in the sentences ("the autopilot" on an aircraft, "the agent" elsewhere: `agent_noun`).
     """
     options = options or ExplainOptions()
     q_state = np.asarray(q_state, dtype=np.float64)
@@ -289,7 +297,8 @@ def explain_instant(
                 "uncertain": bool(c.uncertain),
                 "unresolved": _names(c.unresolved, q_names),
                 "stated": not (c.alarm or c.uncertain),
-                "sentence": comparison_sentence(c, t_s, action_names, q_names, horizon=horizon),
+                "sentence": comparison_sentence(c, t_s, action_names, q_names, horizon=horizon,
+                                                agent=agent_noun),
             }
         )
         if q_realised is not None:
@@ -459,6 +468,7 @@ def explain_flight(
                 unresolved=unc.types[k] if unc.types.any() else None,
                 uncertainty=_finite(unc.bound_total),
                 horizon=label,
+                agent_noun=agent_noun(agent.spec),
             )
         )
         if horizon_s is not None:

@@ -303,14 +303,17 @@ def _lunar_lander() -> TrainConfig:
 def _autopilot_sacd(activity_per_deg_s: float = 0.0) -> TrainConfig:
     # SAC-D (agents/sacd/, docs/sacd.md) on the autopilot's task and family with a continuous
     # elevator-rate command (within the 2 deg/s of the increments), optionally with the
-    # elevator-activity reward type: twin critics of 64-64 units per reward type, Adam 3e-4,
+    # elevator-activity reward type: twin critics and actor of 256-256 units, Adam 3e-4,
     # batch 64, Polyak rate 0.005 every step, one update per step after 5000 steps, sign-bounded
-    # critics, the automatic temperature from 0.1, no epsilon (the policy samples).
+    # critics, the automatic temperature from 0.1, no epsilon (the policy samples). 256-256,
+    # not 64-64: at 64-64 tracking stalled near 1.8 deg after 200 episodes; the wider networks
+    # halved the training error by episode 200 (docs/sacd.md, the levers); reward scale, target
+    # entropy and a finer pitch-error channel did not move it at 64-64.
     base = _autopilot()
     reward = dataclasses.replace(base.env_config.reward, activity_per_deg_s=activity_per_deg_s)
     env_config = dataclasses.replace(base.env_config, elevator_command="rate", reward=reward)
     agent = AgentConfig(
-        method="sacd", hidden=(64, 64), init_std=None, learning_rate=3e-4, batch_size=64,
+        method="sacd", hidden=(256, 256), init_std=None, learning_rate=3e-4, batch_size=64,
         learning_starts=5000, target_update_steps=1, bounded_heads=True, epsilon_start=0.0,
         epsilon_end=0.0, epsilon_decay_episodes=1, sacd=SACDConfig(initial_alpha=0.1),
     )

@@ -83,10 +83,25 @@ true_gaps() {  # what a perfect critic could state: the simulated gaps at holds 
   ./run python "$R/true_gaps.py"
 }
 
+activity() {  # the policy lever: the autopilot continued with an elevator-activity type, its
+  # tracking beside the PID and what a perfect critic could state of it; then its manoeuvre heads
+  A="$R/activity"
+  $X train --preset autopilot-activity-finetune --init-from autopilot --seed 0 \
+    --out runs/activity-ft --no-progress
+  mkdir -p "$A/finetune"
+  for f in $RUN_FILES; do cp "runs/activity-ft/$f" "$A/finetune/$f"; done
+  $X evaluate --agent "$A/finetune" --suite pitch-family --controller both --json \
+    > "$A/evaluate-suite.json"
+  ./run python "$R/true_gaps.py" --agent "$A/finetune" --out "$A/true-gaps.json"
+  $X evaluate --agent "$A/finetune" --suite shapes --controller both --json > "$A/evaluate-shapes.json"
+  $X train --preset autopilot-activity-manoeuvres --init-from "$A/finetune" --seed 0 \
+    --out runs/activity-manoeuvres --no-progress
+}
+
 benchmark() {  # a flight's verification at the default horizon on one core
   ./run python benchmarks/verify_manoeuvres.py --agent manoeuvres > "$R/benchmark.txt"
 }
 
 stages=("$@")
-[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship evaluate verify scenarios ablation ensemble_plan true_gaps benchmark)
+[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship evaluate verify scenarios ablation ensemble_plan true_gaps activity benchmark)
 for s in "${stages[@]}"; do "$s"; done

@@ -138,6 +138,37 @@ def true_gaps() -> None:
     print()
 
 
+def activity() -> None:
+    """The policy lever (activity/): tracking beside the PID, and what a perfect critic could
+    state of the policy that prices its elevator's work, beside the default agent's policy."""
+    d = json.loads((HERE / "activity" / "evaluate-suite.json").read_text())
+    base = json.loads((HERE / "evaluate-suite.json").read_text())
+    print("| policy | mean abs theta error, deg (worst) | nMAE | control activity, deg/s | "
+          "n outside [0.7, 1.3] g | outside envelope |\n|---|---|---|---|---|---|")
+    for label, s, rows in (
+            ("autopilot (the default agent's policy)", base["summary"], base["profiles"]),
+            ("autopilot + activity type", d["summary"], d["profiles"]),
+            ("PID", d["pid"]["summary"], d["pid"]["profiles"])):
+        act = sum(r["control_activity_deg_s"] for r in rows) / len(rows)
+        print(f"| {label} | {s['mean']['theta_error_mean_deg']:.3f} "
+              f"({s['worst']['theta_error_mean_deg']:.3f}) | {s['mean']['theta_nmae']:.3f} | "
+              f"{act:.3f} | {pct(s['mean']['load_factor_outside_share'])} | "
+              f"{s['outside_envelope_count']}/{s['profiles']} |")
+    print()
+    g = json.loads((HERE / "activity" / "true-gaps.json").read_text())
+    g0 = json.loads((HERE / "true-gaps.json").read_text())
+    print("| policy | hold | greedy holds steady | steady gap median | decisions whose every "
+          "true gap exceeds 0.3 / 0.6 / 1 | perfect critic states |\n|---|---|---|---|---|---|")
+    for label, gg in (("autopilot", g0), ("autopilot + activity type", g)):
+        for hold, h in gg["holds"].items():
+            every = h.get("decisions_every_gap_above")
+            every = " / ".join(pct(every[c]) for c in ("0.3", "0.6", "1")) if every else "-"
+            print(f"| {label} | {hold} s | {pct(h['greedy_steady_share'])} | "
+                  f"{h['steady_abs_gap_quantiles']['0.5']:.3g} | {every} | "
+                  f"{pct(h['perfect_critic_stated_decision_share'])} |")
+    print()
+
+
 if __name__ == "__main__":
     calibration()
     suite()
@@ -145,3 +176,4 @@ if __name__ == "__main__":
     ablation()
     ensemble_plan()
     true_gaps()
+    activity()

@@ -39,22 +39,13 @@ def _preset(learning_starts: int):
 
 
 def worker_ours(episodes: int) -> float:
-    import jax
+    # the same timing as the drDQN benchmark's (compile and warm up one chunk, then time)
+    from train_throughput import trained_steps_per_s
 
-    from xrlflight.agents import trainer
     from xrlflight.runs.config import make_env
 
     cfg = _preset(learning_starts=256)
-    env = make_env(cfg)
-    tr = trainer.make_trainer(env, cfg.agent, chunk_episodes=1)
-    carry = tr.init(jax.random.PRNGKey(0))
-    carry, _ = tr.train_chunk(carry)  # compilation and warm-up
-    jax.block_until_ready(carry.params)
-    t = time.perf_counter()
-    for _ in range(episodes):
-        carry, _ = tr.train_chunk(carry)
-    jax.block_until_ready(carry.params)
-    return episodes * env.max_steps / (time.perf_counter() - t)
+    return trained_steps_per_s(make_env(cfg), cfg.agent, episodes)
 
 
 def worker_sb3(episodes: int) -> float:

@@ -50,3 +50,16 @@ def test_the_true_gaps_say_which_policy_and_hold_every_share():
         shares = [every[c] for c in ("0.1", "0.3", "0.6", "1", "2")]
         assert shares == sorted(shares, reverse=True)  # a larger size: fewer decisions clear it
         assert 0 <= h["greedy_steady_share"] <= 1
+
+
+def test_its_manoeuvre_heads_are_their_preset_on_that_policy_and_carry_their_bounds():
+    folder = HERE / "manoeuvres"
+    cfg = config_io.load(config.TrainConfig, folder / "config.toml")
+    want = config.preset("autopilot-activity-manoeuvres").replace(seed=0)
+    assert cfg.replace(init_agent="", init_agent_sha256="") == want
+    assert cfg.init_agent_sha256 == file_sha256(HERE / "finetune" / "agent.npz")
+    agent = load_agent(folder)
+    bounds = json.loads((HERE / "calibration.json").read_text())
+    assert agent.meta["manoeuvre_error_bounds"]["horizons"] == bounds["horizons"]
+    truth = json.loads((HERE / "verify-suite-1.json").read_text())["truth"]
+    assert truth["decisions"] == 22 * 600 and truth["stated_decisions"] <= truth["decisions"]

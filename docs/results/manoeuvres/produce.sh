@@ -96,6 +96,15 @@ activity() {  # the policy lever: the autopilot continued with an elevator-activ
   $X evaluate --agent "$A/finetune" --suite shapes --controller both --json > "$A/evaluate-shapes.json"
   $X train --preset autopilot-activity-manoeuvres --init-from "$A/finetune" --seed 0 \
     --out runs/activity-manoeuvres --no-progress
+  mkdir -p "$A/manoeuvres"
+  for f in $RUN_FILES; do cp "runs/activity-manoeuvres/$f" "$A/manoeuvres/$f"; done
+  $X calibrate "$A/manoeuvres" --profiles 8 --json > "$A/calibration.json"
+  $X verify --agent "$A/manoeuvres" --suite pitch-family --mode expected --continuations 16 \
+    --horizon 1 --json > "$A/verify-suite-1.json"
+  for s in 1 2; do
+    $X verify --agent "$A/manoeuvres" --reference "scenario-$s" --mode expected \
+      --continuations 16 --horizon 1 --json > "$A/verify-scenario-$s-1.json"
+  done
 }
 
 benchmark() {  # a flight's verification at the default horizon on one core

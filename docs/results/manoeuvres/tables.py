@@ -169,6 +169,32 @@ def activity() -> None:
     print()
 
 
+def activity_truth() -> None:
+    """The truth targets at 1 s (expected, K = 16) of the activity policy's manoeuvre heads
+    beside the default agent's, where their verifications were written."""
+    a = HERE / "activity"
+    if not (a / "verify-suite-1.json").is_file():
+        return
+    cal = json.loads((a / "calibration.json").read_text())["horizons"]["1"]["total"]
+    print(f"The activity policy's manoeuvre heads (calibrated total bound at 1 s: {cal:.2f}) "
+          "beside the default agent, 1 s, expected mode, K = 16:\n")
+    print("| agent | flights | decisions stated | contradicted (stated) | greedy best (stated) | "
+          "named sign agrees (stated, worst type) | impossible sign |")
+    print("|---|---|---|---|---|---|---|")
+    for label, folder in (("default (manoeuvres)", HERE), ("activity policy + heads", a)):
+        for flights, name in (("suite", "verify-suite-1"), ("scenario-1", "verify-scenario-1-1"),
+                              ("scenario-2", "verify-scenario-2-1")):
+            path = folder / f"{name}.json"
+            if not path.is_file():
+                continue
+            t = json.loads(path.read_text())["truth"]
+            print(f"| {label} | {flights} | {pct(t['stated_decision_share'])} | "
+                  f"{pct(t['contradicted_share_stated'])} | {pct(t['greedy_best_share_stated'])} | "
+                  f"{pct(t['named_rdx_sign_agreement_stated_min'])} | "
+                  f"{pct(t['impossible_sign_share'])} |")
+    print()
+
+
 if __name__ == "__main__":
     calibration()
     suite()
@@ -177,3 +203,4 @@ if __name__ == "__main__":
     ensemble_plan()
     true_gaps()
     activity()
+    activity_truth()

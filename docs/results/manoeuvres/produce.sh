@@ -105,6 +105,7 @@ activity() {  # the policy lever: the autopilot continued with an elevator-activ
     $X verify --agent "$A/manoeuvres" --reference "scenario-$s" --mode expected \
       --continuations 16 --horizon 1 --json > "$A/verify-scenario-$s-1.json"
   done
+  ./run python benchmarks/verify_manoeuvres.py --agent "$A/manoeuvres" > "$A/benchmark.txt"
 }
 
 benchmark() {  # a flight's verification at the default horizon on one core

@@ -37,6 +37,15 @@ def calibration() -> None:
     print()
 
 
+def target_cells(t: dict) -> str:
+    """The truth targets of a verification's `truth`, as table cells: decisions stated,
+    contradicted (stated), greedy best (stated), named sign agreement (worst), impossible."""
+    return (f"{pct(t['stated_decision_share'])} | {pct(t['contradicted_share_stated'])} | "
+            f"{pct(t['greedy_best_share_stated'])} | "
+            f"{pct(t['named_rdx_sign_agreement_stated_min'])} | "
+            f"{pct(t['impossible_sign_share'])} |")
+
+
 def suite() -> None:
     print("The default agent on the pitch-family suite (22 profiles), expected mode, K = 16:\n")
     print("| horizon | decisions stated | comparisons stated | contradicted (stated) | "
@@ -101,10 +110,7 @@ def scenarios() -> None:
     print("|---|---|---|---|---|---|")
     for s in (1, 2):
         t = json.loads((HERE / f"verify-scenario-{s}-1.json").read_text())["truth"]
-        print(f"| scenario-{s} | {pct(t['stated_decision_share'])} | "
-              f"{pct(t['contradicted_share_stated'])} | {pct(t['greedy_best_share_stated'])} | "
-              f"{pct(t['named_rdx_sign_agreement_stated_min'])} | "
-              f"{pct(t['impossible_sign_share'])} |")
+        print(f"| scenario-{s} | {target_cells(t)}")
     print()
 
 
@@ -188,10 +194,7 @@ def activity_truth() -> None:
             if not path.is_file():
                 continue
             t = json.loads(path.read_text())["truth"]
-            print(f"| {label} | {flights} | {pct(t['stated_decision_share'])} | "
-                  f"{pct(t['contradicted_share_stated'])} | {pct(t['greedy_best_share_stated'])} | "
-                  f"{pct(t['named_rdx_sign_agreement_stated_min'])} | "
-                  f"{pct(t['impossible_sign_share'])} |")
+            print(f"| {label} | {flights} | {target_cells(t)}")
     print()
 
 

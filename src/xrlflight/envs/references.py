@@ -326,6 +326,21 @@ def random_profile(
 EVALUATION_SEEDS = range(100_000, 200_000)
 
 
+def check_training_seeds(table: str, first_seed: int, n_profiles: int) -> None:
+    """ValueError naming the `table` ("family", "shapes") unless its n_profiles >= 1 seeds
+    from first_seed are non-negative and clear of EVALUATION_SEEDS: training profiles must
+    never be evaluation profiles."""
+    if n_profiles < 1:
+        raise ValueError(f"{table}.n_profiles must be at least 1, got {n_profiles}")
+    last = first_seed + n_profiles - 1
+    if first_seed < 0 or (first_seed <= EVALUATION_SEEDS[-1] and last >= EVALUATION_SEEDS[0]):
+        raise ValueError(
+            f"{table} seeds {first_seed}..{last} overlap the evaluation seeds "
+            f"{EVALUATION_SEEDS[0]}..{EVALUATION_SEEDS[-1]} (or are negative): training "
+            "profiles must never be evaluation profiles"
+        )
+
+
 @dataclass(frozen=True)
 class ReferenceFamily:
     """The training task "family": random piecewise-constant profiles (`random_profile`).
@@ -345,17 +360,7 @@ class ReferenceFamily:
     duration_s: float = 30.0
 
     def __post_init__(self):
-        if self.n_profiles < 1:
-            raise ValueError(f"family.n_profiles must be at least 1, got {self.n_profiles}")
-        last = self.first_seed + self.n_profiles - 1
-        if self.first_seed < 0 or (
-            self.first_seed <= EVALUATION_SEEDS[-1] and last >= EVALUATION_SEEDS[0]
-        ):
-            raise ValueError(
-                f"family seeds {self.first_seed}..{last} overlap the evaluation seeds "
-                f"{EVALUATION_SEEDS[0]}..{EVALUATION_SEEDS[-1]} (or are negative): training "
-                "profiles must never be evaluation profiles"
-            )
+        check_training_seeds("family", self.first_seed, self.n_profiles)
         # The generator's own checks, once, with a clear name.
         try:
             random_profile(self.first_seed, **self.generator_kwargs())

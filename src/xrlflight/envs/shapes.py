@@ -46,11 +46,11 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from xrlflight.envs.references import (
-    EVALUATION_SEEDS,
     THETA_REF_LIMIT_DEG,
     ProfileError,
     ReferenceFamily,
     ReferenceProfile,
+    check_training_seeds,
     random_profile,
     resolve_profiles,
 )
@@ -269,17 +269,7 @@ class ShapeFamily:
     limits: ShapeLimits | None = None
 
     def __post_init__(self):
-        if self.n_profiles < 1:
-            raise ValueError(f"shapes.n_profiles must be at least 1, got {self.n_profiles}")
-        last = self.first_seed + self.n_profiles - 1
-        if self.first_seed < 0 or (
-            self.first_seed <= EVALUATION_SEEDS[-1] and last >= EVALUATION_SEEDS[0]
-        ):
-            raise ValueError(
-                f"shapes seeds {self.first_seed}..{last} overlap the evaluation seeds "
-                f"{EVALUATION_SEEDS[0]}..{EVALUATION_SEEDS[-1]} (or are negative): training "
-                "profiles must never be evaluation profiles"
-            )
+        check_training_seeds("shapes", self.first_seed, self.n_profiles)
         try:
             check_generator(**self.generator_kwargs())
         except ValueError as err:

@@ -21,7 +21,7 @@ from xrlflight.envs.references import ReferenceFamily
 from xrlflight.explain import THESIS
 from xrlflight.flights import calibration, manoeuvre_values
 from xrlflight.flights.flight import fly
-from xrlflight.flights.truth_metrics import truth_metrics
+from xrlflight.flights.truth_metrics import comparisons, truth_metrics
 from xrlflight.flights.verify import realised_q, verify_flight
 from xrlflight.runs.agent_file import load_agent
 from xrlflight.runs.config import TrainConfig
@@ -195,3 +195,40 @@ def test_sign_threshold_is_the_smallest_trustworthy_size(pairs, alpha):
 def test_continuations_are_bounded_in_the_api(agent, k):
     with pytest.raises(ValueError, match="continuations must be a whole number from 1 to 1024"):
         verify_flight(agent, None, mode="expected", continuations=k)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(5, 40), st.integers(2, 4), st.integers(0, 2**31 - 1),
+       st.sampled_from([0.02, 0.1, 0.25]))
+def test_named_thresholds_bound_the_sign_errors_of_named_types(n, n_types, seed, alpha):
+    """After `named_thresholds`, the verifier's own metric (truth_metrics, the stated
+    comparisons naming a type) finds that type's sign wrong on at most alpha of them; no
+    threshold falls below the one over every comparison."""
+    rng = np.random.default_rng(seed)
+    pred = rng.normal(size=(n, 3, n_types)) - 2.0
+    real = pred + rng.normal(scale=rng.uniform(0.05, 1.0, n_types), size=(n, 3, n_types))
+    greedy = pred.sum(-1).argmax(-1)
+    _, _, d_pred, scale = comparisons(pred, greedy)
+    d_real = comparisons(real, greedy)[2]
+    both = lambda d: np.concatenate([d, d.sum(-1, keepdims=True)], -1)  # noqa: E731
+    overall = [calibration.sign_threshold(both(d_pred)[:, c], both(d_real)[:, c], alpha)
+               for c in range(n_types + 1)]
+    zeros = np.zeros_like(d_pred)
+    tau = calibration.named_thresholds(d_pred, d_real, scale, zeros, zeros[:, 0], overall,
+                                       alpha)
+    assert tau[-1] == overall[-1]
+    for t, o in zip(tau[:-1], overall[:-1], strict=True):
+        assert (t is None) if o is None else (t is None or t >= o)
+    rows = np.arange(n)
+    delta = pred[rows, greedy][:, None, :] - pred
+    b_types, b_total = manoeuvre_values.bound_sizes({"per_type": tau[:-1], "total": tau[-1]},
+                                                    n_types)
+    uncertain, unresolved = manoeuvre_values.within_bounds(delta, 0.0, 0.0, b_types, b_total)
+    t = truth_metrics(pred, real, greedy, [f"t{c}" for c in range(n_types)], (0.0,) * n_types,
+                      uncertain=uncertain, unresolved=unresolved)
+    for c, m in enumerate(t["per_type"].values()):
+        if m["named_stated_comparisons"]:
+            assert m["named_rdx_sign_agreement_stated"] >= 1 - alpha - 1e-12, c
+        if tau[c] is not None and not np.any(
+                np.sign(np.round(d_pred[:, c], 9)) != np.sign(np.round(d_real[:, c], 9))):
+            assert tau[c] == overall[c]  # a type never wrong keeps its threshold

@@ -131,6 +131,30 @@ def error_bounds(agent, horizon_s: float | None) -> dict | None:
         horizon_key(horizon_s))
 
 
+def bound_sizes(bounds: dict | None, n_types: int) -> tuple[np.ndarray, float]:
+    """(per-type bounds [C], the total's) of a horizon's stored bounds; a bound of None (no
+    size of difference made the agent's sign trustworthy) is infinite, no bounds are zero."""
+    if bounds is None:
+        return np.zeros(n_types), 0.0
+    trust = lambda b: np.inf if b is None else float(b)  # noqa: E731
+    b_types = np.array([trust(b) for b in bounds["per_type"]])
+    if b_types.shape != (n_types,):
+        raise ValueError(
+            f"the agent file's {ERROR_BOUNDS_KEY} name {b_types.size} types, the agent "
+            f"{n_types}: calibrate it again (xrlflight calibrate)"
+        )
+    return b_types, trust(bounds["total"])
+
+
+def within_bounds(delta, spread, spread_total, b_types, b_total):
+    """(comparison [...], types [..., C]): the differences delta [..., C] whose total, and
+    each type's, lies within its bound or SPREAD_Z times the ensemble's spread."""
+    delta = np.asarray(delta)
+    comparison = np.abs(delta.sum(-1)) <= np.maximum(b_total, SPREAD_Z * spread_total)
+    types = np.abs(delta) <= np.maximum(b_types, SPREAD_Z * np.asarray(spread))
+    return comparison, types
+
+
 def uncertainty(agent, values: ManoeuvreValues) -> Uncertainty:
     """Which comparisons and types lie within the agent's uncertainty (module doc); none for
     an agent with neither a calibration nor an ensemble."""
@@ -138,20 +162,9 @@ def uncertainty(agent, values: ManoeuvreValues) -> Uncertainty:
     rows = np.arange(q.shape[0])
     delta = q[rows, chosen][:, None, :] - q  # [n + 1, A, C]
     bounds = error_bounds(agent, values.horizon_s)
-    # a bound of None: no size of difference made the agent's sign trustworthy
-    trust = lambda b: np.inf if b is None else float(b)  # noqa: E731
-    b_total = 0.0 if bounds is None else trust(bounds["total"])
-    b_types = (np.zeros(q.shape[-1]) if bounds is None
-               else np.array([trust(b) for b in bounds["per_type"]]))
-    if b_types.shape != (q.shape[-1],):
-        raise ValueError(
-            f"the agent file's {ERROR_BOUNDS_KEY} name {b_types.size} types, the agent "
-            f"{q.shape[-1]}: calibrate it again (xrlflight calibrate)"
-        )
-    within_total = np.maximum(b_total, SPREAD_Z * values.spread_total)
-    within_types = np.maximum(b_types, SPREAD_Z * values.spread)
-    comparison = np.abs(delta.sum(-1)) <= within_total
-    types = np.abs(delta) <= within_types
+    b_types, b_total = bound_sizes(bounds, q.shape[-1])
+    comparison, types = within_bounds(delta, values.spread, values.spread_total, b_types,
+                                      b_total)
     comparison[rows, chosen] = False
     types[rows, chosen] = False
     if bounds is None and not values.spread.any():

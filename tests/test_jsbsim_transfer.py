@@ -69,3 +69,19 @@ def test_an_agent_of_another_aircraft_is_flown_on_its_own_aircraft_not_the_t37(
     assert list(json.loads(text)) == ["own: c172p-linear", "c172p"]
     moved = load_agent(exported)
     assert moved.spec.name == "c172p" and moved.config.env_config.sim.aircraft == "c172p"
+
+
+def test_an_agent_with_manoeuvre_heads_keeps_them_when_moved(tmp_path):
+    """The demo's `--aircraft jsbsim` moves the default agent, whose explanations are of
+    manoeuvres: the moved file carries the same heads (it failed to load without them)."""
+    import numpy as np
+
+    from xrlflight.flights.jsbsim_transfer import export_moved
+
+    own = load_agent("manoeuvres")
+    moved = load_agent(export_moved(own, tmp_path / "moved.npz", "jsbsim-linear"))
+    assert moved.spec.name == "jsbsim-linear" and moved.horizons_s == own.horizons_s
+    obs = np.zeros((2, own.spec.obs_dim), np.float32)
+    np.testing.assert_array_equal(np.asarray(moved.plan_gaps(obs, 1.0)),
+                                  np.asarray(own.plan_gaps(obs, 1.0)))
+    assert moved.meta["manoeuvre_error_bounds"] == own.meta["manoeuvre_error_bounds"]

@@ -77,10 +77,13 @@ def export_moved(agent: TrainedAgent, path, target: str = "jsbsim",
                  sim_config: jsbsim_sim.SimConfig | None = None) -> Path:
     """Write `agent` moved to `target` (see moved_agent) as an agent file at `path`: its
     weights, the moved task, its training meta (seed, episodes, ...) and `moved_from` (the
-    environment it was trained on). `xrlflight explain|verify|report --agent path` fly it."""
+    environment it was trained on), with its manoeuvre heads where it has them (their error
+    bounds are its own aircraft's until `xrlflight calibrate` measures them on the new one).
+    `xrlflight explain|verify|report --agent path` fly it."""
     moved = moved_agent(agent, target, sim_config)
     meta = {k: v for k, v in agent.meta.items() if k not in _FILE_KEYS}
-    return save_agent(path, moved.params, moved.config, meta | {"moved_from": agent.spec.name})
+    return save_agent(path, moved.params, moved.config, meta | {"moved_from": agent.spec.name},
+                      manoeuvre_params=moved.manoeuvre_params)
 
 
 def flight_row(f: Flight) -> dict:

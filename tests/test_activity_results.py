@@ -63,3 +63,12 @@ def test_its_manoeuvre_heads_are_their_preset_on_that_policy_and_carry_their_bou
     assert agent.meta["manoeuvre_error_bounds"]["horizons"] == bounds["horizons"]
     truth = json.loads((HERE / "verify-suite-1.json").read_text())["truth"]
     assert truth["decisions"] == 22 * 600 and truth["stated_decisions"] <= truth["decisions"]
+
+
+def test_its_robustness_file_is_the_default_agents_beside_the_pid():
+    r = json.loads((HERE / "robustness.json").read_text())
+    assert r["agent"] == "activity" and r["controllers"] == ["agent", "PID"]
+    assert len(r["profiles"]) == 22 and r["cases"][0]["name"] == r["baseline"] == "nominal"
+    nominal = r["cases"][0]["controllers"]["agent"]["summary"]["mean"]["theta_error_mean_deg"]
+    kept = json.loads((HERE / "evaluate-suite.json").read_text())["summary"]["mean"]
+    assert nominal == pytest.approx(kept["theta_error_mean_deg"], rel=1e-9)

@@ -1,9 +1,11 @@
 """The shipped agents: the autopilot (`--agent autopilot`), produced by the autopilot preset,
-flying the family's references it never trained on, and the default agent (`--agent
-manoeuvres`), that autopilot's frozen policy with learned manoeuvre values; each carries its
-provenance."""
+flying the family's references it never trained on; `--agent manoeuvres`, that autopilot's
+frozen policy with learned manoeuvre values; and the default agent (`--agent activity`), the
+autopilot continued with an elevator-activity type, with the manoeuvre values of that policy;
+each carries its provenance."""
 
 import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -26,6 +28,7 @@ from xrlflight.runs.agent_file import (
 from xrlflight.runs.config import preset
 from xrlflight.runs.warm_start import file_sha256
 
+ACTIVITY_RESULTS = Path(__file__).resolve().parents[1] / "docs/results/manoeuvres/activity"
 RUN_FILES = ("config.toml", "metrics.csv", "learning_curve.png", "run.json", "evaluation.json",
              "README.md")
 
@@ -44,20 +47,44 @@ def test_the_autopilot_is_the_autopilot_run(agent):
     assert agent.config.env_config.observation == "tracking"
 
 
-def test_the_default_agent_is_the_autopilot_with_manoeuvre_values(agent):
-    default = load_agent()
-    assert DEFAULT_AGENT == "manoeuvres" and default.path == SHIPPED_AGENT
+def test_manoeuvres_is_the_autopilot_with_manoeuvre_values(agent):
+    m = load_agent("manoeuvres")
     want = preset("autopilot-manoeuvres").replace(seed=0, init_agent="autopilot")
-    assert default.config.replace(init_agent_sha256="") == want
+    assert m.config.replace(init_agent_sha256="") == want
     # it started from the shipped autopilot's file, and its policy is that agent's
-    assert default.config.init_agent_sha256 == file_sha256(SHIPPED_AGENTS["autopilot"])
-    for x, y in zip(jax.tree_util.tree_leaves(default.params),
+    assert m.config.init_agent_sha256 == file_sha256(SHIPPED_AGENTS["autopilot"])
+    for x, y in zip(jax.tree_util.tree_leaves(m.params),
                     jax.tree_util.tree_leaves(agent.params), strict=True):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert m.horizons_s == (0.25, 0.5, 1.0) and default_horizon(m) == 1.0
+    assert m.meta["episodes"] == want.episodes
+    for h in (None, *m.horizons_s):  # calibrated at every horizon it explains
+        assert error_bounds(m, h) is not None
+
+
+def test_the_default_agent_is_the_activity_policy_with_manoeuvre_values():
+    """Its policy was continued from the shipped autopilot with the activity type (the
+    fine-tune kept in docs/results/manoeuvres/activity/finetune), its manoeuvre heads learned
+    on that frozen policy, by their presets and seed 0."""
+    default = load_agent()
+    assert DEFAULT_AGENT == "activity" and default.path == SHIPPED_AGENT
+    finetune = ACTIVITY_RESULTS / "finetune"
+    want = preset("autopilot-activity-manoeuvres").replace(seed=0)
+    assert default.config.replace(init_agent="", init_agent_sha256="") == want
+    assert default.config.init_agent_sha256 == file_sha256(finetune / "agent.npz")
+    policy = load_agent(finetune)
+    assert policy.config.init_agent == "autopilot"
+    assert policy.config.init_agent_sha256 == file_sha256(SHIPPED_AGENTS["autopilot"])
+    for x, y in zip(jax.tree_util.tree_leaves(default.params),
+                    jax.tree_util.tree_leaves(policy.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert default.q_names[-1] == "elevator activity"
     assert default.horizons_s == (0.25, 0.5, 1.0) and default_horizon(default) == 1.0
     assert default.meta["episodes"] == want.episodes
     for h in (None, *default.horizons_s):  # calibrated at every horizon it explains
         assert error_bounds(default, h) is not None
+    # the same file as the kept manoeuvre heads, calibrated as docs/results keeps it
+    assert file_sha256(SHIPPED_AGENT) == file_sha256(ACTIVITY_RESULTS / "manoeuvres" / "agent.npz")
     for name in RUN_FILES:
         assert (SHIPPED_AGENT.parent / name).is_file(), name
 
@@ -92,7 +119,7 @@ def test_every_shipped_agent_carries_its_run_files(name):
         assert (SHIPPED_AGENTS[name].parent / file).is_file(), (name, file)
 
 
-@pytest.mark.parametrize("name", ["autopilot", "manoeuvres", "t37-linear", "t37",
+@pytest.mark.parametrize("name", ["activity", "autopilot", "manoeuvres", "t37-linear", "t37",
                                   "c172p-linear"])
 def test_evaluate_json_matches_the_shipped_evaluation(capsys, name):
     assert main(["evaluate", "--agent", name, "--reference", "scenario-1", "--json"]) == 0

@@ -241,7 +241,7 @@ def test_default_agent_is_the_shipped_one(capsys):
     rc, out, err = run_cli(["--at", "20.6", "--json"], capsys)
     if SHIPPED_AGENT.is_file():
         assert rc == 0 and json.loads(out)["agent"]["path"] == str(SHIPPED_AGENT)
-        assert json.loads(out)["agent"]["name"] == "manoeuvres"
+        assert json.loads(out)["agent"]["name"] == "activity"
     else:
         assert rc == 2 and str(SHIPPED_AGENT) in err and "--agent" in err
 

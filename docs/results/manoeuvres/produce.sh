@@ -108,10 +108,26 @@ activity() {  # the policy lever: the autopilot continued with an elevator-activ
   ./run python benchmarks/verify_manoeuvres.py --agent "$A/manoeuvres" > "$A/benchmark.txt"
 }
 
+ship_activity() {  # the activity policy's calibrated manoeuvre heads, shipped as the default
+  # (`--agent activity`), with their run files and their flights of both thesis scenarios
+  S=src/xrlflight/data/agents/autopilot-activity
+  mkdir -p "$S"
+  for f in $RUN_FILES; do cp "$R/activity/manoeuvres/$f" "$S/$f"; done
+  T=$(mktemp -d)
+  for s in 1 2; do
+    $X evaluate --agent "$S" --reference "scenario-$s" --json > "$T/s$s.json"
+  done
+  python3 -c 'import json, sys; print(json.dumps({"scenario-1": json.load(open(sys.argv[1])),
+    "scenario-2": json.load(open(sys.argv[2]))}, indent=2))' "$T/s1.json" "$T/s2.json" \
+    > "$S/evaluation.json"
+  $X robustness --agent activity --no-progress --overwrite --out "$R/activity/robustness.json" \
+    > "$R/activity/robustness.txt"
+}
+
 benchmark() {  # a flight's verification at the default horizon on one core
   ./run python benchmarks/verify_manoeuvres.py --agent manoeuvres > "$R/benchmark.txt"
 }
 
 stages=("$@")
-[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship evaluate verify scenarios ablation ensemble_plan true_gaps activity benchmark)
+[ "${stages[0]:-all}" = all ] && stages=(train calibrate ship evaluate verify scenarios ablation ensemble_plan true_gaps activity ship_activity benchmark)
 for s in "${stages[@]}"; do "$s"; done

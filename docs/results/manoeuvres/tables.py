@@ -6,6 +6,7 @@ Run: ./run python docs/results/manoeuvres/tables.py
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 HERE = Path(__file__).parent
@@ -47,7 +48,8 @@ def target_cells(t: dict) -> str:
 
 
 def suite() -> None:
-    print("The default agent on the pitch-family suite (22 profiles), expected mode, K = 16:\n")
+    print("The manoeuvres agent on the pitch-family suite (22 profiles), expected mode, "
+          "K = 16:\n")
     print("| horizon | decisions stated | comparisons stated | contradicted (stated) | "
           "greedy best (stated) | named sign agrees (stated, worst type) | "
           "contradicted (all) | impossible sign |")
@@ -152,7 +154,7 @@ def activity() -> None:
     print("| policy | mean abs theta error, deg (worst) | nMAE | control activity, deg/s | "
           "n outside [0.7, 1.3] g | outside envelope |\n|---|---|---|---|---|---|")
     for label, s, rows in (
-            ("autopilot (the default agent's policy)", base["summary"], base["profiles"]),
+            ("autopilot (the manoeuvres agent's policy)", base["summary"], base["profiles"]),
             ("autopilot + activity type", d["summary"], d["profiles"]),
             ("PID", d["pid"]["summary"], d["pid"]["profiles"])):
         act = sum(r["control_activity_deg_s"] for r in rows) / len(rows)
@@ -177,17 +179,18 @@ def activity() -> None:
 
 def activity_truth() -> None:
     """The truth targets at 1 s (expected, K = 16) of the activity policy's manoeuvre heads
-    beside the default agent's, where their verifications were written."""
+    (the default agent) beside the manoeuvres agent's, where their verifications were
+    written, and per type the named comparisons of the default's."""
     a = HERE / "activity"
     if not (a / "verify-suite-1.json").is_file():
         return
     cal = json.loads((a / "calibration.json").read_text())["horizons"]["1"]["total"]
-    print(f"The activity policy's manoeuvre heads (calibrated total bound at 1 s: {cal:.2f}) "
-          "beside the default agent, 1 s, expected mode, K = 16:\n")
+    print(f"The default agent, activity (calibrated total bound at 1 s: {cal:.2f}), beside the "
+          "manoeuvres agent, 1 s, expected mode, K = 16:\n")
     print("| agent | flights | decisions stated | contradicted (stated) | greedy best (stated) | "
           "named sign agrees (stated, worst type) | impossible sign |")
     print("|---|---|---|---|---|---|---|")
-    for label, folder in (("default (manoeuvres)", HERE), ("activity policy + heads", a)):
+    for label, folder in (("manoeuvres", HERE), ("activity (the default)", a)):
         for flights, name in (("suite", "verify-suite-1"), ("scenario-1", "verify-scenario-1-1"),
                               ("scenario-2", "verify-scenario-2-1")):
             path = folder / f"{name}.json"
@@ -195,6 +198,48 @@ def activity_truth() -> None:
                 continue
             t = json.loads(path.read_text())["truth"]
             print(f"| {label} | {flights} | {target_cells(t)}")
+    print()
+    t = json.loads((a / "verify-suite-1.json").read_text())["truth"]
+    print("The default agent at 1 s over the suite, per type among stated comparisons naming it "
+          "(its calibrated per-type sign bound in brackets):\n")
+    print("| type | named (stated) | sign agrees |\n|---|---|---|")
+    per_type = json.loads((a / "calibration.json").read_text())["horizons"]["1"]["per_type"]
+    for (name, m), tau in zip(t["per_type"].items(), per_type, strict=True):
+        print(f"| {name} ({num(tau)}) | {m['named_stated_comparisons']} | "
+              f"{pct(m['named_rdx_sign_agreement_stated'])} |")
+    print()
+
+
+def default_targets() -> None:
+    """The default agent (activity/) against the targets of the manoeuvre issue at 1 s."""
+    a = HERE / "activity"
+    truth = {f: json.loads((a / f"verify-{f}-1.json").read_text())["truth"]
+             for f in ("suite", "scenario-1", "scenario-2")}
+    ev = json.loads((a / "evaluate-suite.json").read_text())["summary"]
+    bench = (a / "benchmark.txt").read_text().splitlines()
+    one_step, held = (re.search(r"(\d+\.\d+) s", line).group(1) + " s" for line in bench[1:3])
+
+    def cells(key):
+        return "; ".join(f"{pct(truth[f][key])}" for f in truth)
+
+    print("The default agent against the targets (suite; scenario-1; scenario-2), 1 s, expected, "
+          "K = 16:\n")
+    print("| target | reached |\n|---|---|")
+    print(f"| at most 5 % of stated explanations contradicted | "
+          f"{cells('contradicted_share_stated')} |")
+    print(f"| at least 50 % of decisions with a stated explanation | "
+          f"{cells('stated_decision_share')} |")
+    print(f"| named-type RDX sign agreement at least 90 % for every type | "
+          f"{cells('named_rdx_sign_agreement_stated_min')} |")
+    print(f"| no impossible sign | {cells('impossible_sign_share')} |")
+    print(f"| the plan verified best on at least 90 % of stated decisions | "
+          f"{cells('greedy_best_share_stated')} |")
+    print(f"| suite mean abs theta error at most 0.65 deg, no envelope exit, load factor in "
+          f"[0.7, 1.3] g | {ev['mean']['theta_error_mean_deg']:.3f} deg; "
+          f"{ev['outside_envelope_count']} exits; "
+          f"{pct(ev['worst']['load_factor_outside_share'])} outside (worst profile) |")
+    print(f"| verifying one 30 s flight at 1 s under 30 s on one core | "
+          f"{held} (one-step: {one_step}) |")
     print()
 
 
@@ -207,3 +252,4 @@ if __name__ == "__main__":
     true_gaps()
     activity()
     activity_truth()
+    default_targets()

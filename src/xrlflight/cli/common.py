@@ -9,8 +9,9 @@ import argparse
 import dataclasses
 
 AGENT_HELP = (
-    "a shipped agent (manoeuvres, the default: the autopilot with learned manoeuvre values; "
-    "autopilot: the same policy, one-step explanations only; thesis: the thesis's agent; "
+    "a shipped agent (activity, the default: the autopilot weighing its elevator activity, "
+    "with learned manoeuvre values; manoeuvres: the first autopilot with learned manoeuvre "
+    "values; autopilot: that policy, one-step explanations only; thesis: the thesis's agent; "
     "t37-linear and t37: the autopilot on JSBSim's T-37, linearised and nonlinear; "
     "c172p-linear: the autopilot on JSBSim's Cessna 172, linearised; lunar-lander: drDQN on "
     "Lunar Lander's eight reward types), an "

@@ -23,11 +23,14 @@ from xrlflight.runs import checkpoint
 from xrlflight.runs.config import TrainConfig
 
 _AGENTS = Path(__file__).resolve().parents[1] / "data" / "agents"
-# The shipped agents by name; every --agent option takes a name or a path. "manoeuvres" (the
-# default) is the autopilot's policy with learned manoeuvre values (docs/manoeuvres.md), so its
-# explanations compare manoeuvres; "autopilot" is that policy as first shipped (one-step
-# comparisons only); "thesis" reproduces the thesis's agent.
+# The shipped agents by name; every --agent option takes a name or a path. "activity" (the
+# default) is the autopilot continued with an elevator-activity reward type, so that it holds
+# its elevator where working it gains nothing, with learned manoeuvre values (docs/manoeuvres.md,
+# "the policy lever"): its explanations compare manoeuvres whose consequences it can tell.
+# "manoeuvres" is the first autopilot's policy with manoeuvre values; "autopilot" that policy
+# as first shipped (one-step comparisons only); "thesis" reproduces the thesis's agent.
 SHIPPED_AGENTS = {
+    "activity": _AGENTS / "autopilot-activity" / "agent.npz",
     "manoeuvres": _AGENTS / "autopilot-manoeuvres" / "agent.npz",
     "autopilot": _AGENTS / "autopilot-drdqn" / "agent.npz",
     "thesis": _AGENTS / "citation-drdqn" / "agent.npz",
@@ -40,7 +43,7 @@ SHIPPED_AGENTS = {
     # Lunar Lander with eight reward types (docs/foreign-envs.md): `demo --env lunar-lander`.
     "lunar-lander": _AGENTS / "lunar-lander-drdqn" / "agent.npz",
 }
-DEFAULT_AGENT = "manoeuvres"
+DEFAULT_AGENT = "activity"
 SHIPPED_AGENT = SHIPPED_AGENTS[DEFAULT_AGENT]
 THESIS_AGENT = SHIPPED_AGENTS["thesis"]
 
@@ -155,7 +158,7 @@ def save_agent(path: str | Path, params, config: TrainConfig, meta: dict,
 
 
 def load_agent(path: str | Path | None = None) -> TrainedAgent:
-    """Load an exported agent: a shipped agent's name ("manoeuvres", the default,
+    """Load an exported agent: a shipped agent's name ("activity", the default, "manoeuvres",
     "autopilot" or "thesis"), an agent file or its run folder."""
     path = agent_path(path)
     arrays, meta = checkpoint.read_npz(path, checkpoint.AGENT_FORMAT)

@@ -33,7 +33,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--continuations", type=continuations_int, default=8, metavar="K",
                    help="continuations of the expected verification (default 8)")
     p.add_argument("--alpha", type=float, default=0.02, metavar="SHARE",
-                   help="the share of wrong signs allowed above a bound (default 0.02)")
+                   help="the share of wrong signs allowed above a bound, over every "
+                   "comparison and over those naming the type (default 0.02)")
     p.add_argument("--quantile", type=float, default=0.9, metavar="Q",
                    help="also record this quantile of the absolute errors (default 0.9)")
     p.add_argument("--seed", type=seed_int, default=0,

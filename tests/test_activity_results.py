@@ -72,3 +72,19 @@ def test_its_robustness_file_is_the_default_agents_beside_the_pid():
     nominal = r["cases"][0]["controllers"]["agent"]["summary"]["mean"]["theta_error_mean_deg"]
     kept = json.loads((HERE / "evaluate-suite.json").read_text())["summary"]["mean"]
     assert nominal == pytest.approx(kept["theta_error_mean_deg"], rel=1e-9)
+
+
+def test_the_turbulence_cases_of_the_default_and_the_first_autopilot():
+    """docs/robustness.md reads these files: severe turbulence is lost on 7 profiles by the
+    default agent, 18 by the first autopilot and 6 by the PID."""
+    folder = HERE.parents[1] / "robustness-turbulence"
+    lost = {}
+    for agent in ("activity", "autopilot"):
+        r = json.loads((folder / f"{agent}.json").read_text())
+        assert r["agent"] == agent and r["cases_file"] == "turbulence"
+        by = {c["name"]: c["controllers"] for c in r["cases"]}
+        assert set(by) == {"nominal", "dryden-light", "dryden-moderate", "dryden-severe"}
+        for ctrl in ("agent", "PID"):
+            lost[agent, ctrl] = by["dryden-severe"][ctrl]["summary"]["control_lost_count"]
+    assert lost == {("activity", "agent"): 7, ("activity", "PID"): 6,
+                    ("autopilot", "agent"): 18, ("autopilot", "PID"): 6}

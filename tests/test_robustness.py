@@ -274,6 +274,22 @@ def test_shipped_cases_and_their_sources():
     assert by["gust-1-cosine"].gust_length_m == pytest.approx(d.GUST_LENGTH_M, abs=0.01)
 
 
+def test_the_turbulence_cases_are_every_milspec_intensity():
+    cases = rb.load_case_set("turbulence")
+    by = {case.name: case.perturbations for case in cases.cases}
+    assert cases.baseline == "nominal" and by["nominal"] == P()
+    shared = {c.name: c.perturbations for c in rb.load_case_set("robustness").cases}
+    for severity in ("light", "moderate", "severe"):
+        case = by[f"dryden-{severity}"]
+        assert case.gust == "dryden"
+        assert case.turbulence_sigma_m_s == pytest.approx(
+            d.milspec_sigma_w_m_s(severity, 2000.0), abs=0.01)
+        assert case.turbulence_scale_length_m == pytest.approx(d.DRYDEN_SCALE_LENGTH_M,
+                                                               abs=0.01)
+        if severity != "severe":  # the same cases as the robustness file's
+            assert case == shared[f"dryden-{severity}"]
+
+
 @pytest.mark.parametrize(
     ("text", "match"),
     [

@@ -121,14 +121,14 @@ def measure_bounds(agent: TrainedAgent, *, profiles: int = 8, continuations: int
     for horizon in (None, *agent.horizons_s):
         pred, real, scale, spread, spread_total = [], [], [], [], []
         for flight in flights:
+            learned = manoeuvre_values.learned(raw, flight, horizon)
             v = verify_flight(raw, flight, mode="expected", continuations=continuations,
-                              seed=seed, horizon_s=horizon)
+                              seed=seed, horizon_s=horizon, learned=learned)
             steps, alts, d_pred, s_pred = comparisons(v.predicted, v.greedy)
             d_real = comparisons(v.realised, v.greedy)[2]
             for d, into in ((d_pred, pred), (d_real, real)):
                 into.append(np.concatenate([d, d.sum(-1, keepdims=True)], -1))
             scale.append(s_pred)  # the alarm's yardstick, of the learned values
-            learned = manoeuvre_values.learned(raw, flight, horizon)
             spread.append(learned.spread[: flight.n_steps][steps, alts])
             spread_total.append(learned.spread_total[: flight.n_steps][steps, alts])
         pred, real = np.concatenate(pred), np.concatenate(real)  # [K, C + 1]: types, total

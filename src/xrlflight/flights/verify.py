@@ -157,7 +157,7 @@ def _check_request(mode: str, continuations) -> None:
 
 def verify_flight(
     agent, flight, *, mode: str = "realised", continuations: int = DEFAULT_CONTINUATIONS,
-    seed: int = 0, horizon_s: float | None = None,
+    seed: int = 0, horizon_s: float | None = None, learned=None,
 ) -> FlightVerification:
     """Realised (or expected, `mode`) Q for every decision and action of a recorded flight.
 
@@ -167,12 +167,14 @@ def verify_flight(
     (from the recorded environment states). The expected mode rolls out every action on
     `continuations` futures drawn with `seed` (module doc). With `horizon_s` the other actions
     are held for that long before the policy takes over, and the predicted values are the
-    agent's learned manoeuvre values (flights/manoeuvre_values.py).
+    agent's learned manoeuvre values (flights/manoeuvre_values.py; `learned`: those values
+    where the caller has them already, `manoeuvre_values.learned(agent, flight, horizon_s)`).
     """
     _check_request(mode, continuations)
     from xrlflight.flights import manoeuvre_values
 
-    learned = manoeuvre_values.learned(agent, flight, horizon_s)
+    if learned is None:
+        learned = manoeuvre_values.learned(agent, flight, horizon_s)
     v = _verify(agent, flight, mode, continuations, seed, learned.horizon_steps)
     unc = manoeuvre_values.uncertainty(agent, learned)
     return dataclasses.replace(

@@ -38,7 +38,9 @@ class AgentKind:
     the greedy actions [...] (discrete) or action vectors [..., action_dim] (continuous: the
     policy's deterministic command); obs_dim(params): the observation size the parameters
     take; continuous: whether its actions are vectors of a continuous space (rollouts then
-    fly `act`, not the best candidate of `q`).
+    fly `act`, not the best candidate of `q`); candidates(params, obs): a continuous type's
+    own candidates [..., K, action_dim], those `q(params, obs)` values (the first its policy's
+    command), named by candidate_names.
     """
 
     name: str
@@ -46,6 +48,8 @@ class AgentKind:
     act: Callable[[Any, jax.Array], jax.Array]
     obs_dim: Callable[[Any], int]
     continuous: bool = False
+    candidates: Callable | None = None
+    candidate_names: tuple[str, ...] = ()
 
 
 @partial(jax.tree_util.register_dataclass, data_fields=["params"], meta_fields=["kind"])
@@ -136,6 +140,12 @@ class AgentType:
     `num_actions` its template takes (None: the spec's discrete actions; a continuous type:
     its action dimension); extra_metrics(cfg): the names of the metrics its update logs
     besides one loss per Q type (`Learner.update`'s "extra" entry; a metrics column each).
+
+    Learned manoeuvre values (None: the type has none): manoeuvre_template(key, mcfg,
+    obs_dim, num_actions, num_types) -> fresh heads; manoeuvre_gaps(mcfg, steps, dt_s,
+    m_params, params, obs, num_actions, num_types, commands) -> D_c(s, a, H) = V_c(s) -
+    Q_c(s, a, H), [..., ensemble, horizons, candidates, C]: every action of a discrete type
+    (commands None), or the commands [..., K, d] held by a continuous one.
     """
 
     name: str
@@ -147,3 +157,5 @@ class AgentType:
     q_signs: Callable
     action_size: Callable | None = None
     extra_metrics: Callable = lambda cfg: ()
+    manoeuvre_template: Callable | None = None
+    manoeuvre_gaps: Callable | None = None

@@ -238,12 +238,12 @@ def discounted_returns(
 
     The loop stops as soon as every rollout has ended, or after `horizon` steps; returns
     (G [N, C], alive [N] as float: 1 where a rollout had not ended by then).
-    sum_rewards: the rewards are summed first (a non-decomposed agent, C = 1).
+    sum_rewards: the rewards are summed first (a non-decomposed agent, C = 1). A continuous
+    agent's first actions are command vectors [N, d]; its policy is `act` and its value of
+    the policy at the time limit that of its own command.
     """
     agent = types.as_agent(agent)
-    if agent.kind.continuous:
-        raise ValueError("verification by simulation compares discrete actions; a continuous "
-                         f"agent ({agent.kind.name}) has no verified explanations yet")
+    continuous = agent.kind.continuous
     n = first_actions.shape[0]
     step = _batched_step(env, n)
     n_types = agent.q(jnp.zeros((1, agent.obs_dim))).shape[-1]
@@ -253,9 +253,13 @@ def discounted_returns(
         new, obs, reward, term, trunc = step(states, actions)
         if sum_rewards:
             reward = jnp.sum(reward, axis=-1, keepdims=True)
-        q_next = agent.q(obs)  # [N, A, C]
-        greedy = jnp.argmax(q_next.sum(-1), axis=-1)
-        q_greedy = jnp.take_along_axis(q_next, greedy[:, None, None], axis=1)[:, 0]
+        if continuous:  # the policy's command and its value
+            greedy = agent.act(obs)  # [N, d]
+            q_greedy = agent.q(obs, greedy[:, None, :])[:, 0]
+        else:
+            q_next = agent.q(obs)  # [N, A, C]
+            greedy = jnp.argmax(q_next.sum(-1), axis=-1)
+            q_greedy = jnp.take_along_axis(q_next, greedy[:, None, None], axis=1)[:, 0]
         boot = jnp.where((trunc & ~term)[:, None], gamma * q_greedy, 0.0) if bootstrap else 0.0
         total = total + (alive * discount)[:, None] * (reward + boot)
         ended = (term | trunc).astype(total.dtype)

@@ -7,7 +7,10 @@ An agent's observation determines the reference only up to some step ("known unt
 the thesis observation, the current step (theta_error reads theta_ref now); with the tracking
 observation, its flight plan shows up to `preview_changes` changes within `preview_horizon_s`,
 so the reference is known `preview_horizon_s` ahead, or up to the last change it shows when
-all `preview_changes` slots are taken (a further change may follow it at once). After that,
+all `preview_changes` slots are taken (a further change may follow it at once); with the
+lookahead observation, up to its longest lead (it reads theta_ref there; between the leads
+the reference is not seen, and a flight whose reference moves between them is taken as known
+there all the same: the continuations keep the flown values up to the longest lead). After that,
 one recorded flight's reference is one draw of many: the right target of a Q-value is the
 value averaged over the futures the agent was trained on, given what it saw
 (`xrlflight.flights.verify`'s expected mode).
@@ -72,6 +75,8 @@ def known_until_step(steps: np.ndarray, change_step: np.ndarray, params) -> np.n
     padded past the end).
     """
     n_max = params.max_steps
+    if params.observation == "lookahead":  # theta_ref is shown up to the longest lead
+        return np.minimum(steps + max(params.lookahead_steps), n_max)
     if params.observation != "tracking":
         return np.minimum(steps, n_max)
     horizon = int(np.floor(params.preview_horizon_s / params.dt_s + 1e-9))

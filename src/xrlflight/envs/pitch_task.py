@@ -41,6 +41,14 @@ from xrlflight.envs.citation_rewards import (
     reward_vector,
 )
 from xrlflight.envs.core import check_task_numbers
+from xrlflight.envs.reference_preview import (  # noqa: F401  (re-exported)
+    PREVIEW_STEP_SCALE_DEG,
+    flight_plan,
+    flight_plan_names,
+    lookahead,
+    lookahead_names,
+    lookahead_steps,
+)
 from xrlflight.envs.references import (
     ReferenceFamily,
     ReferenceProfile,
@@ -54,9 +62,8 @@ ACTION_DELTAS_DEG = (-0.1, 0.0, 0.1)
 OBS_NAMES = ("theta_error", "q", "V", "alpha", "theta", "h", "n", "delta_e")
 # Observations: "thesis" is the 8 components above; "tracking" adds what an autopilot knows of
 # its flight plan: the time to go and a preview of the coming reference changes.
-OBSERVATIONS = ("thesis", "tracking")
-# A previewed change's size is normalised by this (deg): the largest step of the family.
-PREVIEW_STEP_SCALE_DEG = 10.0
+# "lookahead" adds the time to go and theta_ref at fixed lead times ahead (any shape).
+OBSERVATIONS = ("thesis", "tracking", "lookahead")
 # One colour per reward type, used by every figure and the viewer.
 REWARD_COLOURS = PALETTE[:3]
 YQ, YV, YALPHA, YTHETA, YH, YN, YGAMMA = range(7)  # the outputs y (citation_model's order)
@@ -134,6 +141,8 @@ class PitchTaskConfig:
     # tracking: how many coming reference changes the preview shows, and how far ahead (s).
     preview_changes: int = 3
     preview_horizon_s: float = 10.0
+    # lookahead: the lead times (s, whole steps) at which theta_ref ahead is shown.
+    lookahead_s: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
 
     def __post_init__(self):
         check_task_numbers(self)  # before any array is built from them
@@ -193,6 +202,7 @@ def check_task(config: PitchTaskConfig) -> None:
         raise ValueError(
             f"observation must be one of {', '.join(OBSERVATIONS)}, got {config.observation!r}"
         )
+    lookahead_steps(config.lookahead_s, config.dt_s)  # whole, distinct steps
     if config.preview_changes < 1 or config.preview_horizon_s <= 0:
         raise ValueError(
             "need preview_changes >= 1 and preview_horizon_s > 0, got "
@@ -259,6 +269,7 @@ class PitchParams:
     observation: str = field(default="thesis", metadata=dict(static=True))
     preview_changes: int = field(default=0, metadata=dict(static=True))
     preview_horizon_s: float = field(default=10.0, metadata=dict(static=True))
+    lookahead_steps: tuple[int, ...] = field(default=(), metadata=dict(static=True))
     # The elevator command and the activity weight (envs/elevator_command.py)
     elevator_command: str = field(default="increments", metadata=dict(static=True))
     rate_limit_deg_s: float = field(default=2.0, metadata=dict(static=True))
@@ -332,6 +343,8 @@ def make_params(
         observation=config.observation,
         preview_changes=config.preview_changes if config.observation == "tracking" else 0,
         preview_horizon_s=float(config.preview_horizon_s),
+        lookahead_steps=(lookahead_steps(config.lookahead_s, config.dt_s)
+                         if config.observation == "lookahead" else ()),
         elevator_command=config.elevator_command,
         rate_limit_deg_s=float(config.elevator_rate_limit_deg_s),
         activity_per_deg_s=float(config.reward.activity_per_deg_s),
@@ -383,43 +396,13 @@ def envelope_violations(state: PitchState, params: PitchParams) -> jax.Array:
 
 def observe(state: PitchState, params: PitchParams) -> jax.Array:
     """The observation in [-1, 1]: the thesis's 8 components [theta_error, q, V, alpha, theta,
-    h, n, delta_e], and for "tracking" the flight plan after them (`flight_plan`)."""
+    h, n, delta_e], and for "tracking" the flight plan after them (`flight_plan`), for
+    "lookahead" the reference ahead (`lookahead`; envs/reference_preview.py)."""
     thesis = _thesis_observation(state, params)
     if params.observation == "thesis":
         return thesis
-    return jnp.concatenate([thesis, flight_plan(state, params)])
-
-
-def flight_plan(state: PitchState, params: PitchParams) -> jax.Array:
-    """What an autopilot knows of its reference ahead, each in [-1, 1]:
-
-    - time to go: 1 at the start, 0 at the time limit (linear);
-    - for each of the next `preview_changes` reference changes within `preview_horizon_s`:
-      the time until it (0 now .. 1 at the horizon) and its size, the new theta_ref minus
-      the current one over PREVIEW_STEP_SCALE_DEG (clipped). A change not in view (none
-      left, or beyond the horizon) reads as (1, 0): far away, no change.
-    """
-    k = jnp.minimum(state.step, params.max_steps)
-    steps = params.change_step[state.profile]
-    first = jnp.searchsorted(steps, k, side="right")
-    idx = jnp.minimum(first + jnp.arange(params.preview_changes), steps.shape[0] - 1)
-    in_range = (first + jnp.arange(params.preview_changes)) < steps.shape[0]
-    until_s = (steps[idx] - k) * params.dt_s
-    seen = in_range & (steps[idx] <= params.max_steps) & (until_s <= params.preview_horizon_s)
-    now = params.theta_ref_rad[state.profile, k]
-    size = (params.change_value_rad[state.profile, idx] - now) / jnp.deg2rad(
-        PREVIEW_STEP_SCALE_DEG
-    )
-    t_feature = jnp.where(seen, until_s / params.preview_horizon_s, 1.0)
-    s_feature = jnp.where(seen, jnp.clip(size, -1.0, 1.0), 0.0)
-    to_go = 1.0 - k / params.max_steps
-    pairs = jnp.stack([t_feature, s_feature], axis=-1).reshape(-1)
-    return jnp.concatenate([jnp.reshape(to_go, (1,)), pairs]).astype(params.obs_scale.dtype)
-
-
-def flight_plan_names(preview_changes: int) -> tuple[str, ...]:
-    pairs = [(f"change{i}_in", f"change{i}_size") for i in range(1, preview_changes + 1)]
-    return ("time_to_go", *(n for pair in pairs for n in pair))
+    ahead = lookahead if params.observation == "lookahead" else flight_plan
+    return jnp.concatenate([thesis, ahead(state, params)])
 
 
 def decode_observation(obs: jax.Array, params: PitchParams) -> dict[str, jax.Array]:
@@ -536,6 +519,8 @@ def make_spec(config: PitchTaskConfig, *, name: str, title: str, envelope: tuple
     obs_names = OBS_NAMES
     if config.observation == "tracking":
         obs_names = OBS_NAMES + flight_plan_names(config.preview_changes)
+    elif config.observation == "lookahead":
+        obs_names = OBS_NAMES + lookahead_names(config.lookahead_s)
     theta, load, alt = REWARD_NAMES
     extra = {} if max_batch is None else {"max_batch": max_batch}
     return EnvSpec(

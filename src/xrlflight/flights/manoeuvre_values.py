@@ -15,6 +15,12 @@ the uncertainty is the larger of an error bound measured against simulation on t
 family flights (`calibrate`, stored in the agent file) and, for an ensemble, `SPREAD_Z`
 times the spread of its members. An uncertain comparison is not stated as a reason; an
 unresolved type is never named in MSX.
+
+A continuous command (SAC-D) has no list of actions: its candidates are its plan (index 0,
+the actor's command, taken) and commands held for h (`held_commands`): by default the
+elevator held, and moved by -1 and +1 deg over the horizon (`DEFAULT_CHANGES`, in the
+command's integrated unit: deg for a rate in deg/s), each clipped to the action's bounds. At
+one step the type's own candidates (`AgentKind.candidates`) are compared.
 """
 
 from __future__ import annotations
@@ -26,6 +32,9 @@ import numpy as np
 ERROR_BOUNDS_KEY = "manoeuvre_error_bounds"  # agent meta: calibrate()'s bounds by horizon
 STEP_KEY = "step"  # the one-step comparison's key and name
 SPREAD_Z = 2.0  # an ensemble's difference is uncertain within 2 standard deviations
+# A continuous agent's held alternatives: the change over the horizon (the command's
+# integrated unit; 0: hold).
+DEFAULT_CHANGES = (0.0, -1.0, 1.0)
 
 
 def horizon_key(horizon_s: float | None) -> str:
@@ -87,21 +96,54 @@ class ManoeuvreValues:
     chosen: np.ndarray  # [n + 1] the plan's first action
     horizon_s: float | None
     horizon_steps: int
+    # a continuous agent's candidates [n + 1, A, d] (its plan's command first); None: discrete
+    commands: np.ndarray | None = None
+    names: tuple[str, ...] | None = None  # a continuous agent's candidates' names
 
 
-def learned(agent, flight, horizon_s: float | None) -> ManoeuvreValues:
-    """The agent's manoeuvre values along `flight` (its recorded observations and Q)."""
-    check_horizon(agent, horizon_s)
+def held_rates(space, horizon_s: float, changes=DEFAULT_CHANGES) -> np.ndarray:
+    """[len(changes), d]: each change over `horizon_s` as a held command within the bounds
+    of `space` (a rate unit "x/s": change / horizon; another unit: the command itself)."""
+    rate = space.unit.endswith("/s")
+    values = np.array([[c / horizon_s if rate else c] * space.dim for c in changes])
+    return np.clip(values, np.asarray(space.low), np.asarray(space.high))
+
+
+def candidate_names(space, horizon_s: float | None, changes=DEFAULT_CHANGES,
+                    own=None) -> tuple[str, ...]:
+    """Names of a continuous agent's candidates: "plan", then "hold" or "+1 deg over 1 s";
+    at one step the type's own (`own`)."""
+    if horizon_s is None:
+        return tuple(own)
+    unit = space.unit[:-2] if space.unit.endswith("/s") else space.unit
+    return ("plan", *("hold" if c == 0 else f"{c:+g} {unit} over {horizon_s:g} s"
+                      for c in changes))
+
+
+def _learned_continuous(agent, flight, horizon_s, changes) -> ManoeuvreValues:
     q = np.asarray(flight.q, np.float64)
-    chosen = np.concatenate([np.asarray(flight.action), [int(np.argmax(q[-1].sum(-1)))]])
-    rows = np.arange(q.shape[0])
+    obs = np.asarray(flight.obs, np.float32)
+    n1 = q.shape[0]
+    space = agent.spec.continuous_action
+    kind = agent.agent.kind
+    own = np.asarray(kind.candidates(agent.params, obs), np.float64)  # [n + 1, K, d]
+    chosen = np.zeros(n1, int)
     if horizon_s is None:
         zeros = np.zeros_like(q)
-        return ManoeuvreValues(q, zeros, zeros[..., 0], chosen, None, 1)
-    dt = float(agent.spec.dt_s or 1.0)
-    gaps = np.asarray(agent.plan_gaps(np.asarray(flight.obs, np.float32), horizon_s),
+        return ManoeuvreValues(q, zeros, zeros[..., 0], chosen, None, 1, own,
+                               candidate_names(space, None, own=kind.candidate_names))
+    held = np.broadcast_to(held_rates(space, horizon_s, changes), (n1, len(changes),
+                                                                    space.dim))
+    commands = np.concatenate([own[:, :1], held], axis=1)  # the plan's command first
+    gaps = np.asarray(agent.plan_gaps(obs, horizon_s, commands.astype(np.float32)),
                       np.float64)  # [n + 1, E, A, C]
-    value = q[rows, chosen]  # [n + 1, C]
+    return _with_gaps(agent, q[:, 0], gaps, chosen, horizon_s, commands,
+                      candidate_names(space, horizon_s, changes))
+
+
+def _with_gaps(agent, value, gaps, chosen, horizon_s, commands=None, names=None):
+    """The values V - D [n + 1, A, C] from the plan's value [n + 1, C] and the gaps."""
+    rows = np.arange(value.shape[0])
     values = value[:, None, :] - gaps.mean(1)
     # a held manoeuvre earns what any action sequence can: a type whose rewards are never
     # positive (its range in the spec) has no positive value, and the reverse
@@ -113,8 +155,27 @@ def learned(agent, flight, horizon_s: float | None) -> ManoeuvreValues:
     spread_total = gaps.sum(-1).std(1)
     spread[rows, chosen] = 0.0
     spread_total[rows, chosen] = 0.0
+    dt = float(agent.spec.dt_s or 1.0)
     return ManoeuvreValues(values, spread, spread_total, chosen, horizon_s,
-                           int(round(horizon_s / dt)))
+                           int(round(horizon_s / dt)), commands, names)
+
+
+def learned(agent, flight, horizon_s: float | None,
+            changes=DEFAULT_CHANGES) -> ManoeuvreValues:
+    """The agent's manoeuvre values along `flight` (its recorded observations and Q);
+    `changes`: a continuous agent's held alternatives (module doc)."""
+    check_horizon(agent, horizon_s)
+    if agent.continuous:
+        return _learned_continuous(agent, flight, horizon_s, changes)
+    q = np.asarray(flight.q, np.float64)
+    chosen = np.concatenate([np.asarray(flight.action), [int(np.argmax(q[-1].sum(-1)))]])
+    rows = np.arange(q.shape[0])
+    if horizon_s is None:
+        zeros = np.zeros_like(q)
+        return ManoeuvreValues(q, zeros, zeros[..., 0], chosen, None, 1)
+    gaps = np.asarray(agent.plan_gaps(np.asarray(flight.obs, np.float32), horizon_s),
+                      np.float64)  # [n + 1, E, A, C]
+    return _with_gaps(agent, q[rows, chosen], gaps, chosen, horizon_s)
 
 
 @dataclass(frozen=True)

@@ -76,7 +76,9 @@ def realised_q(
     less work for late starts, one compiled shape); more groups where the environment's
     spec bounds its batch (`max_batch`).
     """
-    first_actions = jnp.asarray(first_actions, jnp.int32)
+    first_actions = jnp.asarray(first_actions)
+    if not jnp.issubdtype(first_actions.dtype, jnp.floating):  # a continuous agent's commands
+        first_actions = first_actions.astype(jnp.int32)
     n = first_actions.shape[0]
 
     def run(states, actions):
@@ -175,7 +177,8 @@ def verify_flight(
 
     if learned is None:
         learned = manoeuvre_values.learned(agent, flight, horizon_s)
-    v = _verify(agent, flight, mode, continuations, seed, learned.horizon_steps)
+    v = _verify(agent, flight, mode, continuations, seed, learned.horizon_steps,
+                _candidates(flight, learned.commands))
     unc = manoeuvre_values.uncertainty(agent, learned)
     return dataclasses.replace(
         v, predicted=learned.q[: flight.n_steps], horizon_s=learned.horizon_s,
@@ -192,7 +195,42 @@ def simulated_values(agent, flight, *, mode: str = "expected", continuations: in
     if not 1 <= hold_steps <= flight.env.max_steps:
         raise ValueError(
             f"hold_steps must be from 1 to {flight.env.max_steps} steps, got {hold_steps}")
-    return _verify(agent, flight, mode, continuations, seed, int(hold_steps))
+    commands = None
+    if agent.continuous:  # the type's own candidates, held
+        from xrlflight.flights import manoeuvre_values
+
+        commands = manoeuvre_values.learned(agent, flight, None).commands
+    return _verify(agent, flight, mode, continuations, seed, int(hold_steps),
+                   _candidates(flight, commands))
+
+
+@dataclass(frozen=True)
+class _Candidates:
+    """What a decision compares: the chosen candidate [n] and the number of candidates; a
+    discrete agent's candidates are its actions (first actions are their indices), a
+    continuous one's are command vectors [n, A, d] (the plan's first)."""
+
+    chosen: np.ndarray
+    count: int
+    commands: np.ndarray | None = None
+
+    def first_actions(self, steps, which):
+        """The rollouts' first actions for decisions `steps` and candidates `which`."""
+        if self.commands is None:
+            return np.asarray(which)
+        return self.commands[np.asarray(steps), np.asarray(which)].astype(np.float32)
+
+    def others(self, decisions) -> np.ndarray:
+        """[len(decisions), count - 1]: every candidate but the chosen one, in order."""
+        return np.array([[a for a in range(self.count) if a != self.chosen[i]]
+                         for i in decisions]).reshape(len(decisions), self.count - 1)
+
+
+def _candidates(flight, commands) -> _Candidates:
+    n = flight.n_steps
+    if commands is None:
+        return _Candidates(np.asarray(flight.action), flight.env.num_actions)
+    return _Candidates(np.zeros(n, int), commands.shape[1], np.asarray(commands)[:n])
 
 
 def check_replay(flight) -> None:
@@ -212,12 +250,13 @@ def check_replay(flight) -> None:
             "environment whose reset(seed=...) and actions determine its episode")
 
 
-def _verify(agent, flight, mode, continuations, seed, hold: int) -> FlightVerification:
+def _verify(agent, flight, mode, continuations, seed, hold: int,
+            cands: _Candidates) -> FlightVerification:
     check_replay(flight)
     if mode == "expected":
         entry = registry.entry(agent.config.env)
         if entry.continuations is not None:
-            return _verify_expected(agent, flight, entry, continuations, seed, hold)
+            return _verify_expected(agent, flight, entry, continuations, seed, hold, cands)
         if flight.env.spec.references:  # a reference ahead that nothing here can draw
             raise ValueError(
                 f"the {flight.env.spec.name} environment draws no continuations of its "
@@ -226,16 +265,16 @@ def _verify(agent, flight, mode, continuations, seed, hold: int) -> FlightVerifi
             )
     env = flight.env
     gamma = agent.config.agent.gamma
-    n, n_act = flight.n_steps, env.num_actions
-    greedy = np.asarray(flight.action)
+    n, n_act = flight.n_steps, cands.count
+    greedy = cands.chosen
     steps = np.repeat(np.arange(n), n_act - 1)
-    actions = np.array([[a for a in range(n_act) if a != g] for g in greedy]).reshape(-1)
+    actions = cands.others(np.arange(n)).reshape(-1)
     states = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[steps]), flight.states)
     others = realised_q(
         env,
         agent.agent,
         states,
-        actions,
+        cands.first_actions(steps, actions),
         gamma,
         env.max_steps,
         decomposed=agent.decomposed,
@@ -246,24 +285,26 @@ def _verify(agent, flight, mode, continuations, seed, hold: int) -> FlightVerifi
     real[steps, actions] = others
     rewards = flight.reward if agent.decomposed else flight.reward.sum(-1, keepdims=True)
     q_end = flight.q[n]
-    # the bootstrap at the time limit; nothing after a true termination
-    value = np.zeros(q_end.shape[-1]) if flight.terminated else q_end[q_end.sum(-1).argmax()]
+    # the bootstrap at the time limit (the policy's value); nothing after a true termination
+    end = 0 if cands.commands is not None else q_end.sum(-1).argmax()
+    value = np.zeros(q_end.shape[-1]) if flight.terminated else q_end[end]
     for t in range(n - 1, -1, -1):
         value = rewards[t] + gamma * value
         real[t, greedy[t]] = value
     return FlightVerification(
         predicted=flight.q[:n],
         realised=real,
-        greedy=greedy,
+        greedy=np.asarray(greedy),
         t_s=flight.t_s[:n],
         q_names=agent.q_names,
         signs=_signs(agent),
     )
 
 
-def _verify_expected(agent, flight, entry, k: int, seed: int, hold: int) -> FlightVerification:
+def _verify_expected(agent, flight, entry, k: int, seed: int, hold: int,
+                     cands: _Candidates) -> FlightVerification:
     env = flight.env
-    n, n_act = flight.n_steps, env.num_actions
+    n, n_act = flight.n_steps, cands.count
     decisions = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], flight.states)
     cont = entry.continuations(agent.config.env_config)(env, decisions, k, seed)
     # The alternatives: each distinct (decision, continuation) rolled out once per action
@@ -272,9 +313,9 @@ def _verify_expected(agent, flight, entry, k: int, seed: int, hold: int) -> Flig
         np.stack([np.repeat(np.arange(n), k), cont.draw_id.reshape(-1)], 1), axis=0,
         return_index=True, return_counts=True,
     )
-    greedy = np.asarray(flight.action)
+    greedy = cands.chosen
     js = first % k  # the first draw j of each pair (flat index i * k + j)
-    alts = np.array([[a for a in range(n_act) if a != greedy[i]] for i in pairs[:, 0]])
+    alts = cands.others(pairs[:, 0])
     steps = np.repeat(pairs[:, 0], n_act - 1)
     draws = np.repeat(js, n_act - 1)
     env_k = dataclasses.replace(env, params=cont.params)
@@ -283,7 +324,8 @@ def _verify_expected(agent, flight, entry, k: int, seed: int, hold: int) -> Flig
         states = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[steps, draws]),
                                         cont.states)
         return realised_q(
-            env_k, agent.agent, states, actions, agent.config.agent.gamma, env.max_steps,
+            env_k, agent.agent, states, cands.first_actions(steps, actions),
+            agent.config.agent.gamma, env.max_steps,
             decomposed=agent.decomposed, group_by=env.max_steps - steps, hold_steps=hold_steps,
         )
 
@@ -292,14 +334,14 @@ def _verify_expected(agent, flight, entry, k: int, seed: int, hold: int) -> Flig
         steps, draws, alts.reshape(-1), hold
     )
     values[np.arange(pairs.shape[0]), greedy[pairs[:, 0]]] = _greedy_on_continuations(
-        flight, agent, pairs, js, roll
+        flight, agent, pairs, js, roll, greedy
     )
     expected = np.zeros((n, n_act, values.shape[-1]))
     np.add.at(expected, pairs[:, 0], values * (counts / k)[:, None, None])
     return FlightVerification(
         predicted=flight.q[:n],
         realised=expected,
-        greedy=np.asarray(flight.action),
+        greedy=np.asarray(greedy),
         t_s=flight.t_s[:n],
         q_names=agent.q_names,
         mode="expected",
@@ -309,7 +351,7 @@ def _verify_expected(agent, flight, entry, k: int, seed: int, hold: int) -> Flig
     )
 
 
-def _greedy_on_continuations(flight, agent, pairs, js, roll) -> np.ndarray:
+def _greedy_on_continuations(flight, agent, pairs, js, roll, greedy) -> np.ndarray:
     """The greedy action's value for every (decision i, continuation c) pair [P, C].
 
     A continuation c drawn for decisions i0..i1 (consecutive) agrees with the flown reference
@@ -320,7 +362,6 @@ def _greedy_on_continuations(flight, agent, pairs, js, roll) -> np.ndarray:
     """
     gamma = agent.config.agent.gamma
     rewards = flight.reward if agent.decomposed else flight.reward.sum(-1, keepdims=True)
-    greedy = np.asarray(flight.action)
     # runs of consecutive decisions sharing a continuation: pairs are sorted by (i, c)
     order = np.lexsort((pairs[:, 0], pairs[:, 1]))  # by c, then i
     runs = []

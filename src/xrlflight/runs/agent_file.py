@@ -103,9 +103,15 @@ class TrainedAgent:
         """The manoeuvre horizons the agent learned values for (s; () for none)."""
         return self.config.agent.manoeuvres.horizons_s if self.manoeuvre_params is not None else ()
 
-    def plan_gaps(self, obs, horizon_s: float) -> jax.Array:
+    @property
+    def continuous(self) -> bool:
+        """Whether its actions are vectors of a continuous space (SAC-D's commands)."""
+        return self.agent.kind.continuous
+
+    def plan_gaps(self, obs, horizon_s: float, commands=None) -> jax.Array:
         """What the agent believes its plan gains over holding each action for `horizon_s`:
-        D_c(s, a, h) = V_c(s) - Q_c(s, a, h), [..., ensemble, actions, C]."""
+        D_c(s, a, h) = V_c(s) - Q_c(s, a, h), [..., ensemble, actions, C]; a continuous
+        agent's held commands are given ([..., K, d], the spec's units)."""
         mcfg = self.config.agent.manoeuvres
         if horizon_s not in self.horizons_s:
             have = ", ".join(f"{h:g}" for h in self.horizons_s) or "none"
@@ -114,9 +120,9 @@ class TrainedAgent:
                 f"{have} s)"
             )
         steps = manoeuvres.horizon_steps(mcfg, self.spec.dt_s)
-        gaps = manoeuvres.plan_gaps(
+        gaps = types.agent_type(self.config.agent.method).manoeuvre_gaps(
             mcfg, steps, float(self.spec.dt_s or 1.0), self.manoeuvre_params, self.params,
-            obs, len(self.action_names), len(self.reward_names),
+            obs, len(self.action_names), len(self.reward_names), commands,
         )
         return gaps[..., self.horizons_s.index(horizon_s), :, :]
 
@@ -191,15 +197,17 @@ def load_agent(path: str | Path | None = None) -> TrainedAgent:
     params = checkpoint.restore_tree(arrays, template, path)
     m_params = None
     mcfg = config.agent.manoeuvres
+    if mcfg.enabled and kind.manoeuvre_template is None:
+        raise checkpoint.CheckpointError(
+            f"{path}: its configuration names manoeuvre heads, which a {config.agent.method} "
+            "agent does not have")
     if mcfg.enabled:
         if not m_arrays:
             raise checkpoint.CheckpointError(
                 f"{path}: its configuration names manoeuvre heads but the file holds none"
             )
         m_template = jax.eval_shape(
-            lambda k: manoeuvres.init_params(
-                k, mcfg, obs_dim, len(action_names), len(reward_names)
-            ),
+            lambda k: kind.manoeuvre_template(k, mcfg, obs_dim, num_actions, len(reward_names)),
             jax.random.PRNGKey(0),
         )
         m_params = checkpoint.restore_tree(m_arrays, m_template, path)

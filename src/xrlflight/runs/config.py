@@ -320,6 +320,33 @@ def _autopilot_sacd(activity_per_deg_s: float = 0.0) -> TrainConfig:
     return TrainConfig(env="citation", env_config=env_config, episodes=3000, agent=agent)
 
 
+def _sacd_shapes(activity_per_deg_s: float = 0.0) -> TrainConfig:
+    # SAC-D for every shape (docs/sacd.md, "shapes"): the shapes training family (steps, ramps,
+    # sinusoids, doublets, 3-2-1-1; envs/shapes.py) observed through the lookahead (theta_ref
+    # 0.5, 1, 2 and 4 s ahead): the tracking flight plan sees a ramp's or a sinusoid's next
+    # three 0.05 s changes only. 1000 episodes: the 256-256 presets were flat after 250 on the
+    # family.
+    base = _autopilot_sacd(activity_per_deg_s)
+    env_config = dataclasses.replace(base.env_config, reference="shapes",
+                                     observation="lookahead")
+    return dataclasses.replace(base, env_config=env_config, episodes=1000)
+
+
+def _sacd_manoeuvres(activity_per_deg_s: float = 0.0, episodes: int = 1000) -> TrainConfig:
+    # Learned manoeuvre values for a SAC-D policy (agents/sacd/manoeuvres.py): `--init-from`
+    # an autopilot-sacd-shapes run, its actor and critics frozen, heads for holding a command
+    # 0.25, 0.5 and 1 s learned from its own replay, with plan heads: the critics value the
+    # stochastic policy they were trained with, the plan heads the deterministic one that
+    # flies.
+    base = _sacd_shapes(activity_per_deg_s)
+    manoeuvres = ManoeuvreConfig(
+        horizons_s=(0.25, 0.5, 1.0), freeze_policy=True, hold_probability=0.03, oversample=8,
+        default_horizon_s=1.0, plan_heads=True,
+    )
+    agent = dataclasses.replace(base.agent, manoeuvres=manoeuvres)
+    return dataclasses.replace(base, agent=agent, episodes=episodes)
+
+
 PRESETS = {
     # The thesis's drDQN (Table 2, SPEC section 4) on the two training tasks.
     "thesis": TrainConfig(),
@@ -329,6 +356,10 @@ PRESETS = {
     # SAC-D with a continuous elevator (docs/sacd.md), without and with the activity type.
     "autopilot-sacd": _autopilot_sacd(),
     "autopilot-sacd-activity": _autopilot_sacd(activity_per_deg_s=0.01),
+    "autopilot-sacd-shapes": _sacd_shapes(),
+    "autopilot-sacd-shapes-activity": _sacd_shapes(activity_per_deg_s=ACTIVITY_PER_DEG_S),
+    "autopilot-sacd-shapes-manoeuvres": _sacd_manoeuvres(),
+    "autopilot-sacd-shapes-activity-manoeuvres": _sacd_manoeuvres(ACTIVITY_PER_DEG_S),
     # the autopilot with an elevator-activity type, and its manoeuvre values (--init-from it)
     "autopilot-activity": _autopilot(activity_per_deg_s=ACTIVITY_PER_DEG_S),
     "autopilot-activity-manoeuvres": _manoeuvres(activity_per_deg_s=ACTIVITY_PER_DEG_S),

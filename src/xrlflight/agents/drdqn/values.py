@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from xrlflight.agents import networks
 from xrlflight.agents.agent import Agent, AgentKind, AgentType
-from xrlflight.agents.drdqn import algorithm, learner
+from xrlflight.agents.drdqn import algorithm, learner, manoeuvres
 
 
 def q(params, obs, actions=None) -> jax.Array:
@@ -34,11 +34,19 @@ def q_names(cfg: algorithm.AgentConfig, reward_names) -> tuple[str, ...]:
     return tuple(reward_names) if cfg.decomposed else ("total",)
 
 
+def manoeuvre_gaps(mcfg, steps, dt_s, m_params, params, obs, num_actions, num_types,
+                   commands=None):
+    """[..., ensemble, horizons, actions, C]: every action held (drdqn/manoeuvres.py)."""
+    return manoeuvres.plan_gaps(mcfg, steps, dt_s, m_params, params, obs, num_actions,
+                                num_types)
+
+
 KIND = AgentKind(name="drdqn", q=q, act=algorithm.greedy_action, obs_dim=networks.obs_dim)
 TYPE = AgentType(
     name="drdqn", kind=KIND, make_learner=learner.make_learner,
     template=algorithm.init_params, file_obs_dim=file_obs_dim, q_names=q_names,
-    q_signs=algorithm.head_signs,
+    q_signs=algorithm.head_signs, manoeuvre_template=manoeuvres.init_params,
+    manoeuvre_gaps=manoeuvre_gaps,
 )
 
 

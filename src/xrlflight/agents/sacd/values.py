@@ -25,6 +25,7 @@ import jax.numpy as jnp
 
 from xrlflight.agents.agent import Agent, AgentKind, AgentType
 from xrlflight.agents.sacd import algorithm, learner
+from xrlflight.agents.sacd import manoeuvres as heads
 
 CANDIDATE_NAMES = ("command", "low", "hold", "high")
 
@@ -77,12 +78,27 @@ def action_size(spec) -> int:
     return spec.continuous_action.dim
 
 
-KIND = AgentKind(name="sacd", q=q, act=act, obs_dim=obs_dim, continuous=True)
+def manoeuvre_gaps(mcfg, steps, dt_s, m_params, params, obs, num_actions, num_types,
+                   commands=None):
+    """[..., ensemble, horizons, K, C]: each command of `commands` [..., K, d] (physical)
+    held (sacd/manoeuvres.py), against the plan."""
+    if commands is None:
+        raise ValueError("a continuous agent's manoeuvre values need the held commands")
+    plan_u, value = learner.policy_value(params, obs)
+    if "reward_scale" in params:
+        value = value / params["reward_scale"]
+    held = algorithm.to_normalised(jnp.asarray(commands), params)
+    return heads.plan_gaps(mcfg, steps, dt_s, m_params, value, obs, plan_u, held, num_types)
+
+
+KIND = AgentKind(name="sacd", q=q, act=act, obs_dim=obs_dim, continuous=True,
+                 candidates=candidates, candidate_names=CANDIDATE_NAMES)
 TYPE = AgentType(
     name="sacd", kind=KIND, make_learner=learner.make_learner,
     template=algorithm.init_params, file_obs_dim=file_obs_dim,
     q_names=lambda cfg, reward_names: tuple(reward_names), q_signs=q_signs,
     action_size=action_size, extra_metrics=lambda cfg: learner.EXTRA_METRICS,
+    manoeuvre_template=heads.init_params, manoeuvre_gaps=manoeuvre_gaps,
 )
 
 

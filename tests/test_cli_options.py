@@ -87,3 +87,12 @@ def test_old_spellings_still_work_but_are_not_shown(argv, dest, old):
     text = _subparsers()[argv[0]].format_help()
     assert old not in text
     assert "--" + dest.replace("_", "-") in text
+
+
+def test_the_robustness_help_names_every_shipped_case_file():
+    from xrlflight.flights.robustness import builtin_case_sets
+
+    sub = next(a for a in build_parser()._subparsers._group_actions if a.choices)
+    text = sub.choices["robustness"].format_help()
+    for name in builtin_case_sets():
+        assert name in text

@@ -67,14 +67,12 @@ def test_the_gap_is_the_plan_against_the_held_command_in_either_form(form, plan_
         np.testing.assert_allclose(gaps[:, :, :, k], want, rtol=1e-5, atol=1e-6)
 
 
-def test_held_commands_move_the_elevator_by_the_change_over_the_horizon_within_the_bounds():
-    np.testing.assert_allclose(manoeuvre_values.held_rates(RATE, 1.0), [[0.0], [-1.0], [1.0]])
-    np.testing.assert_allclose(manoeuvre_values.held_rates(RATE, 0.25), [[0.0], [-2.0], [2.0]])
-    assert manoeuvre_values.candidate_names(RATE, 1.0) == (
-        "plan", "hold", "-1 deg over 1 s", "+1 deg over 1 s")
-    position = ContinuousAction(("elevator",), (-5.0,), (5.0,), "deg")
-    np.testing.assert_allclose(manoeuvre_values.held_rates(position, 0.5, (0.0, 7.0)),
-                               [[0.0], [5.0]])
+def test_held_commands_are_in_the_actions_unit_within_its_bounds_and_named_by_it():
+    np.testing.assert_allclose(manoeuvre_values.held_commands(RATE), [[0.0], [-1.0], [1.0]])
+    np.testing.assert_allclose(manoeuvre_values.held_commands(RATE, (0.5, -3.0)),
+                               [[0.5], [-2.0]])
+    assert manoeuvre_values.candidate_names(RATE) == (
+        "command", "0 deg/s", "-1 deg/s", "+1 deg/s")
 
 
 def _agent_cfg(**kw):
@@ -138,10 +136,15 @@ def test_the_heads_learn_on_a_frozen_policy_and_load_with_it(trained_heads):
                     jax.tree_util.tree_leaves(agent.params), strict=True):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))  # the policy is frozen
     values = manoeuvre_values.learned(agent, fly(agent, "scenario-1"), 0.5)
-    assert values.names == ("plan", "hold", "-1 deg over 0.5 s", "+1 deg over 0.5 s")
+    assert values.names == ("command", "0 deg/s", "-1 deg/s", "+1 deg/s")
     assert values.q.shape[1:] == (4, 3) and values.commands.shape[1:] == (4, 1)
     assert (values.chosen == 0).all()
-    np.testing.assert_allclose(values.q[:, 0], fly(agent, "scenario-1").q[:, 0])
+    np.testing.assert_allclose(values.q[:, 0], fly(agent, "scenario-1").q[:, 0], rtol=1e-5)
+    step = manoeuvre_values.learned(agent, fly(agent, "scenario-1"), None)
+    assert step.names == values.names  # the same candidates at one step, the critics' values
+    np.testing.assert_allclose(step.q[:, 0], values.q[:, 0])
+    np.testing.assert_allclose(step.q[5, 1], np.asarray(agent.q(
+        np.asarray(fly(agent, "scenario-1").obs[5:6]), np.zeros((1, 1, 1))))[0, 0], rtol=1e-5)
     assert (values.q <= 0).all()  # every type is a penalty
 
 

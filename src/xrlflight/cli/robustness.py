@@ -35,7 +35,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_agent_option(p)
     p.add_argument(
         "--cases", default=DEFAULT_CASES, metavar="NAME",
-        help=f"a case file: {DEFAULT_CASES} (shipped) or the path of one (.toml)",
+        help=f"a case file: {DEFAULT_CASES} (shipped: perturbed aircraft, sensors, gusts), "
+        "turbulence (shipped: light, moderate and severe Dryden turbulence) or the path of "
+        "one (.toml)",
     )
     p.add_argument(
         "--only", metavar="CASE[,CASE]",

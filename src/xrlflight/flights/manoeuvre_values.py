@@ -17,10 +17,10 @@ times the spread of its members. An uncertain comparison is not stated as a reas
 unresolved type is never named in MSX.
 
 A continuous command (SAC-D) has no list of actions: its candidates are its plan (index 0,
-the actor's command, taken) and commands held for h (`held_commands`): by default the
-elevator held, and moved by -1 and +1 deg over the horizon (`DEFAULT_CHANGES`, in the
-command's integrated unit: deg for a rate in deg/s), each clipped to the action's bounds. At
-one step the type's own candidates (`AgentKind.candidates`) are compared.
+the actor's command, taken) and commands held for h (`held_commands`, `DEFAULT_COMMANDS`
+in the action's unit, within its bounds): the elevator held (0 deg/s) and moved at -1 and
++1 deg/s, i.e. by 1 deg over the default 1 s. The same candidates at every horizon, the
+one-step comparison included (each taken once, its value the critics').
 """
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ import numpy as np
 ERROR_BOUNDS_KEY = "manoeuvre_error_bounds"  # agent meta: calibrate()'s bounds by horizon
 STEP_KEY = "step"  # the one-step comparison's key and name
 SPREAD_Z = 2.0  # an ensemble's difference is uncertain within 2 standard deviations
-# A continuous agent's held alternatives: the change over the horizon (the command's
-# integrated unit; 0: hold).
-DEFAULT_CHANGES = (0.0, -1.0, 1.0)
+# A continuous agent's alternatives, held: commands in the action's unit (a rate: 0 holds
+# the elevator; +-1 deg/s move it 1 deg over the default 1 s horizon).
+DEFAULT_COMMANDS = (0.0, -1.0, 1.0)
 
 
 def horizon_key(horizon_s: float | None) -> str:
@@ -101,44 +101,36 @@ class ManoeuvreValues:
     names: tuple[str, ...] | None = None  # a continuous agent's candidates' names
 
 
-def held_rates(space, horizon_s: float, changes=DEFAULT_CHANGES) -> np.ndarray:
-    """[len(changes), d]: each change over `horizon_s` as a held command within the bounds
-    of `space` (a rate unit "x/s": change / horizon; another unit: the command itself)."""
-    rate = space.unit.endswith("/s")
-    values = np.array([[c / horizon_s if rate else c] * space.dim for c in changes])
+def held_commands(space, commands=DEFAULT_COMMANDS) -> np.ndarray:
+    """[len(commands), d]: each alternative command (the action's unit, every dimension the
+    same) within the bounds of `space`."""
+    values = np.array([[c] * space.dim for c in commands], np.float64)
     return np.clip(values, np.asarray(space.low), np.asarray(space.high))
 
 
-def candidate_names(space, horizon_s: float | None, changes=DEFAULT_CHANGES,
-                    own=None) -> tuple[str, ...]:
-    """Names of a continuous agent's candidates: "plan", then "hold" or "+1 deg over 1 s";
-    at one step the type's own (`own`)."""
-    if horizon_s is None:
-        return tuple(own)
-    unit = space.unit[:-2] if space.unit.endswith("/s") else space.unit
-    return ("plan", *("hold" if c == 0 else f"{c:+g} {unit} over {horizon_s:g} s"
-                      for c in changes))
+def candidate_names(space, commands=DEFAULT_COMMANDS) -> tuple[str, ...]:
+    """Names of a continuous agent's candidates: "command" (the plan's own), then each held
+    command in the action's unit ("0 deg/s": the elevator held)."""
+    return ("command", *(" ".join(f"{v:+g}" if v else "0" for v in row) + f" {space.unit}"
+                         for row in held_commands(space, commands)))
 
 
-def _learned_continuous(agent, flight, horizon_s, changes) -> ManoeuvreValues:
-    q = np.asarray(flight.q, np.float64)
+def _learned_continuous(agent, flight, horizon_s, commands) -> ManoeuvreValues:
     obs = np.asarray(flight.obs, np.float32)
-    n1 = q.shape[0]
     space = agent.spec.continuous_action
-    kind = agent.agent.kind
-    own = np.asarray(kind.candidates(agent.params, obs), np.float64)  # [n + 1, K, d]
-    chosen = np.zeros(n1, int)
+    own = np.asarray(agent.act(obs), np.float64)[:, None, :]  # [n + 1, 1, d]
+    held = np.broadcast_to(held_commands(space, commands), (own.shape[0], len(commands),
+                                                            space.dim))
+    cands = np.concatenate([own, held], axis=1)  # the plan's command first
+    names = candidate_names(space, commands)
+    chosen = np.zeros(own.shape[0], int)
+    q = np.asarray(agent.q(obs, cands.astype(np.float32)), np.float64)  # one step each
     if horizon_s is None:
         zeros = np.zeros_like(q)
-        return ManoeuvreValues(q, zeros, zeros[..., 0], chosen, None, 1, own,
-                               candidate_names(space, None, own=kind.candidate_names))
-    held = np.broadcast_to(held_rates(space, horizon_s, changes), (n1, len(changes),
-                                                                    space.dim))
-    commands = np.concatenate([own[:, :1], held], axis=1)  # the plan's command first
-    gaps = np.asarray(agent.plan_gaps(obs, horizon_s, commands.astype(np.float32)),
+        return ManoeuvreValues(q, zeros, zeros[..., 0], chosen, None, 1, cands, names)
+    gaps = np.asarray(agent.plan_gaps(obs, horizon_s, cands.astype(np.float32)),
                       np.float64)  # [n + 1, E, A, C]
-    return _with_gaps(agent, q[:, 0], gaps, chosen, horizon_s, commands,
-                      candidate_names(space, horizon_s, changes))
+    return _with_gaps(agent, q[:, 0], gaps, chosen, horizon_s, cands, names)
 
 
 def _with_gaps(agent, value, gaps, chosen, horizon_s, commands=None, names=None):
@@ -161,12 +153,12 @@ def _with_gaps(agent, value, gaps, chosen, horizon_s, commands=None, names=None)
 
 
 def learned(agent, flight, horizon_s: float | None,
-            changes=DEFAULT_CHANGES) -> ManoeuvreValues:
+            commands=DEFAULT_COMMANDS) -> ManoeuvreValues:
     """The agent's manoeuvre values along `flight` (its recorded observations and Q);
-    `changes`: a continuous agent's held alternatives (module doc)."""
+    `commands`: a continuous agent's held alternatives (module doc)."""
     check_horizon(agent, horizon_s)
     if agent.continuous:
-        return _learned_continuous(agent, flight, horizon_s, changes)
+        return _learned_continuous(agent, flight, horizon_s, commands)
     q = np.asarray(flight.q, np.float64)
     chosen = np.concatenate([np.asarray(flight.action), [int(np.argmax(q[-1].sum(-1)))]])
     rows = np.arange(q.shape[0])

@@ -195,13 +195,16 @@ def simulated_values(agent, flight, *, mode: str = "expected", continuations: in
     if not 1 <= hold_steps <= flight.env.max_steps:
         raise ValueError(
             f"hold_steps must be from 1 to {flight.env.max_steps} steps, got {hold_steps}")
-    commands = None
-    if agent.continuous:  # the type's own candidates, held
-        from xrlflight.flights import manoeuvre_values
+    if not agent.continuous:
+        return _verify(agent, flight, mode, continuations, seed, int(hold_steps),
+                       _candidates(flight, None))
+    from xrlflight.flights import manoeuvre_values
 
-        commands = manoeuvre_values.learned(agent, flight, None).commands
-    return _verify(agent, flight, mode, continuations, seed, int(hold_steps),
-                   _candidates(flight, commands))
+    # its plan's command and the held alternatives, valued by its critics
+    step = manoeuvre_values.learned(agent, flight, None)
+    v = _verify(agent, flight, mode, continuations, seed, int(hold_steps),
+                _candidates(flight, step.commands))
+    return dataclasses.replace(v, predicted=step.q[: flight.n_steps])
 
 
 @dataclass(frozen=True)

@@ -388,7 +388,8 @@ def _notes(decomposed: bool, method: str, instants: Sequence[dict], flight: Flig
     notes = []
     if not decomposed:
         notes.append(NON_DECOMPOSED_NOTE.format(method=method))
-    for inst in instants:
+    continuous = np.ndim(flight.action) > 1  # command vectors: its own is always taken
+    for inst in instants if not continuous else ():
         flown = int(flight.action[inst["step"]])
         if flown != inst["greedy_action"]:
             notes.append(
@@ -430,8 +431,12 @@ def explain_flight(
     if not times_s:
         raise ValueError("give at least one time to explain")
     q_names = tuple(agent.q_names)
-    action_names = tuple(agent.action_names)
-    if flight.q.shape[-2:] != (len(action_names), len(q_names)):
+    if horizon_s == "default":
+        horizon_s = manoeuvre_values.default_horizon(agent)
+    values = manoeuvre_values.learned(agent, flight, horizon_s)
+    # a continuous agent's candidates are its plan and held commands (values.names)
+    action_names = tuple(values.names or agent.action_names)
+    if values.names is None and flight.q.shape[-2:] != (len(action_names), len(q_names)):
         raise ValueError(
             f"the flight's Q-values have shape {flight.q.shape[-2:]} (actions, components) but "
             f"the agent names {len(action_names)} actions and {len(q_names)} components"
@@ -439,14 +444,13 @@ def explain_flight(
     if vs is not None and not 0 <= int(vs) < len(action_names):
         raise ValueError(f"--vs: no action index {vs}")
 
-    if horizon_s == "default":
-        horizon_s = manoeuvre_values.default_horizon(agent)
     if verification is not None and verification.horizon_s != horizon_s:
         raise ValueError("the verification is of another horizon than the explanation")
-    values = manoeuvre_values.learned(agent, flight, horizon_s)
     unc = manoeuvre_values.uncertainty(agent, values)
     label = None if horizon_s is None else manoeuvre_values.horizon_name(horizon_s, None)
     state_keys = [key for key in agent.spec.state_keys if key in flight.physical]
+    # the one-step comparison of a discrete agent: its greedy action is its choice
+    own_choice = horizon_s is None and values.names is None
     instants = []
     for t in times_s:
         k = _step_of(flight, t)
@@ -463,7 +467,7 @@ def explain_flight(
                 vs=vs,
                 options=options,
                 q_realised=None if verification is None else verification.realised[k],
-                chosen=None if horizon_s is None else int(values.chosen[k]),
+                chosen=None if own_choice else int(values.chosen[k]),
                 uncertain=unc.comparison[k] if unc.comparison.any() else None,
                 unresolved=unc.types[k] if unc.types.any() else None,
                 uncertainty=_finite(unc.bound_total),
@@ -473,11 +477,17 @@ def explain_flight(
         )
         if horizon_s is not None:
             instants[-1]["spread"] = _floats(values.spread[k])
+        if values.commands is not None:  # what the actor commanded, in the action's unit
+            space = agent.spec.continuous_action
+            own = [float(v) for v in values.commands[k, 0]]
+            instants[-1]["command"] = {
+                "values": own, "unit": space.unit,
+                "text": ", ".join(f"{v:+.3g} {space.unit}" for v in own)}
 
     segs = []
     for i, (a, b) in enumerate(segments, start=1):
         first, end = segment_steps(flight, float(a), float(b))
-        manoeuvre = {} if horizon_s is None else {
+        manoeuvre = {} if own_choice else {
             "chosen": values.chosen[first:end], "uncertain": unc.comparison[first:end],
             "unresolved": unc.types[first:end]}
         segs.append(

@@ -81,7 +81,9 @@ def format_report(report: dict) -> str:
             f"t = {inst['t_s']:.2f} s (asked {inst['t_requested_s']:g} s, decision {inst['step']})"
         )
         lines.append(f"  state: {_state_line(inst['state'])}")
-        lines.append(f"  greedy action: {inst['greedy_action_name']}")
+        command = inst.get("command")  # a continuous agent's own command at the decision
+        lines.append(f"  greedy action: {inst['greedy_action_name']}" + (
+            "" if command is None else f" ({command['text']})"))
         if manoeuvre:
             lines.append(f"  values of the manoeuvres (* the plan; every other row: that action "
                          f"held {hz['name']}, then the plan):")

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
 from xrlflight.common.files import write_bytes_atomic
 from xrlflight.common.plotting import TOTAL_COLOUR
 from xrlflight.flights.evaluate import envelope_summary
@@ -329,7 +331,8 @@ def build_report_data(
     verifications = verifications_by_horizon(verification, carried)
     n = flight.n_steps
     q_names = list(agent.q_names)
-    action_names = list(agent.action_names)
+    # what each decision took: a continuous agent's is its own command (candidate 0)
+    flown = np.zeros(n, int) if agent.continuous else flight.action
     all_times = [float(flight.t_s[k]) for k in range(n)]
     records, instants = {}, None
     for h in carried:
@@ -345,12 +348,13 @@ def build_report_data(
         )
         v = verifications.get(h)
         records[horizon_key(h)] = horizon_record(
-            full, flight.action, None if v is None else verify_target(v))
+            full, flown, None if v is None else verify_target(v))
         if h == horizon_s:
             opening = full
             # The marked instants' report is cut from the full one: each time's nearest decision.
             instants = at_instants(full, flight, list(instants_s)) if instants_s else None
     full = opening
+    action_names = list(full["action_names"])  # a continuous agent's: its candidates
     listed = [selector_entry(r) for r in records.values()]  # in the order carried
     record = records.pop(horizon_key(horizon_s))
 

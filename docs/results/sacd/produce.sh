@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# How the files of docs/results/sacd/ were made, from the repository root:
+#   bash docs/results/sacd/produce.sh STAGE...   (stages in the order below)
+# Every figure of docs/sacd.md's shapes section is read from these files (tables.py prints
+# them). Runs go to runs/ (not kept: the checkpoints hold the replay buffer); the run files of
+# the policy and of its manoeuvre heads are kept in policy/ and heads/.
+set -euo pipefail
+R=docs/results/sacd
+X="./run xrlflight"
+RUN_FILES="config.toml metrics.csv run.json learning_curve.png agent.npz"
+
+policy() {  # SAC-D on the shapes family with the lookahead observation, seed 0
+  $X train --preset autopilot-sacd-shapes --seed 0 --out runs/sacd-shapes --no-progress
+  mkdir -p "$R/policy"
+  for f in $RUN_FILES; do cp "runs/sacd-shapes/$f" "$R/policy/$f"; done
+}
+
+evaluate() {  # both suites beside the PID (shipped gains)
+  for s in shapes pitch-family; do
+    $X evaluate --agent "$R/policy" --suite "$s" --controller both --json > "$R/evaluate-$s.json"
+  done
+}
+
+robustness() {  # the standard cases and Dryden turbulence, beside the PID
+  $X robustness --agent "$R/policy" --json > "$R/robustness.json"
+  $X robustness --agent "$R/policy" --cases turbulence --json > "$R/robustness-turbulence.json"
+}
+
+heads() {  # manoeuvre heads on the frozen policy, then their error bounds (8 profiles)
+  $X train --preset autopilot-sacd-shapes-manoeuvres --init-from "$R/policy" --seed 0 \
+    --episodes "${HEAD_EPISODES:-600}" --out runs/sacd-shapes-heads --no-progress
+  $X calibrate runs/sacd-shapes-heads --profiles 8 --json > "$R/calibration.json"
+  mkdir -p "$R/heads"
+  for f in $RUN_FILES; do cp "runs/sacd-shapes-heads/$f" "$R/heads/$f"; done
+}
+
+verify() {  # the explanations at 1 s against simulation, expected mode, K = 16
+  for s in 1 2; do
+    $X verify --agent "$R/heads" --reference "scenario-$s" --mode expected --continuations 16 \
+      --horizon 1 --json > "$R/verify-scenario-$s-1.json"
+  done
+  $X verify --agent "$R/heads" --suite pitch-family --mode expected --continuations 16 \
+    --horizon 1 --json > "$R/verify-suite-1.json"
+}
+
+for stage in "$@"; do "$stage"; done

@@ -16,7 +16,7 @@ FIGURES = (
 def main(path: str) -> None:
     data = json.loads(open(path, encoding="utf-8").read())
     agent, pid = data["summary"], data["pid"]["summary"]
-    groups = [*agent["by_class"].items(), ("all", agent)]
+    groups = [*agent.get("by_class", {}).items(), ("all", agent)]  # a suite without classes: all
     print(f"{data['agent']} beside the PID on suite {data['suite']} ({agent['profiles']} "
           f"profiles; {data['aircraft']}); per class: mean over its profiles, agent / PID")
     print()

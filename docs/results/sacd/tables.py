@@ -1,0 +1,89 @@
+"""The tables of docs/sacd.md's shapes section, read from the files produce.sh writes here:
+
+    ./run python docs/results/sacd/tables.py
+
+the flight figures per class beside the PID on both suites, the robustness cases (control
+lost, agent and PID), and the explanation truth targets at 1 s (expected mode, K = 16) with
+the calibrated bounds, each where its file has been written.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+HERE = Path(__file__).parent
+RESULTS = HERE.parent
+
+
+def _module(path: Path):
+    spec = importlib.util.spec_from_file_location(path.parent.name + "_tables", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+SHAPES = _module(RESULTS / "shapes" / "tables.py")  # the per-class table
+MANOEUVRES = _module(RESULTS / "manoeuvres" / "tables.py")  # the truth-target cells
+
+
+def flights() -> None:
+    for suite in ("shapes", "pitch-family"):
+        path = HERE / f"evaluate-{suite}.json"
+        if path.is_file():
+            SHAPES.main(str(path))
+            print()
+
+
+def robustness() -> None:
+    for name in ("robustness", "robustness-turbulence"):
+        path = HERE / f"{name}.json"
+        if not path.is_file():
+            continue
+        data = json.loads(path.read_text())
+        print(f"{name} ({data['suite']}, {len(data['profiles'])} profiles), agent / PID: "
+              "profiles where control was lost, mean abs theta error, lowest altitude\n")
+        print("| case | lost | mean abs theta error, deg | lowest altitude, m |\n|---|---|---|---|")
+        for case in data["cases"]:
+            a = case["controllers"]["agent"]["summary"]
+            p = case["controllers"].get("PID", {}).get("summary")
+            pair = lambda f, x, y: f"{f(x)} / {'-' if y is None else f(y)}"  # noqa: E731
+            print(f"| {case['name']} | "
+                  + pair(str, a["control_lost_count"], p and p["control_lost_count"]) + " | "
+                  + pair("{:.3f}".format, a["mean"]["theta_error_mean_deg"],
+                         p and p["mean"]["theta_error_mean_deg"]) + " | "
+                  + pair("{:.0f}".format, a["worst"]["altitude_min_m"],
+                         p and p["worst"]["altitude_min_m"]) + " |")
+        print()
+
+
+def truth() -> None:
+    rows = [(f, HERE / f"verify-{f}-1.json") for f in ("suite", "scenario-1", "scenario-2")]
+    rows = [(f, p) for f, p in rows if p.is_file()]
+    if not rows:
+        return
+    cal = HERE / "calibration.json"
+    if cal.is_file():
+        h = json.loads(cal.read_text())["horizons"]["1"]
+        print(f"calibrated bounds at 1 s: total {MANOEUVRES.num(h['total'])}, per type "
+              + ", ".join(MANOEUVRES.num(b) for b in h["per_type"]) + "\n")
+    print("| flights | decisions stated | contradicted (stated) | greedy best (stated) | "
+          "named sign agrees (stated, worst type) | impossible sign |")
+    print("|---|---|---|---|---|---|")
+    for flights_name, path in rows:
+        t = json.loads(path.read_text())["truth"]
+        print(f"| {flights_name} | {MANOEUVRES.target_cells(t)}")
+    print()
+    t = json.loads(rows[0][1].read_text())["truth"]
+    print("| type | named (stated) | sign agrees |\n|---|---|---|")
+    for name, m in t["per_type"].items():
+        print(f"| {name} | {m['named_stated_comparisons']} | "
+              f"{MANOEUVRES.pct(m['named_rdx_sign_agreement_stated'])} |")
+    print()
+
+
+if __name__ == "__main__":
+    flights()
+    robustness()
+    truth()

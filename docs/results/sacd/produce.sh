@@ -26,6 +26,17 @@ robustness() {  # the standard cases and Dryden turbulence, beside the PID
   $X robustness --agent "$R/policy" --cases turbulence --json > "$R/robustness-turbulence.json"
 }
 
+activity() {  # the same with the elevator-activity type (0.002 per deg/s): run files, shapes
+  $X train --preset autopilot-sacd-shapes-activity --seed 0 --out runs/sacd-shapes-activity \
+    --no-progress
+  mkdir -p "$R/activity"
+  for f in config.toml metrics.csv run.json learning_curve.png; do
+    cp "runs/sacd-shapes-activity/$f" "$R/activity/$f"
+  done
+  $X evaluate --agent runs/sacd-shapes-activity --suite shapes --controller both --json \
+    > "$R/activity/evaluate-shapes.json"
+}
+
 heads() {  # manoeuvre heads on the frozen policy, then their error bounds (8 profiles)
   $X train --preset autopilot-sacd-shapes-manoeuvres --init-from "$R/policy" --seed 0 \
     --episodes "${HEAD_EPISODES:-600}" --out runs/sacd-shapes-heads --no-progress

@@ -29,8 +29,8 @@ MANOEUVRES = _module(RESULTS / "manoeuvres" / "tables.py")  # the truth-target c
 
 
 def flights() -> None:
-    for suite in ("shapes", "pitch-family"):
-        path = HERE / f"evaluate-{suite}.json"
+    for path in (HERE / "evaluate-shapes.json", HERE / "evaluate-pitch-family.json",
+                 HERE / "activity" / "evaluate-shapes.json"):
         if path.is_file():
             SHAPES.main(str(path))
             print()

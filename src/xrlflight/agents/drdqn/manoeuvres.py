@@ -239,6 +239,23 @@ def targets(target_q, buf, idx, h: int, gamma: float, cfg: ManoeuvreConfig, dt_s
     return valid, jax.lax.stop_gradient(y)
 
 
+def draw_windows(buf, key, target_q, cfg: ManoeuvreConfig, steps, gamma, dt_s, plan: bool):
+    """(rows idx [B], weight [H, B], target [H, B, C]): the first `batch_size` of
+    `oversample x batch_size` uniform draws that start a valid window of the shortest
+    horizon (valid ones first, in draw order), each horizon's targets and weights (1 where
+    its own window is valid, else 0)."""
+    n = cfg.batch_size * cfg.oversample
+    idx = jax.random.randint(key, (n,), 0, jnp.maximum(buf.size, 1))
+    valid, _ = windows(buf, idx, min(steps), plan)
+    idx = idx[jnp.argsort(~valid, stable=True)[: cfg.batch_size]]
+    weights, ys = [], []
+    for h in steps:
+        ok, y = targets(target_q, buf, idx, h, gamma, cfg, dt_s, plan)
+        weights.append(ok.astype(y.dtype))
+        ys.append(y)
+    return idx, jnp.stack(weights), jnp.stack(ys)
+
+
 def sample_targets(buf, key, target_q, cfg: ManoeuvreConfig, steps, gamma, dt_s,
                    num_actions: int = 0):
     """One minibatch for every horizon: the first `batch_size` rows of `oversample x
@@ -247,21 +264,11 @@ def sample_targets(buf, key, target_q, cfg: ManoeuvreConfig, steps, gamma, dt_s,
     is valid, else 0): a dict of obs [B, obs_dim], action [B], weight [H, B], target
     [H, B, C]. With plan heads a second minibatch of greedy stretches follows, with the plan's
     output index `num_actions` as its action."""
-    n = cfg.batch_size * cfg.oversample
-
     def draw(k, plan: bool):
-        idx = jax.random.randint(k, (n,), 0, jnp.maximum(buf.size, 1))
-        valid, _ = windows(buf, idx, min(steps), plan)
-        idx = idx[jnp.argsort(~valid, stable=True)[: cfg.batch_size]]
-        weights, ys = [], []
-        for h in steps:
-            ok, y = targets(target_q, buf, idx, h, gamma, cfg, dt_s, plan)
-            weights.append(ok.astype(y.dtype))
-            ys.append(y)
+        idx, weight, target = draw_windows(buf, k, target_q, cfg, steps, gamma, dt_s, plan)
         # the plan's outputs follow the held actions' (num_outputs)
         action = jnp.full_like(buf.action[idx], num_actions) if plan else buf.action[idx]
-        return {"obs": buf.obs[idx], "action": action, "weight": jnp.stack(weights),
-                "target": jnp.stack(ys)}
+        return {"obs": buf.obs[idx], "action": action, "weight": weight, "target": target}
 
     batch = draw(key, False)
     if not cfg.plan_heads:

@@ -92,9 +92,9 @@ def make_learner(env: FunctionalEnv, cfg) -> Learner:
         if use_m:  # the frozen policy's command, or a held one
             u, value = policy_value(params, obs)
             command = algorithm.to_physical(u, params)
-            action, left, free = heads.behaviour(k_act, command, hold_action, hold_left, mcfg,
-                                           longest, params["action_low"],
-                                           params["action_high"])
+            action, left, free = heads.behaviour(
+                k_act, command, hold_action, hold_left, mcfg, longest, params["action_low"],
+                params["action_high"])
             if "reward_scale" in params:
                 value = value / params["reward_scale"]
             return action, left, (value, free)

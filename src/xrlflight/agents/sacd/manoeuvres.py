@@ -18,7 +18,7 @@ V_c(s) - Q_c(s, u, H) without. In the advantage form (default) the network outpu
 
 The network takes (obs, u normalised to [-1, 1], plan flag) and gives [horizons] per
 ensemble member and type; with the flag set, u is the policy's first command and the output
-is P. Training samples, targets and windows are drDQN's (`windows`, `targets`): a stored
+is P. Training samples, targets and windows are drDQN's (`draw_windows`): a stored
 row knows how long its command stays committed (`hold_left`), and, since the behaviour is the
 deterministic policy between holds, every stretch of free rows is a stretch of the plan.
 """
@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import optax
 
 from xrlflight.agents import networks
-from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig, targets, windows
+from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig, draw_windows
 
 
 def check(cfg: ManoeuvreConfig) -> None:
@@ -94,19 +94,10 @@ def sample_batch(buf, key, cfg: ManoeuvreConfig, steps, gamma, dt_s, normalise):
     """Minibatches for the held heads and (plan heads) the plan's: dicts of obs [B, obs_dim],
     u [B, d] normalised, weight [H, B], target [H, B, C] (drDQN's sampling: the first
     `batch_size` of `oversample x batch_size` draws that start a valid window)."""
-    n = cfg.batch_size * cfg.oversample
-
-    def draw(k, plan: bool):
-        idx = jax.random.randint(k, (n,), 0, jnp.maximum(buf.size, 1))
-        valid, _ = windows(buf, idx, min(steps), plan)
-        idx = idx[jnp.argsort(~valid, stable=True)[: cfg.batch_size]]
-        weights, ys = [], []
-        for h in steps:
-            ok, y = targets(None, buf, idx, h, gamma, cfg, dt_s, plan)
-            weights.append(ok.astype(y.dtype))
-            ys.append(y)
-        return {"obs": buf.obs[idx], "u": normalise(buf.action[idx]),
-                "weight": jnp.stack(weights), "target": jnp.stack(ys)}
+    def draw(k, plan: bool):  # the values V are the frozen policy's, stored in the replay
+        idx, weight, target = draw_windows(buf, k, None, cfg, steps, gamma, dt_s, plan)
+        return {"obs": buf.obs[idx], "u": normalise(buf.action[idx]), "weight": weight,
+                "target": target}
 
     held = draw(key, False)
     return held, (draw(jax.random.fold_in(key, 1), True) if cfg.plan_heads else None)

@@ -1,0 +1,51 @@
+"""The SAC-D shapes results (docs/results/sacd/): the policy is the preset's run, the heads
+started from that very file (its digest) with the policy frozen, and the figures docs/sacd.md
+quotes are those of the result files."""
+
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from xrlflight.common.files import file_sha256
+from xrlflight.runs.agent_file import load_agent
+from xrlflight.runs.config import preset
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs/results/sacd"
+
+
+@pytest.fixture(scope="module")
+def agents():
+    return load_agent(RESULTS / "policy"), load_agent(RESULTS / "heads")
+
+
+def test_the_policy_is_the_preset_run_and_the_heads_ride_on_that_file(agents):
+    policy, heads = agents
+    assert policy.config == preset("autopilot-sacd-shapes").replace(seed=0)
+    assert policy.meta["episodes"] == 1000
+    assert heads.config.init_agent == "docs/results/sacd/policy"
+    assert heads.config.init_agent_sha256 == file_sha256(RESULTS / "policy" / "agent.npz")
+    assert heads.config.agent.manoeuvres == preset(
+        "autopilot-sacd-shapes-manoeuvres").agent.manoeuvres
+    for x, y in zip(jax.tree_util.tree_leaves(policy.params),
+                    jax.tree_util.tree_leaves(heads.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert set(heads.meta["manoeuvre_error_bounds"]["horizons"]) == {"step", "0.25", "0.5", "1"}
+
+
+def test_the_docs_quote_the_result_files():
+    import json
+
+    text = (ROOT / "docs/sacd.md").read_text()
+    shapes = json.loads((RESULTS / "evaluate-shapes.json").read_text())
+    for name, figures in shapes["summary"]["by_class"].items():
+        pid = shapes["pid"]["summary"]["by_class"][name]
+        cell = (f"{figures['mean']['theta_error_mean_deg']:.3f} / "
+                f"{pid['mean']['theta_error_mean_deg']:.3f}")
+        assert cell in text, (name, cell)
+    for flights in ("scenario-1", "scenario-2"):
+        truth = json.loads((RESULTS / f"verify-{flights}-1.json").read_text())["truth"]
+        assert f"{100 * truth['stated_decision_share']:.1f} %" in text
+        assert f"{100 * truth['contradicted_share_stated']:.1f} %" in text

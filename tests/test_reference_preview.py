@@ -86,3 +86,25 @@ def test_the_shapes_presets_observe_the_lookahead():
         assert cfg.env_config.observation == "lookahead"
         assert cfg.env_config.reference == "shapes"
         assert cfg.spec.obs_dim == 13 and cfg.spec.continuous_action is not None
+
+
+@given(st.floats(-14.0, 14.0), st.sampled_from([0.25, 0.5, 2.0]))
+@settings(max_examples=30, deadline=None)
+def test_the_fine_error_is_tanh_of_the_pitch_error_over_its_scale(theta_ref_deg, fine_deg):
+    # a hold at theta_ref from trim: at step 0 the error is theta_ref - 0 exactly
+    hold = ReferenceProfile("hold", (0.0, 30.0), (theta_ref_deg, theta_ref_deg))
+    cfg = c.CitationConfig(observation="lookahead", fine_error_deg=fine_deg)
+    env = c.make_citation_env(cfg, reference=hold)
+    state, obs = c.reset_to_profile(0, env.params)
+    assert env.spec.obs_names[-1] == "theta_error_fine" and obs.shape == (14,)
+    assert float(obs[-1]) == pytest.approx(np.tanh(theta_ref_deg / fine_deg), abs=2e-5)
+    # the component is appended last: the rest is the observation without it
+    plain = c.make_citation_env(c.CitationConfig(observation="lookahead"), reference=hold)
+    np.testing.assert_allclose(obs[:-1], c.reset_to_profile(0, plain.params)[1], atol=1e-7)
+
+
+def test_a_fine_error_needs_a_positive_scale_or_none():
+    with pytest.raises(ValueError, match="fine_error_deg"):
+        c.CitationConfig(fine_error_deg=-0.5)
+    thesis = c.make_citation_env(c.CitationConfig(fine_error_deg=1.0), reference=PROFILE)
+    assert thesis.spec.obs_names[8:] == ("theta_error_fine",)  # on any observation

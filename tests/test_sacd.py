@@ -94,6 +94,34 @@ def test_the_target_takes_every_type_from_the_twin_with_the_lower_total_and_the_
         np.testing.assert_allclose(y[i, C], want_h, rtol=1e-5, atol=1e-6)
 
 
+def test_an_n_step_row_bootstraps_with_its_own_discount_gamma_to_the_m():
+    cfg = _cfg(n_step=3)
+    params, batch = _params(), _batch()
+    one = np.asarray(algorithm.td_targets(params, params["critic"], batch, jax.random.PRNGKey(7),
+                                          cfg))
+    m = np.array([3, 1, 2, 3, 1, 2])  # rows cut short by an episode's end bootstrap sooner
+    discount = 0.99 ** m
+    n_rows = batch | {"discount": jnp.asarray(discount, jnp.float32)}
+    y = np.asarray(algorithm.td_targets(params, params["critic"], n_rows, jax.random.PRNGKey(7),
+                                        cfg))
+    r = np.concatenate([np.asarray(batch["reward"]), np.zeros((B, 1))], -1)
+    # the bootstrap part is what the one-step target adds to the reward, rescaled
+    np.testing.assert_allclose(y - r, (one - r) * (discount / 0.99)[:, None], rtol=1e-5,
+                               atol=1e-6)
+    assert not np.allclose(y, one)
+
+
+def test_sacd_trains_on_n_step_rows(tmp_path):
+    # the learner reads n-step rows from the replay: the losses are finite and not the
+    # one-step run's
+    train_run(_run_cfg(episodes=2, agent=_cfg(n_step=4)), tmp_path / "n4", **QUIET)
+    train_run(_run_cfg(episodes=2), tmp_path / "n1", **QUIET)
+    n4, n1 = _rows(tmp_path / "n4" / "metrics.csv"), _rows(tmp_path / "n1" / "metrics.csv")
+    loss = [k for k in n4[-1] if k.startswith("loss_")]
+    assert loss and all(np.isfinite(float(n4[-1][k])) for k in loss)
+    assert any(n4[-1][k] != n1[-1][k] for k in loss)
+
+
 def test_the_critic_and_actor_losses_are_the_brute_force_ones():
     cfg = _cfg()
     params, batch = _params(), _batch()

@@ -152,6 +152,7 @@ def check_task_numbers(config) -> None:
     for name in ("action_deltas_deg", "elevator_limits_deg"):
         for i, v in enumerate(getattr(config, name)):
             check_number(f"{name}[{i}]", v)
+    check_number("fine_error_deg", getattr(config, "fine_error_deg", 0.0), low=0.0)
     steps = config.episode_s / config.dt_s
     if steps > MAX_EPISODE_STEPS:
         raise ValueError(

@@ -143,6 +143,10 @@ class PitchTaskConfig:
     preview_horizon_s: float = 10.0
     # lookahead: the lead times (s, whole steps) at which theta_ref ahead is shown.
     lookahead_s: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
+    # A fine reading of the pitch error, appended last: tanh(theta_error / fine_error_deg), so
+    # that a tenth of a degree moves the input by a tenth rather than by 1/150 of its range
+    # (the error's own component spans +-15 deg). 0: no such component.
+    fine_error_deg: float = 0.0
 
     def __post_init__(self):
         check_task_numbers(self)  # before any array is built from them
@@ -274,6 +278,7 @@ class PitchParams:
     elevator_command: str = field(default="increments", metadata=dict(static=True))
     rate_limit_deg_s: float = field(default=2.0, metadata=dict(static=True))
     activity_per_deg_s: float = field(default=0.0, metadata=dict(static=True))
+    fine_error_rad: float = field(default=0.0, metadata=dict(static=True))  # 0: none
 
     @property
     def num_profiles(self) -> int:
@@ -348,6 +353,7 @@ def make_params(
         elevator_command=config.elevator_command,
         rate_limit_deg_s=float(config.elevator_rate_limit_deg_s),
         activity_per_deg_s=float(config.reward.activity_per_deg_s),
+        fine_error_rad=float(np.deg2rad(config.fine_error_deg)),
     )
 
 
@@ -397,12 +403,18 @@ def envelope_violations(state: PitchState, params: PitchParams) -> jax.Array:
 def observe(state: PitchState, params: PitchParams) -> jax.Array:
     """The observation in [-1, 1]: the thesis's 8 components [theta_error, q, V, alpha, theta,
     h, n, delta_e], and for "tracking" the flight plan after them (`flight_plan`), for
-    "lookahead" the reference ahead (`lookahead`; envs/reference_preview.py)."""
+    "lookahead" the reference ahead (`lookahead`; envs/reference_preview.py); last, where
+    `fine_error_deg` is set, tanh(theta_error / fine_error_deg) of the error the sensors give
+    (read back from the first component, exact inside its bounds)."""
     thesis = _thesis_observation(state, params)
-    if params.observation == "thesis":
-        return thesis
-    ahead = lookahead if params.observation == "lookahead" else flight_plan
-    return jnp.concatenate([thesis, ahead(state, params)])
+    parts = [thesis]
+    if params.observation != "thesis":
+        ahead = lookahead if params.observation == "lookahead" else flight_plan
+        parts.append(ahead(state, params))
+    if params.fine_error_rad > 0:
+        error_rad = (thesis[0] - params.obs_offset[0]) / params.obs_scale[0]
+        parts.append(jnp.tanh(error_rad / params.fine_error_rad)[None])
+    return parts[0] if len(parts) == 1 else jnp.concatenate(parts)
 
 
 def decode_observation(obs: jax.Array, params: PitchParams) -> dict[str, jax.Array]:
@@ -521,6 +533,8 @@ def make_spec(config: PitchTaskConfig, *, name: str, title: str, envelope: tuple
         obs_names = OBS_NAMES + flight_plan_names(config.preview_changes)
     elif config.observation == "lookahead":
         obs_names = OBS_NAMES + lookahead_names(config.lookahead_s)
+    if config.fine_error_deg > 0:
+        obs_names = (*obs_names, "theta_error_fine")
     theta, load, alt = REWARD_NAMES
     extra = {} if max_batch is None else {"max_batch": max_batch}
     return EnvSpec(

@@ -320,16 +320,20 @@ def _autopilot_sacd(activity_per_deg_s: float = 0.0) -> TrainConfig:
     return TrainConfig(env="citation", env_config=env_config, episodes=3000, agent=agent)
 
 
-def _sacd_shapes(activity_per_deg_s: float = 0.0) -> TrainConfig:
+def _sacd_shapes(activity_per_deg_s: float = 0.0, fine_error_deg: float = 0.0,
+                 n_step: int = 1) -> TrainConfig:
     # SAC-D for every shape (docs/sacd.md, "shapes"): the shapes training family (steps, ramps,
     # sinusoids, doublets, 3-2-1-1; envs/shapes.py) observed through the lookahead (theta_ref
     # 0.5, 1, 2 and 4 s ahead): the tracking flight plan sees a ramp's or a sinusoid's next
     # three 0.05 s changes only. 1000 episodes: the 256-256 presets were flat after 250 on the
     # family.
     base = _autopilot_sacd(activity_per_deg_s)
+    # The levers against its lag (docs/sacd.md, "Lag"): a fine reading of the pitch error
+    # and n-step targets.
     env_config = dataclasses.replace(base.env_config, reference="shapes",
-                                     observation="lookahead")
-    return dataclasses.replace(base, env_config=env_config, episodes=1000)
+                                     observation="lookahead", fine_error_deg=fine_error_deg)
+    agent = dataclasses.replace(base.agent, n_step=n_step)
+    return dataclasses.replace(base, env_config=env_config, agent=agent, episodes=1000)
 
 
 def _sacd_manoeuvres(activity_per_deg_s: float = 0.0, episodes: int = 1000) -> TrainConfig:
@@ -358,6 +362,8 @@ PRESETS = {
     "autopilot-sacd-activity": _autopilot_sacd(activity_per_deg_s=0.01),
     "autopilot-sacd-shapes": _sacd_shapes(),
     "autopilot-sacd-shapes-activity": _sacd_shapes(activity_per_deg_s=ACTIVITY_PER_DEG_S),
+    "autopilot-sacd-shapes-fine": _sacd_shapes(fine_error_deg=0.5),
+    "autopilot-sacd-shapes-fine-nstep": _sacd_shapes(fine_error_deg=0.5, n_step=4),
     "autopilot-sacd-shapes-manoeuvres": _sacd_manoeuvres(),
     "autopilot-sacd-shapes-activity-manoeuvres": _sacd_manoeuvres(ACTIVITY_PER_DEG_S),
     # the autopilot with an elevator-activity type, and its manoeuvre values (--init-from it)

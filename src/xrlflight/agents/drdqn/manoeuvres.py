@@ -295,13 +295,18 @@ def make_optimizer(cfg: ManoeuvreConfig) -> optax.GradientTransformation:
     return optax.adam(cfg.learning_rate)
 
 
+def gradient_step(params, opt_state, optimizer, horizon_losses):
+    """One step on the summed horizon losses, `horizon_losses(params) -> [H]`, shared by every
+    agent type's heads: (params, opt_state, losses [H])."""
+    (_, per_h), grads = jax.value_and_grad(
+        lambda p: (lambda v: (v.sum(), v))(horizon_losses(p)), has_aux=True)(params)
+    updates, opt_state = optimizer.update(grads, opt_state, params)
+    return optax.apply_updates(params, updates), opt_state, per_h
+
+
 def update(params, opt_state, batch, optimizer, num_actions: int, num_types: int):
     """One gradient step on the summed horizon losses: (params, opt_state, losses [H],
     share of the minibatch valid for each horizon [H])."""
-    def loss_fn(p):
-        per_h = losses(p, batch, num_actions, num_types)
-        return per_h.sum(), per_h
-
-    (_, per_h), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
-    updates, opt_state = optimizer.update(grads, opt_state, params)
-    return optax.apply_updates(params, updates), opt_state, per_h, batch["weight"].mean(-1)
+    params, opt_state, per_h = gradient_step(
+        params, opt_state, optimizer, lambda p: losses(p, batch, num_actions, num_types))
+    return params, opt_state, per_h, batch["weight"].mean(-1)

@@ -17,8 +17,12 @@ averaging. For a minibatch (s, a, r[C], s', done), a' ~ pi(.|s'):
 
 Taking the clipped target on the total (Haarnoja et al.'s min over twins, of the sum) and
 every type's target from that one twin keeps the types' targets summing to the soft target
-SAC would use. The critic steps first, the actor on the new critics, then the temperature.
-One Adam per part. `done` is true termination only (a time limit bootstraps).
+SAC would use. With n-step targets (`n_step = n`, from the replay's n-step rows: Sutton and
+Barto 2018, section 7.1, uncorrected, as drDQN's) r_c is the discounted sum of the next m <= n
+rewards and gamma becomes gamma^m; the entropy of the m - 1 actions in between is left out of
+y_H (their bonus is alpha times a bounded entropy, about 1e-3 per step here, and y_H is no
+reward type: no explanation reads it). The critic steps first, the actor on the new critics,
+then the temperature. One Adam per part. `done` is true termination only (a time limit bootstraps).
 
 Parameters (one dict): "actor" and "critic" (stacked MLPs, `agents/networks.py`),
 "log_alpha", "action_low" and "action_high" (the spec's bounds: the physical action is
@@ -156,7 +160,8 @@ def td_targets(params: dict, target_critic, batch: dict, key, cfg) -> jax.Array:
         "reward_scale"]
     reward = jnp.concatenate([r, jnp.zeros_like(logp2)[:, None]], -1)
     not_done = 1.0 - batch["terminated"].astype(q2.dtype)
-    return reward + cfg.gamma * not_done[:, None] * (q2 + bonus)
+    discount = batch.get("discount", jnp.asarray(cfg.gamma, q2.dtype))  # gamma^m for n-step
+    return reward + (discount * not_done)[..., None] * (q2 + bonus)
 
 
 def critic_losses(critic, params: dict, y, batch: dict) -> jax.Array:

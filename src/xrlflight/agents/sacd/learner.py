@@ -19,7 +19,7 @@ import jax.numpy as jnp
 
 from xrlflight.agents import replay
 from xrlflight.agents.agent import Learner, TrainCarry
-from xrlflight.agents.drdqn.manoeuvres import horizon_steps
+from xrlflight.agents.drdqn.manoeuvres import horizon_steps, make_optimizer
 from xrlflight.agents.sacd import algorithm
 from xrlflight.agents.sacd import manoeuvres as heads
 from xrlflight.envs.core import FunctionalEnv
@@ -35,8 +35,6 @@ def check(env_spec, cfg) -> None:
             "has discrete actions only (the pitch task: give env_config.elevator_command = "
             "\"rate\")"
         )
-    if cfg.n_step != 1:
-        raise ValueError(f"agent.n_step: sacd learns one-step targets, got {cfg.n_step}")
     if cfg.manoeuvres.enabled:
         heads.check(cfg.manoeuvres)
         horizon_steps(cfg.manoeuvres, env_spec.dt_s)  # whole steps
@@ -63,7 +61,7 @@ def make_learner(env: FunctionalEnv, cfg) -> Learner:
     m_steps = horizon_steps(mcfg, env.spec.dt_s)
     dt_s = float(env.spec.dt_s or 1.0)
     longest = max(m_steps, default=1)
-    m_optimizer = heads.make_optimizer(mcfg) if use_m else None
+    m_optimizer = make_optimizer(mcfg) if use_m else None
 
     def init(key: jax.Array) -> TrainCarry:
         k_params, k_run = jax.random.split(key)
@@ -126,7 +124,7 @@ def make_learner(env: FunctionalEnv, cfg) -> Learner:
                 "loss": jnp.zeros(n_types), "extra": extra, "manoeuvre_loss": m_loss,
                 "manoeuvre_valid": m_valid}
         k_batch, k_update = jax.random.split(k_sample)
-        batch = replay.sample(buf, k_batch, cfg.batch_size)
+        batch = replay.sample(buf, k_batch, cfg.batch_size, cfg.n_step, cfg.gamma)
         params, opt_state, loss, extra = algorithm.update(
             params, target_params, opt_state, batch, k_update, cfg, optimizers)
         return params, opt_state, m_params, m_opt, {"loss": loss, "extra": extra}

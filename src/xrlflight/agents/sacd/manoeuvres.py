@@ -27,10 +27,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import optax
 
 from xrlflight.agents import networks
-from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig, draw_windows
+from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig, draw_windows, gradient_step
 
 
 def check(cfg: ManoeuvreConfig) -> None:
@@ -116,16 +115,8 @@ def losses(m_params, held, plan, num_types: int) -> jax.Array:
     return out if plan is None else out + _loss(m_params, plan, True, num_types)
 
 
-def make_optimizer(cfg: ManoeuvreConfig) -> optax.GradientTransformation:
-    return optax.adam(cfg.learning_rate)
-
-
 def update(m_params, opt_state, held, plan, optimizer, num_types: int):
     """One gradient step: (m_params, opt_state, losses [H], valid share of the held batch)."""
-    def loss_fn(p):
-        per_h = losses(p, held, plan, num_types)
-        return per_h.sum(), per_h
-
-    (_, per_h), grads = jax.value_and_grad(loss_fn, has_aux=True)(m_params)
-    updates, opt_state = optimizer.update(grads, opt_state, m_params)
-    return optax.apply_updates(m_params, updates), opt_state, per_h, held["weight"].mean(-1)
+    m_params, opt_state, per_h = gradient_step(
+        m_params, opt_state, optimizer, lambda p: losses(p, held, plan, num_types))
+    return m_params, opt_state, per_h, held["weight"].mean(-1)

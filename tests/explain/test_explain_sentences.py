@@ -121,6 +121,6 @@ def test_the_sentences_name_an_autopilot_only_where_an_aircraft_flies():
     assert agent_noun(registry.env_spec("cliffworld")) == "the agent"
     q = np.array([[-1.0, -0.5], [-3.0, -0.5]])  # action 0 better on the first type
     report = explain_instant(q, 1.0, 1.0, 20, {}, ("a", "b"), ("left", "right"),
-                             agent_noun="the agent")
+                             decider="the agent")
     sentence = report["comparisons"][0]["sentence"]
     assert sentence.startswith("At 1") and " the agent chose left over right" in sentence

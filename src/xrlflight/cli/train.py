@@ -1,4 +1,4 @@
-"""`xrlflight train`: one training run (drDQN or DQN), resumable.
+"""`xrlflight train`: one training run of any agent type (agents/types.py), resumable.
 
 Thin argument parsing: the run is :func:`xrlflight.runs.training.train_run`.
 """
@@ -13,7 +13,8 @@ from xrlflight.cli.common import add_no_progress_option, episodes_int, seed_int
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add the `train` subcommand to an argparse subparsers object."""
-    p = subparsers.add_parser("train", help="train drDQN/DQN (thesis preset by default)")
+    p = subparsers.add_parser("train", help="train an agent: drDQN, DQN, drDSARSA, DSARSA or "
+                               "SAC-D (the thesis preset by default)")
     p.add_argument("--config", metavar="FILE", help="a configuration file (.toml or .json)")
     p.add_argument("--preset", metavar="NAME", help="a named configuration, e.g. thesis (the "
                    "default), autopilot, jsbsim-autopilot, jsbsim-linear-autopilot, "

@@ -246,7 +246,7 @@ def explain_instant(
     action_names: Sequence[str], vs: int | None = None, options: ExplainOptions | None = None,
     q_realised=None, *, chosen: int | None = None, uncertain=None, unresolved=None,
     uncertainty: float | None = None, horizon: str | None = None,
-    agent_noun: str = "the autopilot",
+    decider: str = "the autopilot",
 ) -> dict:
     """The report of one decision: q_state [A, C] of the state at t_s (decision ``step``).
 
@@ -254,7 +254,7 @@ def explain_instant(
     the environment's ``spec.state_keys`` that the flight records). For a manoeuvre
     explanation (flights/manoeuvre_values.py) q_state holds the plan's value at `chosen` and
     each held alternative's elsewhere; uncertain [A] / unresolved [A, C] / uncertainty are the
-    agent's uncertainty and `horizon` names the manoeuvre ('1 s'). agent_noun: who decides,
+    agent's uncertainty and `horizon` names the manoeuvre ('1 s'). decider: who decides,
     in the sentences ("the autopilot" on an aircraft, "the agent" elsewhere: `agent_noun`).
     """
     options = options or ExplainOptions()
@@ -298,7 +298,7 @@ def explain_instant(
                 "unresolved": _names(c.unresolved, q_names),
                 "stated": not (c.alarm or c.uncertain),
                 "sentence": comparison_sentence(c, t_s, action_names, q_names, horizon=horizon,
-                                                agent=agent_noun),
+                                                agent=decider),
             }
         )
         if q_realised is not None:
@@ -472,7 +472,7 @@ def explain_flight(
                 unresolved=unc.types[k] if unc.types.any() else None,
                 uncertainty=_finite(unc.bound_total),
                 horizon=label,
-                agent_noun=agent_noun(agent.spec),
+                decider=agent_noun(agent.spec),
             )
         )
         if horizon_s is not None:

@@ -49,3 +49,24 @@ def test_the_docs_quote_the_result_files():
         truth = json.loads((RESULTS / f"verify-{flights}-1.json").read_text())["truth"]
         assert f"{100 * truth['stated_decision_share']:.1f} %" in text
         assert f"{100 * truth['contradicted_share_stated']:.1f} %" in text
+
+
+def test_the_lag_levers_are_their_presets_runs_and_the_docs_quote_them():
+    import json
+
+    from xrlflight.common import config_io
+
+    # the file as training writes it (a None, such as init_std, is left out of TOML)
+    want = config_io.to_toml(config_io.to_dict(preset("autopilot-sacd-shapes-fine").replace(
+        seed=0)))
+    assert (RESULTS / "fine" / "config.toml").read_text() == want
+    combined = load_agent(RESULTS / "fine-nstep")
+    assert combined.config == preset("autopilot-sacd-shapes-fine-nstep").replace(seed=0)
+    assert combined.meta["episodes"] == 1000
+    text = (ROOT / "docs/sacd.md").read_text()
+    shapes = json.loads((RESULTS / "fine-nstep" / "evaluate-shapes.json").read_text())
+    for name, figures in shapes["summary"]["by_class"].items():
+        pid = shapes["pid"]["summary"]["by_class"][name]
+        cell = (f"{figures['mean']['theta_error_mean_deg']:.3f} / "
+                f"{pid['mean']['theta_error_mean_deg']:.3f}")
+        assert cell in text, (name, cell)

@@ -3,7 +3,8 @@
 #   bash docs/results/sacd/produce.sh STAGE...   (stages in the order below)
 # Every figure of docs/sacd.md's shapes section is read from these files (tables.py prints
 # them). Runs go to runs/ (not kept: the checkpoints hold the replay buffer); the run files of
-# the policy and of its manoeuvre heads are kept in policy/ and heads/.
+# the policy, of its manoeuvre heads and of the lag levers are kept in policy/, heads/, fine/
+# and fine-nstep/.
 set -euo pipefail
 R=docs/results/sacd
 X="./run xrlflight"
@@ -35,6 +36,25 @@ activity() {  # the same with the elevator-activity type (0.002 per deg/s): run 
   done
   $X evaluate --agent runs/sacd-shapes-activity --suite shapes --controller both --json \
     > "$R/activity/evaluate-shapes.json"
+}
+
+lag() {  # the levers against lag, seed 0: a fine error reading, then 4-step targets on top.
+  # The committed fine/ holds config.toml and metrics.csv of this very run interrupted at
+  # episode 290 (so that the combined run had both cores); the stage trains it to the end.
+  $X train --preset autopilot-sacd-shapes-fine --seed 0 --out runs/sacd-shapes-fine --no-progress
+  mkdir -p "$R/fine"
+  for f in config.toml metrics.csv; do cp "runs/sacd-shapes-fine/$f" "$R/fine/$f"; done
+  $X train --preset autopilot-sacd-shapes-fine-nstep --seed 0 --out runs/sacd-shapes-fine-nstep \
+    --no-progress
+  mkdir -p "$R/fine-nstep"
+  for f in $RUN_FILES; do cp "runs/sacd-shapes-fine-nstep/$f" "$R/fine-nstep/$f"; done
+  for s in shapes pitch-family; do
+    $X evaluate --agent "$R/fine-nstep" --suite "$s" --controller both --json \
+      > "$R/fine-nstep/evaluate-$s.json"
+  done
+  $X robustness --agent "$R/fine-nstep" --json > "$R/fine-nstep/robustness.json"
+  $X robustness --agent "$R/fine-nstep" --cases turbulence --json \
+    > "$R/fine-nstep/robustness-turbulence.json"
 }
 
 heads() {  # manoeuvre heads on the frozen policy, then their error bounds (8 profiles)

@@ -9,6 +9,7 @@ the calibrated bounds, each where its file has been written.
 
 from __future__ import annotations
 
+import csv
 import importlib.util
 import json
 from pathlib import Path
@@ -29,15 +30,41 @@ MANOEUVRES = _module(RESULTS / "manoeuvres" / "tables.py")  # the truth-target c
 
 
 def flights() -> None:
+    lag = [HERE / "fine-nstep" / f"evaluate-{s}.json" for s in ("shapes", "pitch-family")]
     for path in (HERE / "evaluate-shapes.json", HERE / "evaluate-pitch-family.json",
-                 HERE / "activity" / "evaluate-shapes.json"):
+                 HERE / "activity" / "evaluate-shapes.json", *lag):
         if path.is_file():
             SHAPES.main(str(path))
             print()
 
 
+def _moving_average(path: Path) -> dict[int, float]:
+    with open(path) as f:
+        return {int(r["episode"]): float(r["return_total_ma"]) for r in csv.DictReader(f)}
+
+
+def lag_curves() -> None:
+    """The training return (total, moving average over 100 episodes) of the shapes policy and
+    of the lag levers, at the episodes every run reached."""
+    runs = {"lookahead (policy/)": HERE / "policy", "+ fine error (fine/)": HERE / "fine",
+            "+ fine error + 4-step targets (fine-nstep/)": HERE / "fine-nstep"}
+    curves = {name: _moving_average(d / "metrics.csv") for name, d in runs.items()
+              if (d / "metrics.csv").is_file()}
+    if len(curves) < 2:
+        return
+    last = min(max(c) for c in curves.values())
+    marks = [e for e in (100, 150, 200, 250, 290, 500, 750, 1000) if e <= last]
+    print("training return, total (moving average over 100 episodes), by episode\n")
+    print("| run | " + " | ".join(str(e) for e in marks) + " |")
+    print("|---|" + "---|" * len(marks))
+    for name, c in curves.items():
+        print(f"| {name} | " + " | ".join(f"{c[e]:.2f}" for e in marks) + " |")
+    print()
+
+
 def robustness() -> None:
-    for name in ("robustness", "robustness-turbulence"):
+    for name in ("robustness", "robustness-turbulence", "fine-nstep/robustness",
+                 "fine-nstep/robustness-turbulence"):
         path = HERE / f"{name}.json"
         if not path.is_file():
             continue
@@ -84,6 +111,7 @@ def truth() -> None:
 
 
 if __name__ == "__main__":
+    lag_curves()
     flights()
     robustness()
     truth()

@@ -45,20 +45,21 @@ def _moving_average(path: Path) -> dict[int, float]:
 
 def lag_curves() -> None:
     """The training return (total, moving average over 100 episodes) of the shapes policy and
-    of the lag levers, at the episodes every run reached."""
+    of the lag levers ("-": past where the run stopped)."""
     runs = {"lookahead (policy/)": HERE / "policy", "+ fine error (fine/)": HERE / "fine",
             "+ fine error + 4-step targets (fine-nstep/)": HERE / "fine-nstep"}
     curves = {name: _moving_average(d / "metrics.csv") for name, d in runs.items()
               if (d / "metrics.csv").is_file()}
     if len(curves) < 2:
         return
-    last = min(max(c) for c in curves.values())
+    last = max(max(c) for c in curves.values())
     marks = [e for e in (100, 150, 200, 250, 290, 500, 750, 1000) if e <= last]
     print("training return, total (moving average over 100 episodes), by episode\n")
     print("| run | " + " | ".join(str(e) for e in marks) + " |")
     print("|---|" + "---|" * len(marks))
     for name, c in curves.items():
-        print(f"| {name} | " + " | ".join(f"{c[e]:.2f}" for e in marks) + " |")
+        print(f"| {name} | " + " | ".join(f"{c[e]:.2f}" if e in c else "-" for e in marks)
+              + " |")
     print()
 
 

@@ -336,13 +336,14 @@ def _sacd_shapes(activity_per_deg_s: float = 0.0, fine_error_deg: float = 0.0,
     return dataclasses.replace(base, env_config=env_config, agent=agent, episodes=1000)
 
 
-def _sacd_manoeuvres(activity_per_deg_s: float = 0.0, episodes: int = 1000) -> TrainConfig:
+def _sacd_manoeuvres(activity_per_deg_s: float = 0.0, episodes: int = 1000,
+                     fine_error_deg: float = 0.0, n_step: int = 1) -> TrainConfig:
     # Learned manoeuvre values for a SAC-D policy (agents/sacd/manoeuvres.py): `--init-from`
     # an autopilot-sacd-shapes run, its actor and critics frozen, heads for holding a command
     # 0.25, 0.5 and 1 s learned from its own replay, with plan heads: the critics value the
     # stochastic policy they were trained with, the plan heads the deterministic one that
     # flies.
-    base = _sacd_shapes(activity_per_deg_s)
+    base = _sacd_shapes(activity_per_deg_s, fine_error_deg, n_step)
     manoeuvres = ManoeuvreConfig(
         horizons_s=(0.25, 0.5, 1.0), freeze_policy=True, hold_probability=0.03, oversample=8,
         default_horizon_s=1.0, plan_heads=True,
@@ -366,6 +367,8 @@ PRESETS = {
     "autopilot-sacd-shapes-fine-nstep": _sacd_shapes(fine_error_deg=0.5, n_step=4),
     "autopilot-sacd-shapes-manoeuvres": _sacd_manoeuvres(),
     "autopilot-sacd-shapes-activity-manoeuvres": _sacd_manoeuvres(ACTIVITY_PER_DEG_S),
+    "autopilot-sacd-shapes-fine-nstep-manoeuvres": _sacd_manoeuvres(fine_error_deg=0.5,
+                                                                    n_step=4),
     # the autopilot with an elevator-activity type, and its manoeuvre values (--init-from it)
     "autopilot-activity": _autopilot(activity_per_deg_s=ACTIVITY_PER_DEG_S),
     "autopilot-activity-manoeuvres": _manoeuvres(activity_per_deg_s=ACTIVITY_PER_DEG_S),

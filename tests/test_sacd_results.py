@@ -70,3 +70,14 @@ def test_the_lag_levers_are_their_presets_runs_and_the_docs_quote_them():
         cell = (f"{figures['mean']['theta_error_mean_deg']:.3f} / "
                 f"{pid['mean']['theta_error_mean_deg']:.3f}")
         assert cell in text, (name, cell)
+
+
+def test_the_combined_policy_heads_ride_on_that_file_with_the_policy_frozen():
+    policy = load_agent(RESULTS / "fine-nstep")
+    heads = load_agent(RESULTS / "fine-nstep-heads")
+    assert heads.config == preset("autopilot-sacd-shapes-fine-nstep-manoeuvres").replace(
+        seed=0, episodes=600, init_agent="docs/results/sacd/fine-nstep",
+        init_agent_sha256=file_sha256(RESULTS / "fine-nstep" / "agent.npz"))
+    for x, y in zip(jax.tree_util.tree_leaves(policy.params),
+                    jax.tree_util.tree_leaves(heads.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))

@@ -57,6 +57,13 @@ lag() {  # the levers against lag, seed 0: a fine error reading, then 4-step tar
     > "$R/fine-nstep/robustness-turbulence.json"
 }
 
+lag_heads() {  # manoeuvre heads on the frozen combined policy (calibration and verify: next)
+  $X train --preset autopilot-sacd-shapes-fine-nstep-manoeuvres --init-from "$R/fine-nstep" \
+    --seed 0 --episodes "${HEAD_EPISODES:-600}" --out runs/sacd-shapes-fine-nstep-heads --no-progress
+  mkdir -p "$R/fine-nstep-heads"
+  for f in $RUN_FILES; do cp "runs/sacd-shapes-fine-nstep-heads/$f" "$R/fine-nstep-heads/$f"; done
+}
+
 heads() {  # manoeuvre heads on the frozen policy, then their error bounds (8 profiles)
   $X train --preset autopilot-sacd-shapes-manoeuvres --init-from "$R/policy" --seed 0 \
     --episodes "${HEAD_EPISODES:-600}" --out runs/sacd-shapes-heads --no-progress

@@ -53,13 +53,18 @@ def test_the_docs_quote_the_result_files():
 
 def test_the_lag_levers_are_their_presets_runs_and_the_docs_quote_them():
     import json
+    import tomllib
 
     from xrlflight.common import config_io
 
-    # the file as training writes it (a None, such as init_std, is left out of TOML)
-    want = config_io.to_toml(config_io.to_dict(preset("autopilot-sacd-shapes-fine").replace(
-        seed=0)))
-    assert (RESULTS / "fine" / "config.toml").read_text() == want
+    # the settings as training writes them (a None, such as init_std, is left out of TOML);
+    # the run predates the settings of training in turbulence, whose defaults (calm training)
+    # it flew
+    want = tomllib.loads(config_io.to_toml(config_io.to_dict(
+        preset("autopilot-sacd-shapes-fine").replace(seed=0))))
+    assert want["env_config"].pop("training_turbulence_sigma_m_s") == 0.0
+    assert want["env_config"]["perturbations"].pop("turbulence_sigma_drawn") is False
+    assert tomllib.loads((RESULTS / "fine" / "config.toml").read_text()) == want
     combined = load_agent(RESULTS / "fine-nstep")
     assert combined.config == preset("autopilot-sacd-shapes-fine-nstep").replace(seed=0)
     assert combined.meta["episodes"] == 1000

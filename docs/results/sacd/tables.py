@@ -30,9 +30,10 @@ MANOEUVRES = _module(RESULTS / "manoeuvres" / "tables.py")  # the truth-target c
 
 
 def flights() -> None:
-    lag = [HERE / "fine-nstep" / f"evaluate-{s}.json" for s in ("shapes", "pitch-family")]
+    later = [HERE / run / f"evaluate-{s}.json" for run in ("fine-nstep", "turbulence")
+             for s in ("shapes", "pitch-family")]
     for path in (HERE / "evaluate-shapes.json", HERE / "evaluate-pitch-family.json",
-                 HERE / "activity" / "evaluate-shapes.json", *lag):
+                 HERE / "activity" / "evaluate-shapes.json", *later):
         if path.is_file():
             SHAPES.main(str(path))
             print()
@@ -65,7 +66,8 @@ def lag_curves() -> None:
 
 def robustness() -> None:
     for name in ("robustness", "robustness-turbulence", "fine-nstep/robustness",
-                 "fine-nstep/robustness-turbulence"):
+                 "fine-nstep/robustness-turbulence", "turbulence/robustness",
+                 "turbulence/robustness-turbulence"):
         path = HERE / f"{name}.json"
         if not path.is_file():
             continue
@@ -86,12 +88,14 @@ def robustness() -> None:
         print()
 
 
-def truth() -> None:
-    rows = [(f, HERE / f"verify-{f}-1.json") for f in ("suite", "scenario-1", "scenario-2")]
+def truth(folder: Path) -> None:
+    """The truth targets of the heads whose verify files lie in `folder`."""
+    rows = [(f, folder / f"verify-{f}-1.json") for f in ("suite", "scenario-1", "scenario-2")]
     rows = [(f, p) for f, p in rows if p.is_file()]
     if not rows:
         return
-    cal = HERE / "calibration.json"
+    print(f"explanations at 1 s ({folder.relative_to(HERE.parent)})\n")
+    cal = folder / "calibration.json"
     if cal.is_file():
         h = json.loads(cal.read_text())["horizons"]["1"]
         print(f"calibrated bounds at 1 s: total {MANOEUVRES.num(h['total'])}, per type "
@@ -115,4 +119,5 @@ if __name__ == "__main__":
     lag_curves()
     flights()
     robustness()
-    truth()
+    truth(HERE)
+    truth(HERE / "fine-nstep-heads")

@@ -10,11 +10,13 @@ adds its RK4 substeps, the optional end outside its envelope and the robustness 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import jax
 import numpy as np
 
+from xrlflight.common.checks import check_number
 from xrlflight.envs import citation_disturbances as disturbances
 from xrlflight.envs import citation_model as model
 from xrlflight.envs import linear_aircraft, pitch_gym, pitch_task
@@ -85,6 +87,20 @@ class CitationConfig(PitchTaskConfig):
     terminate_outside_envelope: bool = False
     # Robustness cases (citation_disturbances; docs/robustness.md): the defaults change nothing.
     perturbations: disturbances.Perturbations = field(default_factory=disturbances.Perturbations)
+    # Training in turbulence (docs/robustness.md): above 0, the training loop flies vertical
+    # Dryden turbulence whose sigma (m/s) each episode draws uniformly in [0, this]; every
+    # flight of the trained agent flies `perturbations` (the calm aircraft by default).
+    training_turbulence_sigma_m_s: float = 0.0
+
+    def __post_init__(self):
+        super().__post_init__()
+        low, high, _ = disturbances.PERTURBATION_RANGES["turbulence_sigma_m_s"]
+        check_number("training_turbulence_sigma_m_s", self.training_turbulence_sigma_m_s,
+                     low=low, high=high)
+        if self.training_turbulence_sigma_m_s > 0 and self.perturbations.gust != "none":
+            raise ValueError(
+                "training_turbulence_sigma_m_s trains in Dryden turbulence, which replaces "
+                f"the gust of perturbations ({self.perturbations.gust!r}): set one of the two")
 
 
 CitationParams = PitchParams  # the Citation's parameters are the task's on a linear aircraft
@@ -105,6 +121,18 @@ def make_params(
         perturbations=config.perturbations, reference=reference,
         terminate_outside_envelope=config.terminate_outside_envelope,
     )
+
+
+def training_config(config: CitationConfig) -> CitationConfig:
+    """What the training loop flies: `config`, in drawn Dryden turbulence where
+    `training_turbulence_sigma_m_s` is above 0 (its `perturbations` otherwise unchanged)."""
+    sigma = config.training_turbulence_sigma_m_s
+    if sigma == 0.0:
+        return config
+    turbulence = dataclasses.replace(
+        config.perturbations, gust="dryden", turbulence_sigma_m_s=sigma,
+        turbulence_sigma_drawn=True)
+    return dataclasses.replace(config, perturbations=turbulence, training_turbulence_sigma_m_s=0.0)
 
 
 def _check_config(config: CitationConfig) -> None:
@@ -157,6 +185,7 @@ ENTRY = EnvEntry(
     spec=make_spec,
     reference_field="reference",
     continuations=make_continuations,
+    training_config=training_config,
     # Gymnasium: the profile option (a key drawn only for random disturbances), the state check.
     gym=pitch_gym.pitch_face(
         profile=pitch_gym.profile_reset(

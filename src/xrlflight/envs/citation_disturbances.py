@@ -33,6 +33,11 @@ own future disturbances, so a flight is reproducible from its reset key, and a v
 that continues from a recorded state (stepping with key None) meets the same noise and the same
 air as the flight did. The reset key makes the state key (`fold_in(key, EPISODE)`); training
 resets with fresh keys and so meets fresh realisations each episode.
+
+A training family of intensities (`turbulence_sigma_drawn`): each episode flies Dryden
+turbulence of its own sigma, drawn uniformly in [0, turbulence_sigma_m_s] from the state key.
+The filter is linear in sigma, so it runs at the top intensity and its output is scaled by the
+episode's share: no state is added, and a continued verification meets the same air.
 """
 
 from __future__ import annotations
@@ -68,7 +73,7 @@ MILSPEC_SIGMA_FT_S = {
 }
 # Sub-streams of the state's key (see the module doc).
 EPISODE = 0x5EED
-_SENSOR, _TURBULENCE, _TURBULENCE_START = 1, 2, 3
+_SENSOR, _TURBULENCE, _TURBULENCE_START, _INTENSITY = 1, 2, 3, 4
 
 
 def milspec_sigma_w_m_s(severity: str, altitude_m: float) -> float:
@@ -120,11 +125,19 @@ class Perturbations:
     # dryden: vertical Dryden turbulence of intensity sigma and scale length L_w
     turbulence_sigma_m_s: float = 0.0
     turbulence_scale_length_m: float = DRYDEN_SCALE_LENGTH_M
+    # each episode's sigma drawn uniformly in [0, turbulence_sigma_m_s] (a training family)
+    turbulence_sigma_drawn: bool = False
 
     def __post_init__(self):
         if self.gust not in GUSTS:
             raise ValueError(f"perturbations.gust must be one of {', '.join(GUSTS)}, got "
                              f"{self.gust!r}")
+        if not isinstance(self.turbulence_sigma_drawn, bool):
+            raise ValueError("perturbations.turbulence_sigma_drawn must be true or false, got "
+                             f"{self.turbulence_sigma_drawn!r}")
+        if self.turbulence_sigma_drawn and self.gust != "dryden":
+            raise ValueError("perturbations.turbulence_sigma_drawn draws a Dryden intensity: "
+                             f"it needs gust = \"dryden\", got {self.gust!r}")
         for name, (low, high, low_open) in PERTURBATION_RANGES.items():
             check_number(f"perturbations.{name}", getattr(self, name), low=low, high=high,
                          low_open=low_open)
@@ -205,6 +218,7 @@ class DisturbanceParams:
     v_trim_m_s: jax.Array
     gust: str = field(default="none", metadata=dict(static=True))
     noisy: bool = field(default=False, metadata=dict(static=True))
+    sigma_drawn: bool = field(default=False, metadata=dict(static=True))
 
     @property
     def random(self) -> bool:
@@ -253,6 +267,7 @@ def make_disturbance_params(
         v_trim_m_s=as_array(v),
         gust=p.gust,
         noisy=p.noisy,
+        sigma_drawn=p.turbulence_sigma_drawn,
     )
 
 
@@ -272,12 +287,25 @@ def initial_state(key: jax.Array, p: DisturbanceParams) -> DisturbanceState:
     return DisturbanceState(key=episode, dryden=start)
 
 
+def intensity_share(ds: DisturbanceState, p: DisturbanceParams) -> jax.Array:
+    """The episode's Dryden sigma over turbulence_sigma_m_s: 1, or its uniform draw in [0, 1)
+    from the state key where the sigma is drawn (the same at every step of the episode)."""
+    if not p.sigma_drawn:
+        return jnp.ones((), p.dryden_out.dtype)
+    k = jax.random.fold_in(ds.key, _INTENSITY)
+    return jax.random.uniform(k, (), p.dryden_out.dtype)
+
+
+def _dryden_m_s(ds: DisturbanceState, p: DisturbanceParams) -> jax.Array:
+    return intensity_share(ds, p) * (p.dryden_out @ ds.dryden)
+
+
 def gust_m_s(ds: DisturbanceState, step, dt_s: float, p: DisturbanceParams) -> jax.Array:
     """The vertical gust (m/s, positive up) at the instant of agent step `step`."""
     if p.gust == "1-cosine":
         return one_minus_cosine_m_s(step * dt_s, *p.cosine)
     if p.gust == "dryden":
-        return p.dryden_out @ ds.dryden
+        return _dryden_m_s(ds, p)
     return jnp.zeros((), p.v_trim_m_s.dtype)
 
 
@@ -289,7 +317,7 @@ def advance(x, ds: DisturbanceState, step, dt_s: float, p: DisturbanceParams):
     if p.gust == "1-cosine":
         w = one_minus_cosine_m_s((step + 0.5) * dt_s, *p.cosine)
         return x + p.gust_column * (w / p.v_trim_m_s), ds
-    w = p.dryden_out @ ds.dryden
+    w = _dryden_m_s(ds, p)
     z = p.dryden_phi @ ds.dryden + p.dryden_drive @ _draw(ds.key, _TURBULENCE, step, ds.dryden)
     return x + p.gust_column * (w / p.v_trim_m_s), DisturbanceState(key=ds.key, dryden=z)
 

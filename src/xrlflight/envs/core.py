@@ -124,6 +124,10 @@ class EnvEntry:
         gym: what its Gymnasium face adds to the generic wrapper (`xrlflight.envs.gym`):
             reset options, state checks, end reasons, extra info, text rendering
             (`gym_face.GymFace`); None: nothing.
+        training_config: `training_config(config) -> config`, what the training loop flies
+            (e.g. a family of turbulence intensities, `CitationConfig.
+            training_turbulence_sigma_m_s`); every flight of the trained agent (evaluate,
+            verify, explain, robustness) flies `config` itself. None: the same.
     """
 
     name: str
@@ -133,6 +137,7 @@ class EnvEntry:
     reference_field: str | None = None
     continuations: Callable[[Any], Callable] | None = None
     gym: GymFace | None = None
+    training_config: Callable[[Any], Any] | None = None
 
 
 # An episode is compiled and stored step by step: beyond this many steps a configuration is

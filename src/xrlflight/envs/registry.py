@@ -74,6 +74,14 @@ def env_spec(name: str, config=None) -> EnvSpec:
     return entry(name).spec(_checked(name, config))
 
 
+def make_training_env(name: str, config=None) -> FunctionalEnv:
+    """The environment the training loop of `name` flies: its entry's `training_config` of
+    `config` (e.g. in drawn turbulence), else the environment `make_env` builds."""
+    e = entry(name)
+    config = _checked(name, config)
+    return e.make(config if e.training_config is None else e.training_config(config))
+
+
 def with_reference(name: str, config, reference):
     """`config` flying `reference` instead (an error for environments without references)."""
     e = entry(name)

@@ -11,8 +11,9 @@ from xrlflight.agents.drdqn import AgentConfig
 from xrlflight.agents.drdqn.manoeuvres import ManoeuvreConfig
 from xrlflight.agents.sacd import SACDConfig
 from xrlflight.common.config_io import ConfigError, from_dict
-from xrlflight.envs import registry
+from xrlflight.envs import citation_model, registry
 from xrlflight.envs.citation import CitationConfig, RewardConfig
+from xrlflight.envs.citation_disturbances import milspec_sigma_w_m_s
 from xrlflight.envs.cliffworld import CliffWorldConfig
 from xrlflight.envs.core import FunctionalEnv
 from xrlflight.envs.pitch_task import on_aircraft
@@ -162,7 +163,8 @@ class TrainConfig:
 
 
 def make_env(cfg: TrainConfig) -> FunctionalEnv:
-    return registry.make_env(cfg.env, cfg.env_config)
+    """The environment the run trains on (`registry.make_training_env`)."""
+    return registry.make_training_env(cfg.env, cfg.env_config)
 
 
 def _cliffworld(method: str) -> TrainConfig:
@@ -336,6 +338,18 @@ def _sacd_shapes(activity_per_deg_s: float = 0.0, fine_error_deg: float = 0.0,
     return dataclasses.replace(base, env_config=env_config, agent=agent, episodes=1000)
 
 
+def _sacd_turbulence() -> TrainConfig:
+    # The combined SAC-D policy (autopilot-sacd-shapes-fine-nstep) continued in Dryden
+    # turbulence (`--init-from` that run; docs/sacd.md, "Turbulence"): each training episode
+    # draws its sigma uniformly from calm air to MIL-F-8785C's severe level at the trim
+    # altitude (7.15 m/s), so the policy meets gusts it never met in calm training; it is
+    # still evaluated in calm air. 300 episodes: a third of the run it continues.
+    base = _sacd_shapes(fine_error_deg=0.5, n_step=4)
+    severe = round(milspec_sigma_w_m_s("severe", citation_model.TRIM.h_m), 2)
+    env_config = dataclasses.replace(base.env_config, training_turbulence_sigma_m_s=severe)
+    return dataclasses.replace(base, env_config=env_config, episodes=300)
+
+
 def _sacd_manoeuvres(activity_per_deg_s: float = 0.0, episodes: int = 1000,
                      fine_error_deg: float = 0.0, n_step: int = 1) -> TrainConfig:
     # Learned manoeuvre values for a SAC-D policy (agents/sacd/manoeuvres.py): `--init-from`
@@ -365,6 +379,7 @@ PRESETS = {
     "autopilot-sacd-shapes-activity": _sacd_shapes(activity_per_deg_s=ACTIVITY_PER_DEG_S),
     "autopilot-sacd-shapes-fine": _sacd_shapes(fine_error_deg=0.5),
     "autopilot-sacd-shapes-fine-nstep": _sacd_shapes(fine_error_deg=0.5, n_step=4),
+    "autopilot-sacd-turbulence-finetune": _sacd_turbulence(),
     "autopilot-sacd-shapes-manoeuvres": _sacd_manoeuvres(),
     "autopilot-sacd-shapes-activity-manoeuvres": _sacd_manoeuvres(ACTIVITY_PER_DEG_S),
     "autopilot-sacd-shapes-fine-nstep-manoeuvres": _sacd_manoeuvres(fine_error_deg=0.5,
@@ -399,7 +414,7 @@ PRESETS = {
 # Presets that continue another agent: they need its weights (`init_agent`, --init-from).
 PRESETS_NEEDING_INIT = (
     "jsbsim-finetune", "autopilot-manoeuvres", "autopilot-activity-manoeuvres",
-    "autopilot-activity-finetune",
+    "autopilot-activity-finetune", "autopilot-sacd-turbulence-finetune",
     "manoeuvres-direct", "manoeuvres-advantage",
     "manoeuvres-ensemble", "manoeuvres-plan", "autopilot-manoeuvres-ensemble-plan",
 )

@@ -86,3 +86,9 @@ def test_the_combined_policy_heads_ride_on_that_file_with_the_policy_frozen():
     for x, y in zip(jax.tree_util.tree_leaves(policy.params),
                     jax.tree_util.tree_leaves(heads.params), strict=True):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    # calibrated: the bounds in the file are those calibration.json records
+    import json
+
+    bounds = heads.meta["manoeuvre_error_bounds"]
+    assert bounds == json.loads((RESULTS / "fine-nstep-heads" / "calibration.json").read_text())
+    assert set(bounds["horizons"]) == {"step", "0.25", "0.5", "1"}

@@ -102,10 +102,15 @@ def test_a_bad_training_intensity_is_refused_naming_it(value):
         c.CitationConfig(training_turbulence_sigma_m_s=value)
 
 
-def test_training_turbulence_and_a_gust_of_the_aircraft_are_not_both_set():
-    with pytest.raises(ValueError, match="set one of the two"):
-        c.CitationConfig(training_turbulence_sigma_m_s=2.0,
-                         perturbations=P(gust="1-cosine", gust_amplitude_m_s=3.0))
+def test_a_flight_in_other_air_keeps_the_training_air_apart():
+    # a robustness case flies its own gust under an agent trained in turbulence: the
+    # flight flies the case's air, the training loop its drawn Dryden family in its place
+    case = P(gust="1-cosine", gust_amplitude_m_s=3.0, elevator_effectiveness=0.8)
+    config = c.CitationConfig(training_turbulence_sigma_m_s=2.0, perturbations=case)
+    assert registry.make_env("citation", config).params.aircraft.disturbance.gust == "1-cosine"
+    trained = c.training_config(config).perturbations
+    assert trained == dataclasses.replace(case, gust="dryden", turbulence_sigma_m_s=2.0,
+                                          turbulence_sigma_drawn=True)
 
 
 def test_the_turbulence_preset_trains_in_it_and_round_trips(tmp_path):

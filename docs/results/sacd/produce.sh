@@ -10,6 +10,20 @@ R=docs/results/sacd
 X="./run xrlflight"
 RUN_FILES="config.toml metrics.csv run.json learning_curve.png agent.npz"
 
+relative_init() {  # a kept run's init_agent as a repository path (training stores it absolute)
+  ./run python - "$1" "$PWD/" <<'PY'
+import json, sys
+from pathlib import Path
+from xrlflight.runs import checkpoint
+folder, root = Path(sys.argv[1]), sys.argv[2]
+config = folder / "config.toml"
+config.write_text(config.read_text().replace(root, ""))
+arrays, meta = checkpoint.read_npz(folder / "agent.npz", checkpoint.AGENT_FORMAT)
+meta = json.loads(json.dumps(meta).replace(root, ""))
+checkpoint.save_arrays(folder / "agent.npz", arrays, meta)
+PY
+}
+
 policy() {  # SAC-D on the shapes family with the lookahead observation, seed 0
   $X train --preset autopilot-sacd-shapes --seed 0 --out runs/sacd-shapes --no-progress
   mkdir -p "$R/policy"
@@ -57,11 +71,34 @@ lag() {  # the levers against lag, seed 0: a fine error reading, then 4-step tar
     > "$R/fine-nstep/robustness-turbulence.json"
 }
 
-lag_heads() {  # manoeuvre heads on the frozen combined policy (calibration and verify: next)
+lag_heads() {  # manoeuvre heads on the frozen combined policy, their bounds, their truth at 1 s
+  local H="$R/fine-nstep-heads"
   $X train --preset autopilot-sacd-shapes-fine-nstep-manoeuvres --init-from "$R/fine-nstep" \
     --seed 0 --episodes "${HEAD_EPISODES:-600}" --out runs/sacd-shapes-fine-nstep-heads --no-progress
-  mkdir -p "$R/fine-nstep-heads"
-  for f in $RUN_FILES; do cp "runs/sacd-shapes-fine-nstep-heads/$f" "$R/fine-nstep-heads/$f"; done
+  mkdir -p "$H"
+  for f in $RUN_FILES; do cp "runs/sacd-shapes-fine-nstep-heads/$f" "$H/$f"; done
+  relative_init "$H"
+  $X calibrate "$H" --profiles 8 --json > "$H/calibration.json"
+  for s in 1 2; do
+    $X verify --agent "$H" --reference "scenario-$s" --mode expected --continuations 16 \
+      --horizon 1 --json > "$H/verify-scenario-$s-1.json"
+  done
+}
+
+turbulence() {  # the combined policy continued in turbulence (calm air to severe, moderate)
+  local run
+  for run in turbulence turbulence-moderate; do
+    local preset="autopilot-sacd-${run}-finetune"
+    $X train --preset "$preset" --init-from "$R/fine-nstep" --seed 0 --out "runs/sacd-$run" \
+      --no-progress
+    mkdir -p "$R/$run"
+    for f in $RUN_FILES; do cp "runs/sacd-$run/$f" "$R/$run/$f"; done
+    relative_init "$R/$run"
+    $X evaluate --agent "$R/$run" --suite shapes --controller both --json \
+      > "$R/$run/evaluate-shapes.json"
+    $X robustness --agent "$R/$run" --cases turbulence --only nominal,dryden-severe --json \
+      > "$R/$run/robustness-turbulence.json"
+  done
 }
 
 heads() {  # manoeuvre heads on the frozen policy, then their error bounds (8 profiles)

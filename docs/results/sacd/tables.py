@@ -30,7 +30,8 @@ MANOEUVRES = _module(RESULTS / "manoeuvres" / "tables.py")  # the truth-target c
 
 
 def flights() -> None:
-    later = [HERE / run / f"evaluate-{s}.json" for run in ("fine-nstep", "turbulence")
+    later = [HERE / run / f"evaluate-{s}.json"
+             for run in ("fine-nstep", "turbulence", "turbulence-moderate")
              for s in ("shapes", "pitch-family")]
     for path in (HERE / "evaluate-shapes.json", HERE / "evaluate-pitch-family.json",
                  HERE / "activity" / "evaluate-shapes.json", *later):
@@ -66,8 +67,8 @@ def lag_curves() -> None:
 
 def robustness() -> None:
     for name in ("robustness", "robustness-turbulence", "fine-nstep/robustness",
-                 "fine-nstep/robustness-turbulence", "turbulence/robustness",
-                 "turbulence/robustness-turbulence"):
+                 "fine-nstep/robustness-turbulence", "turbulence/robustness-turbulence",
+                 "turbulence-moderate/robustness-turbulence"):
         path = HERE / f"{name}.json"
         if not path.is_file():
             continue

@@ -89,7 +89,8 @@ class CitationConfig(PitchTaskConfig):
     perturbations: disturbances.Perturbations = field(default_factory=disturbances.Perturbations)
     # Training in turbulence (docs/robustness.md): above 0, the training loop flies vertical
     # Dryden turbulence whose sigma (m/s) each episode draws uniformly in [0, this]; every
-    # flight of the trained agent flies `perturbations` (the calm aircraft by default).
+    # flight of the trained agent flies `perturbations` (the calm aircraft by default; a
+    # robustness case's gust there is the flight's air, this one the training's).
     training_turbulence_sigma_m_s: float = 0.0
 
     def __post_init__(self):
@@ -97,10 +98,6 @@ class CitationConfig(PitchTaskConfig):
         low, high, _ = disturbances.PERTURBATION_RANGES["turbulence_sigma_m_s"]
         check_number("training_turbulence_sigma_m_s", self.training_turbulence_sigma_m_s,
                      low=low, high=high)
-        if self.training_turbulence_sigma_m_s > 0 and self.perturbations.gust != "none":
-            raise ValueError(
-                "training_turbulence_sigma_m_s trains in Dryden turbulence, which replaces "
-                f"the gust of perturbations ({self.perturbations.gust!r}): set one of the two")
 
 
 CitationParams = PitchParams  # the Citation's parameters are the task's on a linear aircraft
@@ -125,7 +122,8 @@ def make_params(
 
 def training_config(config: CitationConfig) -> CitationConfig:
     """What the training loop flies: `config`, in drawn Dryden turbulence where
-    `training_turbulence_sigma_m_s` is above 0 (its `perturbations` otherwise unchanged)."""
+    `training_turbulence_sigma_m_s` is above 0 (in place of any gust of its `perturbations`;
+    their other settings unchanged)."""
     sigma = config.training_turbulence_sigma_m_s
     if sigma == 0.0:
         return config

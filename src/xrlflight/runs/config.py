@@ -338,15 +338,16 @@ def _sacd_shapes(activity_per_deg_s: float = 0.0, fine_error_deg: float = 0.0,
     return dataclasses.replace(base, env_config=env_config, agent=agent, episodes=1000)
 
 
-def _sacd_turbulence() -> TrainConfig:
+def _sacd_turbulence(severity: str = "severe") -> TrainConfig:
     # The combined SAC-D policy (autopilot-sacd-shapes-fine-nstep) continued in Dryden
     # turbulence (`--init-from` that run; docs/sacd.md, "Turbulence"): each training episode
-    # draws its sigma uniformly from calm air to MIL-F-8785C's severe level at the trim
-    # altitude (7.15 m/s), so the policy meets gusts it never met in calm training; it is
-    # still evaluated in calm air. 300 episodes: a third of the run it continues.
+    # draws its sigma uniformly from calm air to MIL-F-8785C's `severity` level at the trim
+    # altitude (severe 7.15 m/s, moderate 3.12 m/s), so the policy meets gusts it never met in
+    # calm training; it is still evaluated in calm air. 300 episodes: a third of the run it
+    # continues.
     base = _sacd_shapes(fine_error_deg=0.5, n_step=4)
-    severe = round(milspec_sigma_w_m_s("severe", citation_model.TRIM.h_m), 2)
-    env_config = dataclasses.replace(base.env_config, training_turbulence_sigma_m_s=severe)
+    top = round(milspec_sigma_w_m_s(severity, citation_model.TRIM.h_m), 2)
+    env_config = dataclasses.replace(base.env_config, training_turbulence_sigma_m_s=top)
     return dataclasses.replace(base, env_config=env_config, episodes=300)
 
 
@@ -380,6 +381,7 @@ PRESETS = {
     "autopilot-sacd-shapes-fine": _sacd_shapes(fine_error_deg=0.5),
     "autopilot-sacd-shapes-fine-nstep": _sacd_shapes(fine_error_deg=0.5, n_step=4),
     "autopilot-sacd-turbulence-finetune": _sacd_turbulence(),
+    "autopilot-sacd-turbulence-moderate-finetune": _sacd_turbulence("moderate"),
     "autopilot-sacd-shapes-manoeuvres": _sacd_manoeuvres(),
     "autopilot-sacd-shapes-activity-manoeuvres": _sacd_manoeuvres(ACTIVITY_PER_DEG_S),
     "autopilot-sacd-shapes-fine-nstep-manoeuvres": _sacd_manoeuvres(fine_error_deg=0.5,
@@ -415,6 +417,7 @@ PRESETS = {
 PRESETS_NEEDING_INIT = (
     "jsbsim-finetune", "autopilot-manoeuvres", "autopilot-activity-manoeuvres",
     "autopilot-activity-finetune", "autopilot-sacd-turbulence-finetune",
+    "autopilot-sacd-turbulence-moderate-finetune",
     "manoeuvres-direct", "manoeuvres-advantage",
     "manoeuvres-ensemble", "manoeuvres-plan", "autopilot-manoeuvres-ensemble-plan",
 )

@@ -102,3 +102,27 @@ def test_the_combined_policy_heads_ride_on_that_file_with_the_policy_frozen():
                f"{100 * truth['contradicted_share_stated']:.1f} % | "
                f"{100 * truth['greedy_best_share_stated']:.1f} % |")
         assert row in text, row
+
+
+@pytest.mark.parametrize("run", ["turbulence", "turbulence-moderate"])
+def test_the_turbulence_runs_continue_the_combined_policy_in_their_presets_air(run):
+    agent = load_agent(RESULTS / run)
+    assert agent.config == preset(f"autopilot-sacd-{run}-finetune").replace(
+        seed=0, init_agent="docs/results/sacd/fine-nstep",
+        init_agent_sha256=file_sha256(RESULTS / "fine-nstep" / "agent.npz"))
+    assert agent.meta["episodes"] == 300
+    assert agent.config.env_config.training_turbulence_sigma_m_s > 0
+
+
+def test_the_docs_quote_the_turbulence_table(capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("sacd_tables", RESULTS / "tables.py")
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    tables.turbulence()
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
+    assert len(rows) == 5  # the header and four runs
+    text = (ROOT / "docs/sacd.md").read_text()
+    for row in rows:
+        assert row in text, row

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # How the files of docs/results/sacd/ were made, from the repository root:
 #   bash docs/results/sacd/produce.sh STAGE...   (stages in the order below)
-# Every figure of docs/sacd.md's shapes section is read from these files (tables.py prints
-# them). Runs go to runs/ (not kept: the checkpoints hold the replay buffer); the run files of
-# the policy, of its manoeuvre heads and of the lag levers are kept in policy/, heads/, fine/
-# and fine-nstep/.
+# Every figure of docs/sacd.md's shapes, lag and turbulence sections is read from these files
+# (tables.py prints them). Runs go to runs/ (not kept: the checkpoints hold the replay
+# buffer); the run files of the policy, of its manoeuvre heads, of the lag levers and of the
+# continuations in turbulence are kept in policy/, heads/, fine/, fine-nstep/,
+# fine-nstep-heads/, turbulence/, turbulence-moderate/ and calm-continued/.
 set -euo pipefail
 R=docs/results/sacd
 X="./run xrlflight"
@@ -85,12 +86,17 @@ lag_heads() {  # manoeuvre heads on the frozen combined policy, their bounds, th
   done
 }
 
-turbulence() {  # the combined policy continued in turbulence (calm air to severe, moderate)
+turbulence() {  # the combined policy continued 300 episodes: in turbulence from calm air to
+  # the severe level, to the moderate level, and in calm air (the control: the same
+  # continuation with no turbulence, the lag preset's settings)
   local run
-  for run in turbulence turbulence-moderate; do
-    local preset="autopilot-sacd-${run}-finetune"
-    $X train --preset "$preset" --init-from "$R/fine-nstep" --seed 0 --out "runs/sacd-$run" \
-      --no-progress
+  for run in turbulence turbulence-moderate calm-continued; do
+    if [ "$run" = calm-continued ]; then
+      set -- --preset autopilot-sacd-shapes-fine-nstep --episodes 300
+    else
+      set -- --preset "autopilot-sacd-${run}-finetune"
+    fi
+    $X train "$@" --init-from "$R/fine-nstep" --seed 0 --out "runs/sacd-$run" --no-progress
     mkdir -p "$R/$run"
     for f in $RUN_FILES; do cp "runs/sacd-$run/$f" "$R/$run/$f"; done
     relative_init "$R/$run"
@@ -99,6 +105,8 @@ turbulence() {  # the combined policy continued in turbulence (calm air to sever
     $X robustness --agent "$R/$run" --cases turbulence --only nominal,dryden-severe --json \
       > "$R/$run/robustness-turbulence.json"
   done
+  $X evaluate --agent "$R/turbulence" --suite pitch-family --controller both --json \
+    > "$R/turbulence/evaluate-pitch-family.json"
 }
 
 heads() {  # manoeuvre heads on the frozen policy, then their error bounds (8 profiles)

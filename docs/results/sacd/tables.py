@@ -31,7 +31,7 @@ MANOEUVRES = _module(RESULTS / "manoeuvres" / "tables.py")  # the truth-target c
 
 def flights() -> None:
     later = [HERE / run / f"evaluate-{s}.json"
-             for run in ("fine-nstep", "turbulence", "turbulence-moderate")
+             for run in ("fine-nstep", "turbulence", "turbulence-moderate", "calm-continued")
              for s in ("shapes", "pitch-family")]
     for path in (HERE / "evaluate-shapes.json", HERE / "evaluate-pitch-family.json",
                  HERE / "activity" / "evaluate-shapes.json", *later):
@@ -68,7 +68,8 @@ def lag_curves() -> None:
 def robustness() -> None:
     for name in ("robustness", "robustness-turbulence", "fine-nstep/robustness",
                  "fine-nstep/robustness-turbulence", "turbulence/robustness-turbulence",
-                 "turbulence-moderate/robustness-turbulence"):
+                 "turbulence-moderate/robustness-turbulence",
+                 "calm-continued/robustness-turbulence"):
         path = HERE / f"{name}.json"
         if not path.is_file():
             continue
@@ -87,6 +88,35 @@ def robustness() -> None:
                   + pair("{:.0f}".format, a["worst"]["altitude_min_m"],
                          p and p["worst"]["altitude_min_m"]) + " |")
         print()
+
+
+def turbulence() -> None:
+    """One row per continuation of the combined policy (and the policy itself): calm tracking
+    on both suites and control in severe turbulence, agent / PID."""
+    runs = {"none (fine-nstep/)": "fine-nstep",
+            "300 episodes in calm air (calm-continued/)": "calm-continued",
+            "300 in turbulence to moderate (turbulence-moderate/)": "turbulence-moderate",
+            "300 in turbulence to severe (turbulence/)": "turbulence"}
+    figures = {"mean": lambda s: f"{s['mean']['theta_error_mean_deg']:.3f}",
+               "lost": lambda s: str(s["control_lost_count"]),
+               "lowest": lambda s: f"{s['worst']['altitude_min_m']:.0f}"}
+    print("the combined policy continued, agent / PID: calm tracking, severe turbulence\n")
+    print("| continued | shapes theta error, deg | pitch-family theta error, deg | severe: lost | "
+          "severe: theta error, deg | severe: lowest altitude, m |\n|---|---|---|---|---|---|")
+    for name, run in runs.items():
+        shapes_file = HERE / run / "evaluate-shapes.json"
+        robust_file = HERE / run / "robustness-turbulence.json"
+        if not (shapes_file.is_file() and robust_file.is_file()):
+            continue
+        shapes = json.loads(shapes_file.read_text())
+        cases = {c["name"]: c["controllers"] for c in json.loads(robust_file.read_text())["cases"]}
+        cells = [(figures["mean"], shapes["summary"], shapes["pid"]["summary"])]
+        for case, figure in (("nominal", "mean"), ("dryden-severe", "lost"),
+                             ("dryden-severe", "mean"), ("dryden-severe", "lowest")):
+            c = cases[case]
+            cells.append((figures[figure], c["agent"]["summary"], c["PID"]["summary"]))
+        print(f"| {name} | " + " | ".join(f"{f(x)} / {f(y)}" for f, x, y in cells) + " |")
+    print()
 
 
 def truth(folder: Path) -> None:
@@ -120,5 +150,6 @@ if __name__ == "__main__":
     lag_curves()
     flights()
     robustness()
+    turbulence()
     truth(HERE)
     truth(HERE / "fine-nstep-heads")

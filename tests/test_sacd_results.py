@@ -2,6 +2,7 @@
 started from that very file (its digest) with the policy frozen, and the figures docs/sacd.md
 quotes are those of the result files."""
 
+import json
 from pathlib import Path
 
 import jax
@@ -14,6 +15,16 @@ from xrlflight.runs.config import preset
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs/results/sacd"
+
+
+def assert_docs_quote_class_cells(evaluation: Path, text: str) -> None:
+    """Every class's mean abs theta error, agent / PID, of an evaluate file is in `text`."""
+    shapes = json.loads(evaluation.read_text())
+    for name, figures in shapes["summary"]["by_class"].items():
+        pid = shapes["pid"]["summary"]["by_class"][name]
+        cell = (f"{figures['mean']['theta_error_mean_deg']:.3f} / "
+                f"{pid['mean']['theta_error_mean_deg']:.3f}")
+        assert cell in text, (name, cell)
 
 
 @pytest.fixture(scope="module")
@@ -36,15 +47,8 @@ def test_the_policy_is_the_preset_run_and_the_heads_ride_on_that_file(agents):
 
 
 def test_the_docs_quote_the_result_files():
-    import json
-
     text = (ROOT / "docs/sacd.md").read_text()
-    shapes = json.loads((RESULTS / "evaluate-shapes.json").read_text())
-    for name, figures in shapes["summary"]["by_class"].items():
-        pid = shapes["pid"]["summary"]["by_class"][name]
-        cell = (f"{figures['mean']['theta_error_mean_deg']:.3f} / "
-                f"{pid['mean']['theta_error_mean_deg']:.3f}")
-        assert cell in text, (name, cell)
+    assert_docs_quote_class_cells(RESULTS / "evaluate-shapes.json", text)
     for flights in ("scenario-1", "scenario-2"):
         truth = json.loads((RESULTS / f"verify-{flights}-1.json").read_text())["truth"]
         assert f"{100 * truth['stated_decision_share']:.1f} %" in text
@@ -52,7 +56,6 @@ def test_the_docs_quote_the_result_files():
 
 
 def test_the_lag_levers_are_their_presets_runs_and_the_docs_quote_them():
-    import json
     import tomllib
 
     from xrlflight.common import config_io
@@ -68,13 +71,8 @@ def test_the_lag_levers_are_their_presets_runs_and_the_docs_quote_them():
     combined = load_agent(RESULTS / "fine-nstep")
     assert combined.config == preset("autopilot-sacd-shapes-fine-nstep").replace(seed=0)
     assert combined.meta["episodes"] == 1000
-    text = (ROOT / "docs/sacd.md").read_text()
-    shapes = json.loads((RESULTS / "fine-nstep" / "evaluate-shapes.json").read_text())
-    for name, figures in shapes["summary"]["by_class"].items():
-        pid = shapes["pid"]["summary"]["by_class"][name]
-        cell = (f"{figures['mean']['theta_error_mean_deg']:.3f} / "
-                f"{pid['mean']['theta_error_mean_deg']:.3f}")
-        assert cell in text, (name, cell)
+    assert_docs_quote_class_cells(RESULTS / "fine-nstep" / "evaluate-shapes.json",
+                                  (ROOT / "docs/sacd.md").read_text())
 
 
 def test_the_combined_policy_heads_ride_on_that_file_with_the_policy_frozen():
@@ -87,8 +85,6 @@ def test_the_combined_policy_heads_ride_on_that_file_with_the_policy_frozen():
                     jax.tree_util.tree_leaves(heads.params), strict=True):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     # calibrated: the bounds in the file are those calibration.json records
-    import json
-
     bounds = heads.meta["manoeuvre_error_bounds"]
     assert bounds == json.loads((RESULTS / "fine-nstep-heads" / "calibration.json").read_text())
     assert set(bounds["horizons"]) == {"step", "0.25", "0.5", "1"}

@@ -59,3 +59,26 @@ def test_train_cli_on_the_linear_preset(tmp_path, monkeypatch, capsys):
     assert written == dataclasses.replace(shipped, agent=small, episodes=2)
     agent = load_agent(out / "agent.npz")
     assert agent.spec.name == "jsbsim-linear" and agent.config.env_config.observation == "tracking"
+
+
+def test_the_sacd_preset_flies_the_combined_sacd_task_on_the_linear_t37():
+    # The Citation's combined SAC-D preset (rate command, shapes family, lookahead, fine pitch
+    # error, 4-step targets) with the aircraft alone changed, at 500 of its 1000 episodes.
+    cfg = config.preset("jsbsim-linear-sacd")
+    citation = config.preset("autopilot-sacd-shapes-fine-nstep")
+    assert cfg.env == "jsbsim-linear" and cfg.episodes == 500
+    assert cfg.agent == citation.agent and cfg.agent.method == "sacd" and cfg.agent.n_step == 4
+    task = citation.env_config
+    for f in dataclasses.fields(cfg.env_config):
+        if hasattr(task, f.name):
+            assert getattr(cfg.env_config, f.name) == getattr(task, f.name), f.name
+    spec = cfg.spec
+    assert "T37" in spec.title and spec.continuous_action.unit == "deg/s"
+    assert spec.continuous_action.low == (-2.0,) and spec.continuous_action.high == (2.0,)
+    assert spec.obs_names[-1] == "theta_error_fine" and "theta_ref_in_4s" in spec.obs_names
+
+
+def test_the_sacd_preset_round_trips_through_its_file(tmp_path):
+    cfg = config.preset("jsbsim-linear-sacd")
+    path = config_io.save(cfg, tmp_path / "config.toml")
+    assert config_io.load(config.TrainConfig, path) == cfg

@@ -60,12 +60,14 @@ def test_the_lag_levers_are_their_presets_runs_and_the_docs_quote_them():
 
     from xrlflight.common import config_io
 
-    # the settings as training writes them (a None, such as init_std, is left out of TOML);
+    # the settings as training writes them (init_std's None as "none");
     # the run predates the settings of training in turbulence, whose defaults (calm training)
     # it flew
-    want = tomllib.loads(config_io.to_toml(config_io.to_dict(
+    want = tomllib.loads(config_io.to_toml(config_io.file_dict(
         preset("autopilot-sacd-shapes-fine").replace(seed=0))))
     assert want["env_config"].pop("training_turbulence_sigma_m_s") == 0.0
+    assert want["env_config"].pop("training_turbulent_episode_share") == 1.0
+    assert want["env_config"]["perturbations"].pop("turbulent_episode_share") == 1.0
     assert want["env_config"]["perturbations"].pop("turbulence_sigma_drawn") is False
     assert tomllib.loads((RESULTS / "fine" / "config.toml").read_text()) == want
     combined = load_agent(RESULTS / "fine-nstep")

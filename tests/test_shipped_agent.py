@@ -49,3 +49,25 @@ def test_evaluate_json_keys_and_shipped_numbers(capsys):
     assert list(got)[:9] == nine  # then the envelope keys (tests/test_envelope.py)
     shipped = json.loads((THESIS_AGENT.parent / "evaluation.json").read_text())["scenario-2"]
     assert {k: got[k] for k in nine} == pytest.approx(shipped)
+
+
+def _run_folders():
+    from pathlib import Path
+
+    from xrlflight.runs.agent_file import SHIPPED_AGENTS
+
+    root = Path(__file__).resolve().parents[1]
+    shipped = {f.parent for f in SHIPPED_AGENTS.values()}
+    kept = {c.parent for c in (root / "docs" / "results").rglob("config.toml")}
+    return sorted(d for d in shipped | kept if (d / "config.toml").is_file()
+                  and (d / "agent.npz").is_file())
+
+
+@pytest.mark.parametrize("folder", _run_folders(), ids=lambda d: f"{d.parent.name}/{d.name}")
+def test_a_run_folders_config_file_is_the_configuration_it_trained(folder):
+    # `train --config FOLDER/config.toml` must train what the run trained: the file reads back
+    # as the configuration its agent file holds (init_std's None included).
+    from xrlflight.common import config_io
+    from xrlflight.runs.config import TrainConfig
+
+    assert config_io.load(TrainConfig, folder / "config.toml") == load_agent(folder).config

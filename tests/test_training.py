@@ -11,7 +11,7 @@ from xrlflight.agents.drdqn import AgentConfig
 from xrlflight.common import config_io
 from xrlflight.runs import checkpoint
 from xrlflight.runs.agent_file import load_agent
-from xrlflight.runs.config import TrainConfig, preset
+from xrlflight.runs.config import PRESETS, TrainConfig, preset
 from xrlflight.runs.run_folder import load_checkpoint
 from xrlflight.runs.training import RunExistsError, train_run
 
@@ -194,6 +194,27 @@ def test_config_file_roundtrip_and_errors(tmp_path):
     (tmp_path / "bad5.toml").write_text("[env_config]\nelevator_limits_deg = [1.0]\n")
     with pytest.raises(config_io.ConfigError, match="env_config.elevator_limits_deg: expected 2"):
         config_io.load(TrainConfig, tmp_path / "bad5.toml")
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_every_preset_reads_back_from_its_file_as_it_was(tmp_path, suffix):
+    # A None whose default is not None (SAC-D's init_std: LeCun initialisation, not the
+    # thesis's N(0, 1/128)) is written as "none"; left out, it would read back as the default
+    # and a run's config.toml would train other networks than the run did.
+    for name, cfg in PRESETS.items():
+        path = config_io.save(cfg, tmp_path / f"{name}{suffix}")
+        assert config_io.load(TrainConfig, path) == cfg, name
+    text = config_io.save(preset("autopilot-sacd"), tmp_path / "sacd.toml").read_text()
+    assert 'init_std = "none"' in text
+    assert "actor_learning_rate" not in text  # a None that is the default stays left out
+
+
+def test_none_in_a_file_is_read_only_where_the_setting_may_be_none(tmp_path):
+    (tmp_path / "a.toml").write_text('[agent]\ninit_std = "NONE"\n')
+    assert config_io.load(TrainConfig, tmp_path / "a.toml").agent.init_std is None
+    (tmp_path / "b.toml").write_text('[agent]\nlearning_rate = "none"\n')
+    with pytest.raises(config_io.ConfigError, match="agent.learning_rate"):
+        config_io.load(TrainConfig, tmp_path / "b.toml")
 
 
 def test_thesis_preset_is_table_2():

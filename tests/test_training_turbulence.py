@@ -120,3 +120,53 @@ def test_the_turbulence_preset_trains_in_it_and_round_trips(tmp_path):
     path = config_io.save(cfg, tmp_path / "config.toml")
     assert config_io.load(cfg_mod.TrainConfig, path).env_config == cfg.env_config
     assert "autopilot-sacd-turbulence-finetune" in cfg_mod.PRESETS_NEEDING_INIT
+
+
+QUARTER = disturbance(gust="dryden", turbulence_sigma_m_s=SIGMA, turbulence_sigma_drawn=True,
+                      turbulent_episode_share=0.25)
+
+
+def test_a_share_of_turbulent_episodes_leaves_the_others_calm():
+    keys = jax.random.split(jax.random.PRNGKey(2), 800)
+    w_all, share_all = jax.vmap(gusts, in_axes=(0, None))(keys, DRAWN)
+    w, share = jax.vmap(gusts, in_axes=(0, None))(keys, QUARTER)
+    share, share_all = np.asarray(share), np.asarray(share_all)
+    turbulent = share > 0
+    # a quarter of the episodes (800 draws: +-0.05), each with the intensity it would have
+    # had with every episode turbulent (the same key, the same air), the rest calm throughout
+    assert turbulent.mean() == pytest.approx(0.25, abs=0.05)
+    np.testing.assert_array_equal(share[turbulent], share_all[turbulent])
+    np.testing.assert_allclose(np.asarray(w)[turbulent], np.asarray(w_all)[turbulent])
+    assert np.all(np.asarray(w)[~turbulent] == 0.0)
+
+
+@pytest.mark.parametrize("value", [0.0, -0.1, 1.5, float("nan"), True])
+def test_a_bad_share_of_turbulent_episodes_is_refused_naming_it(value):
+    with pytest.raises(ValueError, match="turbulent_episode_share"):
+        P(gust="dryden", turbulence_sigma_m_s=SIGMA, turbulence_sigma_drawn=True,
+          turbulent_episode_share=value)
+    with pytest.raises(ValueError, match="training_turbulent_episode_share"):
+        c.CitationConfig(training_turbulence_sigma_m_s=SIGMA,
+                         training_turbulent_episode_share=value)
+
+
+def test_a_share_needs_drawn_turbulence_to_apply_to():
+    with pytest.raises(ValueError, match="turbulent_episode_share.*turbulence_sigma_drawn"):
+        P(gust="dryden", turbulence_sigma_m_s=SIGMA, turbulent_episode_share=0.5)
+    with pytest.raises(ValueError, match="needs training_turbulence_sigma_m_s above 0"):
+        c.CitationConfig(training_turbulent_episode_share=0.5)
+
+
+def test_the_quarter_preset_trains_a_quarter_of_its_episodes_in_turbulence(tmp_path):
+    name = "autopilot-sacd-turbulence-quarter-finetune"
+    cfg = cfg_mod.preset(name)
+    severe = cfg_mod.preset("autopilot-sacd-turbulence-finetune")
+    assert cfg.env_config == dataclasses.replace(severe.env_config,
+                                                 training_turbulent_episode_share=0.25)
+    trained = cfg_mod.make_env(cfg).params.aircraft.disturbance
+    assert trained.sigma_drawn and trained.turbulent_share == 0.25
+    flown = registry.make_env(cfg.env, cfg.env_config).params.aircraft.disturbance
+    assert (flown.gust, flown.turbulent_share) == ("none", 1.0)
+    path = config_io.save(cfg, tmp_path / "config.toml")
+    assert config_io.load(cfg_mod.TrainConfig, path).env_config == cfg.env_config
+    assert name in cfg_mod.PRESETS_NEEDING_INIT

@@ -24,6 +24,11 @@ class ConfigError(ValueError):
     """A configuration that cannot be used; the message names the key."""
 
 
+# How a file says None where the setting's default is not None (TOML has no null, and a key
+# left out means the default): `init_std = "none"`.
+NONE_TEXT = "none"
+
+
 def to_dict(obj) -> dict:
     """A dataclass as plain nested dicts/lists (tuples become lists)."""
     out = {}
@@ -42,6 +47,9 @@ def _convert(tp, value, path: str):
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
+            return None
+        if (type(None) in args and str not in args and isinstance(value, str)
+                and value.lower() == NONE_TEXT):
             return None
         errors = []
         for arg in (a for a in args if a is not type(None)):
@@ -286,7 +294,29 @@ def load(cls, path: str | Path):
         raise ConfigError(f"{path}: {err}") from None
 
 
+def file_dict(obj, d: dict | None = None) -> dict:
+    """to_dict(obj) as a file holds it: NONE_TEXT for each None setting whose default is not
+    None, so that the file reads back as None rather than as the default."""
+    d = to_dict(obj) if d is None else d
+    out = dict(d)
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            out[f.name] = file_dict(v, d[f.name])
+        elif v is None and _default(f) is not None:
+            out[f.name] = NONE_TEXT
+    return out
+
+
+def _default(f: dataclasses.Field):
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
+
+
 def save(obj, path: str | Path) -> Path:
-    d = to_dict(obj)
+    d = file_dict(obj)
     text = json.dumps(d, indent=2) + "\n" if str(path).endswith(".json") else to_toml(d)
     return write_text_atomic(path, text)

@@ -92,12 +92,19 @@ class CitationConfig(PitchTaskConfig):
     # flight of the trained agent flies `perturbations` (the calm aircraft by default; a
     # robustness case's gust there is the flight's air, this one the training's).
     training_turbulence_sigma_m_s: float = 0.0
+    # The share of training episodes flown in that turbulence (the others in calm air).
+    training_turbulent_episode_share: float = 1.0
 
     def __post_init__(self):
         super().__post_init__()
         low, high, _ = disturbances.PERTURBATION_RANGES["turbulence_sigma_m_s"]
         check_number("training_turbulence_sigma_m_s", self.training_turbulence_sigma_m_s,
                      low=low, high=high)
+        check_number("training_turbulent_episode_share", self.training_turbulent_episode_share,
+                     low=0.0, high=1.0, low_open=True)
+        if self.training_turbulent_episode_share != 1.0 and self.training_turbulence_sigma_m_s == 0:
+            raise ValueError("training_turbulent_episode_share is the share of training episodes "
+                             "in turbulence: it needs training_turbulence_sigma_m_s above 0")
 
 
 CitationParams = PitchParams  # the Citation's parameters are the task's on a linear aircraft
@@ -122,15 +129,17 @@ def make_params(
 
 def training_config(config: CitationConfig) -> CitationConfig:
     """What the training loop flies: `config`, in drawn Dryden turbulence where
-    `training_turbulence_sigma_m_s` is above 0 (in place of any gust of its `perturbations`;
-    their other settings unchanged)."""
+    `training_turbulence_sigma_m_s` is above 0, in `training_turbulent_episode_share` of the
+    episodes (in place of any gust of its `perturbations`; their other settings unchanged)."""
     sigma = config.training_turbulence_sigma_m_s
     if sigma == 0.0:
         return config
     turbulence = dataclasses.replace(
         config.perturbations, gust="dryden", turbulence_sigma_m_s=sigma,
-        turbulence_sigma_drawn=True)
-    return dataclasses.replace(config, perturbations=turbulence, training_turbulence_sigma_m_s=0.0)
+        turbulence_sigma_drawn=True,
+        turbulent_episode_share=config.training_turbulent_episode_share)
+    return dataclasses.replace(config, perturbations=turbulence, training_turbulence_sigma_m_s=0.0,
+                               training_turbulent_episode_share=1.0)
 
 
 def _check_config(config: CitationConfig) -> None:

@@ -37,7 +37,9 @@ resets with fresh keys and so meets fresh realisations each episode.
 A training family of intensities (`turbulence_sigma_drawn`): each episode flies Dryden
 turbulence of its own sigma, drawn uniformly in [0, turbulence_sigma_m_s] from the state key.
 The filter is linear in sigma, so it runs at the top intensity and its output is scaled by the
-episode's share: no state is added, and a continued verification meets the same air.
+episode's share: no state is added, and a continued verification meets the same air. With
+`turbulent_episode_share` below 1, only that share of the episodes (drawn from the state key
+too) is turbulent; the others fly calm air.
 """
 
 from __future__ import annotations
@@ -73,7 +75,7 @@ MILSPEC_SIGMA_FT_S = {
 }
 # Sub-streams of the state's key (see the module doc).
 EPISODE = 0x5EED
-_SENSOR, _TURBULENCE, _TURBULENCE_START, _INTENSITY = 1, 2, 3, 4
+_SENSOR, _TURBULENCE, _TURBULENCE_START, _INTENSITY, _TURBULENT_EPISODE = 1, 2, 3, 4, 5
 
 
 def milspec_sigma_w_m_s(severity: str, altitude_m: float) -> float:
@@ -125,8 +127,10 @@ class Perturbations:
     # dryden: vertical Dryden turbulence of intensity sigma and scale length L_w
     turbulence_sigma_m_s: float = 0.0
     turbulence_scale_length_m: float = DRYDEN_SCALE_LENGTH_M
-    # each episode's sigma drawn uniformly in [0, turbulence_sigma_m_s] (a training family)
+    # each episode's sigma drawn uniformly in [0, turbulence_sigma_m_s] (a training family),
+    # in this share of the episodes (the others calm)
     turbulence_sigma_drawn: bool = False
+    turbulent_episode_share: float = 1.0
 
     def __post_init__(self):
         if self.gust not in GUSTS:
@@ -138,6 +142,11 @@ class Perturbations:
         if self.turbulence_sigma_drawn and self.gust != "dryden":
             raise ValueError("perturbations.turbulence_sigma_drawn draws a Dryden intensity: "
                              f"it needs gust = \"dryden\", got {self.gust!r}")
+        check_number("perturbations.turbulent_episode_share", self.turbulent_episode_share,
+                     low=0.0, high=1.0, low_open=True)
+        if self.turbulent_episode_share != 1.0 and not self.turbulence_sigma_drawn:
+            raise ValueError("perturbations.turbulent_episode_share applies to drawn "
+                             "intensities: it needs turbulence_sigma_drawn = true")
         for name, (low, high, low_open) in PERTURBATION_RANGES.items():
             check_number(f"perturbations.{name}", getattr(self, name), low=low, high=high,
                          low_open=low_open)
@@ -219,6 +228,7 @@ class DisturbanceParams:
     gust: str = field(default="none", metadata=dict(static=True))
     noisy: bool = field(default=False, metadata=dict(static=True))
     sigma_drawn: bool = field(default=False, metadata=dict(static=True))
+    turbulent_share: float = field(default=1.0, metadata=dict(static=True))
 
     @property
     def random(self) -> bool:
@@ -268,6 +278,7 @@ def make_disturbance_params(
         gust=p.gust,
         noisy=p.noisy,
         sigma_drawn=p.turbulence_sigma_drawn,
+        turbulent_share=float(p.turbulent_episode_share),
     )
 
 
@@ -289,11 +300,15 @@ def initial_state(key: jax.Array, p: DisturbanceParams) -> DisturbanceState:
 
 def intensity_share(ds: DisturbanceState, p: DisturbanceParams) -> jax.Array:
     """The episode's Dryden sigma over turbulence_sigma_m_s: 1, or its uniform draw in [0, 1)
-    from the state key where the sigma is drawn (the same at every step of the episode)."""
+    from the state key where the sigma is drawn (the same at every step of the episode), and
+    0 in the calm episodes where only a share of them is turbulent."""
     if not p.sigma_drawn:
         return jnp.ones((), p.dryden_out.dtype)
-    k = jax.random.fold_in(ds.key, _INTENSITY)
-    return jax.random.uniform(k, (), p.dryden_out.dtype)
+    share = jax.random.uniform(jax.random.fold_in(ds.key, _INTENSITY), (), p.dryden_out.dtype)
+    if p.turbulent_share == 1.0:
+        return share
+    turbulent = jax.random.uniform(jax.random.fold_in(ds.key, _TURBULENT_EPISODE), ())
+    return jnp.where(turbulent < p.turbulent_share, share, jnp.zeros_like(share))
 
 
 def _dryden_m_s(ds: DisturbanceState, p: DisturbanceParams) -> jax.Array:

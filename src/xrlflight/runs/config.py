@@ -268,13 +268,13 @@ def _ablation(levers: bool) -> TrainConfig:
     )
 
 
-def _jsbsim_autopilot(env: str) -> TrainConfig:
-    # The autopilot's task and agent (see _autopilot) on another aircraft (docs/jsbsim.md,
-    # docs/architecture.md): "jsbsim" flies the nonlinear T-37, "jsbsim-linear" its
-    # linearisation at the trim, "c172p" and "c172p-linear" the Cessna 172. The task (its
-    # `pitch_task.PitchTaskConfig` fields) stays, its altitude thresholds and observation
-    # bounds about the aircraft's trim; the aircraft is the entry's default.
-    base = _autopilot()
+def _jsbsim_autopilot(env: str, base: TrainConfig | None = None) -> TrainConfig:
+    # The autopilot's task and agent (see _autopilot; or `base`'s) on another aircraft
+    # (docs/jsbsim.md, docs/architecture.md): "jsbsim" flies the nonlinear T-37,
+    # "jsbsim-linear" its linearisation at the trim, "c172p" and "c172p-linear" the Cessna 172.
+    # The task (its `pitch_task.PitchTaskConfig` fields) stays, its altitude thresholds and
+    # observation bounds about the aircraft's trim; the aircraft is the entry's default.
+    base = base or _autopilot()
     env_config = on_aircraft(base.env_config, registry.entry(env).config_cls)
     return dataclasses.replace(base, env=env, env_config=env_config)
 
@@ -338,17 +338,27 @@ def _sacd_shapes(activity_per_deg_s: float = 0.0, fine_error_deg: float = 0.0,
     return dataclasses.replace(base, env_config=env_config, agent=agent, episodes=1000)
 
 
-def _sacd_turbulence(severity: str = "severe") -> TrainConfig:
+def _sacd_turbulence(severity: str = "severe", share: float = 1.0) -> TrainConfig:
     # The combined SAC-D policy (autopilot-sacd-shapes-fine-nstep) continued in Dryden
     # turbulence (`--init-from` that run; docs/sacd.md, "Turbulence"): each training episode
     # draws its sigma uniformly from calm air to MIL-F-8785C's `severity` level at the trim
     # altitude (severe 7.15 m/s, moderate 3.12 m/s), so the policy meets gusts it never met in
     # calm training; it is still evaluated in calm air. 300 episodes: a third of the run it
-    # continues.
+    # continues. With share < 1 only that share of the episodes is turbulent, so that the
+    # calm-air tracking the policy had keeps most of the training signal.
     base = _sacd_shapes(fine_error_deg=0.5, n_step=4)
     top = round(milspec_sigma_w_m_s(severity, citation_model.TRIM.h_m), 2)
-    env_config = dataclasses.replace(base.env_config, training_turbulence_sigma_m_s=top)
+    env_config = dataclasses.replace(base.env_config, training_turbulence_sigma_m_s=top,
+                                     training_turbulent_episode_share=share)
     return dataclasses.replace(base, env_config=env_config, episodes=300)
+
+
+def _jsbsim_sacd() -> TrainConfig:
+    # The combined SAC-D policy's preset (autopilot-sacd-shapes-fine-nstep) on the linearised
+    # T-37, at half its episodes: on the Citation its training return was -5.2 at episode 500
+    # and -4.9 at 1000 (docs/sacd.md, "Lag").
+    base = _jsbsim_autopilot("jsbsim-linear", _sacd_shapes(fine_error_deg=0.5, n_step=4))
+    return dataclasses.replace(base, episodes=500)
 
 
 def _sacd_manoeuvres(activity_per_deg_s: float = 0.0, episodes: int = 1000,
@@ -382,6 +392,7 @@ PRESETS = {
     "autopilot-sacd-shapes-fine-nstep": _sacd_shapes(fine_error_deg=0.5, n_step=4),
     "autopilot-sacd-turbulence-finetune": _sacd_turbulence(),
     "autopilot-sacd-turbulence-moderate-finetune": _sacd_turbulence("moderate"),
+    "autopilot-sacd-turbulence-quarter-finetune": _sacd_turbulence(share=0.25),
     "autopilot-sacd-shapes-manoeuvres": _sacd_manoeuvres(),
     "autopilot-sacd-shapes-activity-manoeuvres": _sacd_manoeuvres(ACTIVITY_PER_DEG_S),
     "autopilot-sacd-shapes-fine-nstep-manoeuvres": _sacd_manoeuvres(fine_error_deg=0.5,
@@ -398,6 +409,9 @@ PRESETS = {
     "jsbsim-autopilot": _jsbsim_autopilot("jsbsim"),
     "jsbsim-linear-autopilot": _jsbsim_autopilot("jsbsim-linear"),
     "jsbsim-finetune": _jsbsim_finetune(),
+    # The combined SAC-D autopilot's task and agent on the linearised T-37 (docs/sacd.md,
+    # "The T-37"); `xrlflight jsbsim` flies it on the nonlinear aircraft.
+    "jsbsim-linear-sacd": _jsbsim_sacd(),
     # The autopilot on the JSBSim Cessna 172 (envs/c172p.py): nonlinear and linearised.
     "c172p-autopilot": _jsbsim_autopilot("c172p"),
     "c172p-linear-autopilot": _jsbsim_autopilot("c172p-linear"),
@@ -417,7 +431,7 @@ PRESETS = {
 PRESETS_NEEDING_INIT = (
     "jsbsim-finetune", "autopilot-manoeuvres", "autopilot-activity-manoeuvres",
     "autopilot-activity-finetune", "autopilot-sacd-turbulence-finetune",
-    "autopilot-sacd-turbulence-moderate-finetune",
+    "autopilot-sacd-turbulence-moderate-finetune", "autopilot-sacd-turbulence-quarter-finetune",
     "manoeuvres-direct", "manoeuvres-advantage",
     "manoeuvres-ensemble", "manoeuvres-plan", "autopilot-manoeuvres-ensemble-plan",
 )

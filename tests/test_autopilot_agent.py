@@ -120,7 +120,7 @@ def test_every_shipped_agent_carries_its_run_files(name):
 
 
 @pytest.mark.parametrize("name", ["activity", "autopilot", "manoeuvres", "t37-linear", "t37",
-                                  "c172p-linear"])
+                                  "c172p-linear", "sacd"])
 def test_evaluate_json_matches_the_shipped_evaluation(capsys, name):
     assert main(["evaluate", "--agent", name, "--reference", "scenario-1", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)

@@ -26,14 +26,17 @@ def flight_rows() -> list[str]:
                         ("... then 300 episodes on the nonlinear T-37", "t37-nonlinear-jsbsim"),
                         ("nonlinear T-37 from random weights, 1250 episodes",
                          "t37-nonlinear-scratch-jsbsim")):
-        d = load(f"{name}.json")
-        for model, s in d.items():
-            rows.append(
-                f"| {label} | {model} | {s['theta_error_mean_deg_mean']:.3f} "
-                f"({s['theta_error_mean_deg_worst']:.3f}) | {s['load_factor_min_g_worst']:.2f} .. "
-                f"{s['load_factor_max_g_worst']:.2f} | {s['altitude_min_m_worst']:.1f} | "
-                f"{s['outside_envelope_count']}/{s['profiles']} | {s['terminated_count']} |")
+        rows += model_rows(label, load(f"{name}.json"))
     return rows
+
+
+def model_rows(label: str, d: dict) -> list[str]:
+    """One row per model an agent flew (`xrlflight jsbsim --json`'s summaries)."""
+    return [f"| {label} | {model} | {s['theta_error_mean_deg_mean']:.3f} "
+            f"({s['theta_error_mean_deg_worst']:.3f}) | {s['load_factor_min_g_worst']:.2f} .. "
+            f"{s['load_factor_max_g_worst']:.2f} | {s['altitude_min_m_worst']:.1f} | "
+            f"{s['outside_envelope_count']}/{s['profiles']} | {s['terminated_count']} |"
+            for model, s in d.items()]
 
 
 def evaluate_rows() -> list[str]:

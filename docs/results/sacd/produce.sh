@@ -5,7 +5,8 @@
 # (tables.py prints them). Runs go to runs/ (not kept: the checkpoints hold the replay
 # buffer); the run files of the policy, of its manoeuvre heads, of the lag levers and of the
 # continuations in turbulence are kept in policy/, heads/, fine/, fine-nstep/,
-# fine-nstep-heads/, turbulence/, turbulence-moderate/ and calm-continued/.
+# fine-nstep-heads/, turbulence/, turbulence-moderate/, calm-continued/, turbulence-quarter/
+# and t37-linear/ (the T-37 policy, with its export to the nonlinear aircraft).
 set -euo pipefail
 R=docs/results/sacd
 X="./run xrlflight"
@@ -84,13 +85,44 @@ lag_heads() {  # manoeuvre heads on the frozen combined policy, their bounds, th
     $X verify --agent "$H" --reference "scenario-$s" --mode expected --continuations 16 \
       --horizon 1 --json > "$H/verify-scenario-$s-1.json"
   done
+  $X verify --agent "$H" --suite pitch-family --mode expected --continuations 16 \
+    --horizon 1 --json > "$H/verify-suite-1.json"
+}
+
+ship() {  # the combined policy with its calibrated manoeuvre heads, shipped by name
+  # (`--agent sacd`; not the default: its explanations miss the truth targets), with the
+  # heads' run files and the flights of both thesis scenarios
+  local S=src/xrlflight/data/agents/autopilot-sacd T
+  mkdir -p "$S"
+  for f in $RUN_FILES; do cp "$R/fine-nstep-heads/$f" "$S/$f"; done
+  T=$(mktemp -d)
+  for s in 1 2; do
+    $X evaluate --agent "$S" --reference "scenario-$s" --json > "$T/s$s.json"
+  done
+  python3 -c 'import json, sys; print(json.dumps({"scenario-1": json.load(open(sys.argv[1])),
+    "scenario-2": json.load(open(sys.argv[2]))}, indent=2))' "$T/s1.json" "$T/s2.json" \
+    > "$S/evaluation.json"
+}
+
+t37() {  # the combined policy's preset on the linearised T-37; flown on both T-37 models
+  # (pitch-family), and on the nonlinear one over both suites beside the T-37's PID
+  local T="$R/t37-linear" P=docs/results/jsbsim/pid-t37-linear.toml
+  $X train --preset jsbsim-linear-sacd --seed 0 --out runs/sacd-t37-linear --no-progress
+  mkdir -p "$T"
+  for f in $RUN_FILES; do cp "runs/sacd-t37-linear/$f" "$T/$f"; done
+  $X jsbsim --agent "$T" --export "$T/on-nonlinear.npz" --overwrite --json > "$T/jsbsim.json"
+  for s in shapes pitch-family; do
+    $X evaluate --agent "$T/on-nonlinear.npz" --suite "$s" --controller both --gains "$P" \
+      --json > "$T/evaluate-$s.json"
+  done
 }
 
 turbulence() {  # the combined policy continued 300 episodes: in turbulence from calm air to
   # the severe level, to the moderate level, and in calm air (the control: the same
-  # continuation with no turbulence, the lag preset's settings)
+  # continuation with no turbulence, the lag preset's settings); then to the severe level in a
+  # quarter of the episodes
   local run
-  for run in turbulence turbulence-moderate calm-continued; do
+  for run in turbulence turbulence-moderate calm-continued turbulence-quarter; do
     if [ "$run" = calm-continued ]; then
       set -- --preset autopilot-sacd-shapes-fine-nstep --episodes 300
     else

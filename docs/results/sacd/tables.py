@@ -27,11 +27,13 @@ def _module(path: Path):
 
 SHAPES = _module(RESULTS / "shapes" / "tables.py")  # the per-class table
 MANOEUVRES = _module(RESULTS / "manoeuvres" / "tables.py")  # the truth-target cells
+JSBSIM = _module(RESULTS / "jsbsim" / "tables.py")  # the per-model rows
 
 
 def flights() -> None:
     later = [HERE / run / f"evaluate-{s}.json"
-             for run in ("fine-nstep", "turbulence", "turbulence-moderate", "calm-continued")
+             for run in ("fine-nstep", "turbulence", "turbulence-moderate", "calm-continued",
+                         "turbulence-quarter", "t37-linear")
              for s in ("shapes", "pitch-family")]
     for path in (HERE / "evaluate-shapes.json", HERE / "evaluate-pitch-family.json",
                  HERE / "activity" / "evaluate-shapes.json", *later):
@@ -69,7 +71,8 @@ def robustness() -> None:
     for name in ("robustness", "robustness-turbulence", "fine-nstep/robustness",
                  "fine-nstep/robustness-turbulence", "turbulence/robustness-turbulence",
                  "turbulence-moderate/robustness-turbulence",
-                 "calm-continued/robustness-turbulence"):
+                 "calm-continued/robustness-turbulence",
+                 "turbulence-quarter/robustness-turbulence"):
         path = HERE / f"{name}.json"
         if not path.is_file():
             continue
@@ -96,7 +99,9 @@ def turbulence() -> None:
     runs = {"none (fine-nstep/)": "fine-nstep",
             "300 episodes in calm air (calm-continued/)": "calm-continued",
             "300 in turbulence to moderate (turbulence-moderate/)": "turbulence-moderate",
-            "300 in turbulence to severe (turbulence/)": "turbulence"}
+            "300 in turbulence to severe (turbulence/)": "turbulence",
+            "300, a quarter of them in turbulence to severe (turbulence-quarter/)":
+                "turbulence-quarter"}
     figures = {"mean": lambda s: f"{s['mean']['theta_error_mean_deg']:.3f}",
                "lost": lambda s: str(s["control_lost_count"]),
                "lowest": lambda s: f"{s['worst']['altitude_min_m']:.0f}"}
@@ -116,6 +121,18 @@ def turbulence() -> None:
             c = cases[case]
             cells.append((figures[figure], c["agent"]["summary"], c["PID"]["summary"]))
         print(f"| {name} | " + " | ".join(f"{f(x)} / {f(y)}" for f, x, y in cells) + " |")
+    print()
+
+
+def t37() -> None:
+    """The T-37 policy on its own (linearised) model and on the nonlinear aircraft."""
+    path = HERE / "t37-linear" / "jsbsim.json"
+    if not path.is_file():
+        return
+    print("the T-37 policy on pitch-family, each model (xrlflight jsbsim)\n")
+    print("| agent | flown on | mean abs theta error, deg (worst flight) | n range, g | h min, m "
+          "| outside envelope | ended early |\n|---|---|---|---|---|---|---|")
+    print("\n".join(JSBSIM.model_rows("SAC-D, linearised T-37", json.loads(path.read_text()))))
     print()
 
 
@@ -151,5 +168,6 @@ if __name__ == "__main__":
     flights()
     robustness()
     turbulence()
+    t37()
     truth(HERE)
     truth(HERE / "fine-nstep-heads")

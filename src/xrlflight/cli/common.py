@@ -13,7 +13,8 @@ AGENT_HELP = (
     "with learned manoeuvre values; manoeuvres: the first autopilot with learned manoeuvre "
     "values; autopilot: that policy, one-step explanations only; thesis: the thesis's agent; "
     "t37-linear and t37: the autopilot on JSBSim's T-37, linearised and nonlinear; "
-    "c172p-linear: the autopilot on JSBSim's Cessna 172, linearised; lunar-lander: drDQN on "
+    "c172p-linear: the autopilot on JSBSim's Cessna 172, linearised; sacd: SAC-D with a "
+    "continuous elevator, with manoeuvre values; lunar-lander: drDQN on "
     "Lunar Lander's eight reward types), an "
     "exported agent file (agent.npz) or its run folder"
 )

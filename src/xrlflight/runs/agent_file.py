@@ -40,6 +40,9 @@ SHIPPED_AGENTS = {
     "t37": _AGENTS / "t37-nonlinear-drdqn" / "agent.npz",
     # The Cessna 172's (docs/jsbsim.md, docs/results/c172p/): the autopilot on its linearisation.
     "c172p-linear": _AGENTS / "c172p-linear-drdqn" / "agent.npz",
+    # SAC-D with a continuous elevator (docs/sacd.md): the combined policy of "Lag" with its
+    # manoeuvre heads; not the default, since its explanations miss the truth targets.
+    "sacd": _AGENTS / "autopilot-sacd" / "agent.npz",
     # Lunar Lander with eight reward types (docs/foreign-envs.md): `demo --env lunar-lander`.
     "lunar-lander": _AGENTS / "lunar-lander-drdqn" / "agent.npz",
 }

@@ -171,6 +171,30 @@ def test_an_update_changes_the_parts_it_learns_and_polyak_moves_the_target_by_ta
                                rtol=1e-6)
 
 
+def test_a_held_temperature_stays_where_it_starts_while_the_rest_learns():
+    cfg = _cfg(sacd=SACDConfig(initial_alpha=0.3, learn_alpha=False))
+    params, batch = _params(cfg=cfg), _batch()
+    opt = algorithm.make_optimizers(cfg)
+    state = opt.init(params)
+    new, new_state, _, extra = jax.jit(algorithm.update, static_argnums=(5, 6))(
+        params, params["critic"], state, batch, jax.random.PRNGKey(0), cfg, opt)
+    assert float(new["log_alpha"]) == float(params["log_alpha"])
+    assert float(extra[2]) == pytest.approx(0.3, rel=1e-6)  # the alpha it reports
+    for a, b in zip(jax.tree_util.tree_leaves(new_state["alpha"]),
+                    jax.tree_util.tree_leaves(state["alpha"]), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # the critics and the actor learn as with a learned temperature (same key, same batch)
+    free = _cfg()
+    learned, _, _, _ = algorithm.update(params, params["critic"], state, batch,
+                                        jax.random.PRNGKey(0), free, opt)
+    for part in ("actor", "critic"):
+        for a, b in zip(jax.tree_util.tree_leaves(new[part]),
+                        jax.tree_util.tree_leaves(learned[part]), strict=True):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6)
+    with pytest.raises(ValueError, match="learn_alpha"):
+        SACDConfig(learn_alpha="no")
+
+
 def test_the_seam_gives_values_of_candidate_commands_and_the_mean_command():
     params = _params()
     obs = jax.random.normal(jax.random.PRNGKey(2), (7, OBS))

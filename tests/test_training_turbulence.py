@@ -170,3 +170,15 @@ def test_the_quarter_preset_trains_a_quarter_of_its_episodes_in_turbulence(tmp_p
     path = config_io.save(cfg, tmp_path / "config.toml")
     assert config_io.load(cfg_mod.TrainConfig, path).env_config == cfg.env_config
     assert name in cfg_mod.PRESETS_NEEDING_INIT
+
+
+def test_the_held_temperature_preset_is_the_severe_one_with_its_temperature_held(tmp_path):
+    name = "autopilot-sacd-turbulence-held-temperature-finetune"
+    cfg = cfg_mod.preset(name)
+    severe = cfg_mod.preset("autopilot-sacd-turbulence-finetune")
+    assert cfg.env_config == severe.env_config and not cfg.agent.sacd.learn_alpha
+    assert cfg.agent == dataclasses.replace(
+        severe.agent, sacd=dataclasses.replace(severe.agent.sacd, learn_alpha=False))
+    path = config_io.save(cfg, tmp_path / "config.toml")
+    assert config_io.load(cfg_mod.TrainConfig, path) == cfg
+    assert name in cfg_mod.PRESETS_NEEDING_INIT

@@ -338,19 +338,24 @@ def _sacd_shapes(activity_per_deg_s: float = 0.0, fine_error_deg: float = 0.0,
     return dataclasses.replace(base, env_config=env_config, agent=agent, episodes=1000)
 
 
-def _sacd_turbulence(severity: str = "severe", share: float = 1.0) -> TrainConfig:
+def _sacd_turbulence(severity: str = "severe", share: float = 1.0,
+                     learn_alpha: bool = True) -> TrainConfig:
     # The combined SAC-D policy (autopilot-sacd-shapes-fine-nstep) continued in Dryden
     # turbulence (`--init-from` that run; docs/sacd.md, "Turbulence"): each training episode
     # draws its sigma uniformly from calm air to MIL-F-8785C's `severity` level at the trim
     # altitude (severe 7.15 m/s, moderate 3.12 m/s), so the policy meets gusts it never met in
     # calm training; it is still evaluated in calm air. 300 episodes: a third of the run it
     # continues. With share < 1 only that share of the episodes is turbulent, so that the
-    # calm-air tracking the policy had keeps most of the training signal.
+    # calm-air tracking the policy had keeps most of the training signal. With learn_alpha
+    # false the temperature stays the policy's own (in the first continuations it rose tenfold
+    # as the gusts came, and the entropy bonus outweighed tenths of a degree of tracking).
     base = _sacd_shapes(fine_error_deg=0.5, n_step=4)
     top = round(milspec_sigma_w_m_s(severity, citation_model.TRIM.h_m), 2)
     env_config = dataclasses.replace(base.env_config, training_turbulence_sigma_m_s=top,
                                      training_turbulent_episode_share=share)
-    return dataclasses.replace(base, env_config=env_config, episodes=300)
+    sacd = dataclasses.replace(base.agent.sacd, learn_alpha=learn_alpha)
+    return dataclasses.replace(base, env_config=env_config, episodes=300,
+                               agent=dataclasses.replace(base.agent, sacd=sacd))
 
 
 def _jsbsim_sacd() -> TrainConfig:
@@ -393,6 +398,7 @@ PRESETS = {
     "autopilot-sacd-turbulence-finetune": _sacd_turbulence(),
     "autopilot-sacd-turbulence-moderate-finetune": _sacd_turbulence("moderate"),
     "autopilot-sacd-turbulence-quarter-finetune": _sacd_turbulence(share=0.25),
+    "autopilot-sacd-turbulence-held-temperature-finetune": _sacd_turbulence(learn_alpha=False),
     "autopilot-sacd-shapes-manoeuvres": _sacd_manoeuvres(),
     "autopilot-sacd-shapes-activity-manoeuvres": _sacd_manoeuvres(ACTIVITY_PER_DEG_S),
     "autopilot-sacd-shapes-fine-nstep-manoeuvres": _sacd_manoeuvres(fine_error_deg=0.5,
@@ -432,6 +438,7 @@ PRESETS_NEEDING_INIT = (
     "jsbsim-finetune", "autopilot-manoeuvres", "autopilot-activity-manoeuvres",
     "autopilot-activity-finetune", "autopilot-sacd-turbulence-finetune",
     "autopilot-sacd-turbulence-moderate-finetune", "autopilot-sacd-turbulence-quarter-finetune",
+    "autopilot-sacd-turbulence-held-temperature-finetune",
     "manoeuvres-direct", "manoeuvres-advantage",
     "manoeuvres-ensemble", "manoeuvres-plan", "autopilot-manoeuvres-ensemble-plan",
 )

@@ -229,16 +229,16 @@ def update(params: dict, target_critic, opt_state: dict, batch: dict, key, cfg,
     upd, s_actor = optimizers.actor.update(g_actor, opt_state["actor"], params["actor"])
     actor = optax.apply_updates(params["actor"], upd)
 
-    d = params["action_low"].shape[-1]
-    l_alpha, g_alpha = jax.value_and_grad(alpha_loss)(params["log_alpha"], logp,
-                                                      target_entropy(cfg, d))
-    upd, s_alpha = optimizers.alpha.update(g_alpha, opt_state["alpha"], params["log_alpha"])
-    log_alpha = optax.apply_updates(params["log_alpha"], upd)
+    log_alpha, s_alpha = params["log_alpha"], opt_state["alpha"]
+    if cfg.sacd.learn_alpha:
+        d = params["action_low"].shape[-1]
+        g_alpha = jax.grad(alpha_loss)(log_alpha, logp, target_entropy(cfg, d))
+        upd, s_alpha = optimizers.alpha.update(g_alpha, s_alpha, log_alpha)
+        log_alpha = optax.apply_updates(log_alpha, upd)
 
     new = params | {"actor": actor, "critic": critic, "log_alpha": log_alpha}
     state = {"actor": s_actor, "critic": s_critic, "alpha": s_alpha}
     extra = jnp.stack([per_output[-1], l_act, jnp.exp(log_alpha), -jnp.mean(logp)])
-    del l_alpha
     return new, state, per_output[:-1], extra
 
 

@@ -25,7 +25,10 @@ class SACDConfig:
     -action_dim; log_std_min, log_std_max: the bounds of the actor's log standard deviation;
     reward_scale: the critics learn the reward vector times this (1: as the task gives it), so
     that a task whose per-step rewards are hundredths stands well above the critics' fitting
-    noise; the agent's values (`Agent.q`) are divided by it again, in the task's units.
+    noise; the agent's values (`Agent.q`) are divided by it again, in the task's units;
+    learn_alpha: false holds the temperature where it starts (initial_alpha, or the
+    `--init-from` agent's), so that a continuation in new conditions keeps the policy's
+    balance of reward and entropy.
     """
 
     tau: float = 0.005
@@ -36,6 +39,7 @@ class SACDConfig:
     log_std_min: float = -5.0
     log_std_max: float = 2.0
     reward_scale: float = 1.0
+    learn_alpha: bool = True
 
     def __post_init__(self):
         checks = [
@@ -49,6 +53,7 @@ class SACDConfig:
              or math.isfinite(self.target_entropy)),
             ("log_std_min", self.log_std_min < self.log_std_max),
             ("reward_scale", self.reward_scale > 0 and math.isfinite(self.reward_scale)),
+            ("learn_alpha", isinstance(self.learn_alpha, bool)),
         ]
         for name, ok in checks:
             if not ok:

@@ -102,7 +102,8 @@ def test_the_combined_policy_heads_ride_on_that_file_with_the_policy_frozen():
         assert row in text, row
 
 
-@pytest.mark.parametrize("run", ["turbulence", "turbulence-moderate"])
+@pytest.mark.parametrize("run", ["turbulence", "turbulence-moderate", "turbulence-quarter",
+                                 "turbulence-held-temperature"])
 def test_the_turbulence_runs_continue_the_combined_policy_in_their_presets_air(run):
     agent = load_agent(RESULTS / run)
     assert agent.config == preset(f"autopilot-sacd-{run}-finetune").replace(
@@ -120,7 +121,37 @@ def test_the_docs_quote_the_turbulence_table(capsys):
     spec.loader.exec_module(tables)
     tables.turbulence()
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
-    assert len(rows) == 5  # the header and four runs
+    assert len(rows) == 7  # the header and six runs
     text = (ROOT / "docs/sacd.md").read_text()
     for row in rows:
         assert row in text, row
+
+
+def test_the_t37_policy_is_its_presets_run_and_its_export_flies_the_nonlinear_aircraft():
+    agent = load_agent(RESULTS / "t37-linear")
+    assert agent.config == preset("jsbsim-linear-sacd").replace(seed=0)
+    assert agent.meta["episodes"] == 500 and agent.spec.name == "jsbsim-linear"
+    moved = load_agent(RESULTS / "t37-linear" / "on-nonlinear.npz")
+    assert moved.spec.name == "jsbsim" and moved.meta["moved_from"] == "jsbsim-linear"
+    for a, b in zip(jax.tree_util.tree_leaves(moved.params),
+                    jax.tree_util.tree_leaves(agent.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for s in ("shapes", "pitch-family"):
+        evaluated = json.loads((RESULTS / "t37-linear" / f"evaluate-{s}.json").read_text())
+        assert evaluated["agent"] == "docs/results/sacd/t37-linear/on-nonlinear.npz"
+        assert evaluated["pid"]["gains_file"] == "docs/results/jsbsim/pid-t37-linear.toml"
+
+
+def test_the_docs_quote_the_t37_figures(capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("sacd_tables_t37", RESULTS / "tables.py")
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    tables.t37()
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| SAC-D")]
+    assert len(rows) == 2  # its own model and the nonlinear aircraft
+    text = (ROOT / "docs/sacd.md").read_text()
+    for row in rows:
+        assert row in text, row
+    assert_docs_quote_class_cells(RESULTS / "t37-linear" / "evaluate-shapes.json", text)

@@ -120,9 +120,10 @@ t37() {  # the combined policy's preset on the linearised T-37; flown on both T-
 turbulence() {  # the combined policy continued 300 episodes: in turbulence from calm air to
   # the severe level, to the moderate level, and in calm air (the control: the same
   # continuation with no turbulence, the lag preset's settings); then to the severe level in a
-  # quarter of the episodes
+  # quarter of the episodes, and in all of them with the temperature held
   local run
-  for run in turbulence turbulence-moderate calm-continued turbulence-quarter; do
+  for run in turbulence turbulence-moderate calm-continued turbulence-quarter \
+      turbulence-held-temperature; do
     if [ "$run" = calm-continued ]; then
       set -- --preset autopilot-sacd-shapes-fine-nstep --episodes 300
     else

@@ -33,7 +33,7 @@ JSBSIM = _module(RESULTS / "jsbsim" / "tables.py")  # the per-model rows
 def flights() -> None:
     later = [HERE / run / f"evaluate-{s}.json"
              for run in ("fine-nstep", "turbulence", "turbulence-moderate", "calm-continued",
-                         "turbulence-quarter", "t37-linear")
+                         "turbulence-quarter", "turbulence-held-temperature", "t37-linear")
              for s in ("shapes", "pitch-family")]
     for path in (HERE / "evaluate-shapes.json", HERE / "evaluate-pitch-family.json",
                  HERE / "activity" / "evaluate-shapes.json", *later):
@@ -72,7 +72,8 @@ def robustness() -> None:
                  "fine-nstep/robustness-turbulence", "turbulence/robustness-turbulence",
                  "turbulence-moderate/robustness-turbulence",
                  "calm-continued/robustness-turbulence",
-                 "turbulence-quarter/robustness-turbulence"):
+                 "turbulence-quarter/robustness-turbulence",
+                 "turbulence-held-temperature/robustness-turbulence"):
         path = HERE / f"{name}.json"
         if not path.is_file():
             continue
@@ -101,7 +102,9 @@ def turbulence() -> None:
             "300 in turbulence to moderate (turbulence-moderate/)": "turbulence-moderate",
             "300 in turbulence to severe (turbulence/)": "turbulence",
             "300, a quarter of them in turbulence to severe (turbulence-quarter/)":
-                "turbulence-quarter"}
+                "turbulence-quarter",
+            "300 in turbulence to severe, the temperature held (turbulence-held-temperature/)":
+                "turbulence-held-temperature"}
     figures = {"mean": lambda s: f"{s['mean']['theta_error_mean_deg']:.3f}",
                "lost": lambda s: str(s["control_lost_count"]),
                "lowest": lambda s: f"{s['worst']['altitude_min_m']:.0f}"}

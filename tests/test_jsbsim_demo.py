@@ -103,6 +103,10 @@ def test_within_flight_keeps_what_a_full_flight_has():
     assert within_flight(full, (2.5, 12.0), segs) == ((2.5, 12.0), segs)
     early = SimpleNamespace(n_steps=200, dt_s=0.05)  # ended at 10 s
     assert within_flight(early, (2.5, 12.0), segs) == ((2.5,), ((0.0, 4.0), (4.0, 10.0)))
+    # shorter than every marked instant (ended at 2 s): its decisions at 1/4, 1/2, 3/4
+    short = SimpleNamespace(n_steps=40, dt_s=0.05)
+    instants, cut = within_flight(short, (2.5, 12.0), segs)
+    assert instants == pytest.approx((0.5, 1.0, 1.5)) and cut == ((0.0, 2.0),)
 
 
 @pytest.mark.parametrize(

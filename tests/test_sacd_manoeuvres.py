@@ -4,6 +4,7 @@ commands and their names, the simulated value of a held command against a step-b
 rollout, and a frozen policy's heads trained, loaded and verified end to end."""
 
 import dataclasses
+import json
 
 import jax
 import jax.numpy as jnp
@@ -180,3 +181,29 @@ def test_a_continuous_agent_is_verified_on_its_held_commands(trained_heads, mode
                                    cmds[k, [2]].astype(np.float32), gamma,
                                    flight.env.max_steps, hold_steps=5)
         np.testing.assert_allclose(v.realised[k, 2], direct[0], rtol=1e-5, atol=1e-5)
+
+
+def test_the_demo_explains_a_continuous_command_against_held_commands(trained_heads, tmp_path,
+                                                                      capsys):
+    # The demo (reports, explain JSON, printed sentences and DRX) on a SAC-D agent with heads:
+    # its decisions are its own command against commands held for its default horizon.
+    from xrlflight.cli import main
+
+    agent_dir = tmp_path / "agent"
+    agent_dir.mkdir()
+    (agent_dir / "agent.npz").write_bytes(trained_heads[1].path.read_bytes())
+    rc = main(["demo", "--agent", str(agent_dir), "--out", str(tmp_path / "demo"),
+               "--verify-mode", "realised", "--no-figures"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "holding each other action for 0.5 s" in out and "deg/s" in out
+    for s in ("scenario-1", "scenario-2"):
+        report = json.loads((tmp_path / "demo" / s / "explain.json").read_text())
+        assert report["horizon"]["seconds"] == 0.5 and report["instants"]
+        instant = report["instants"][0]
+        assert instant["command"]["unit"] == "deg/s" and instant["greedy_action"] == 0
+        assert [c["vs_action_name"] for c in instant["comparisons"]] == [
+            "0 deg/s", "-1 deg/s", "+1 deg/s"]
+        assert all(c["sentence"].startswith(f"At {instant['t_s']:g} s")
+                   for c in instant["comparisons"])
+        assert (tmp_path / "demo" / s / "report.html").stat().st_size > 0

@@ -84,11 +84,14 @@ class DemoOutput:
 
 
 def within_flight(flight, instants_s, segments):
-    """The instants and segments of a flight that ended early (a JSBSim aircraft that stalled):
-    the instants at its decisions, the segments that start before its end (the last one cut
-    at the end); a flight of full length keeps all."""
+    """The instants and segments of a flight that ended early (a JSBSim aircraft that stalled)
+    or is shorter than the thesis's instants: the instants at its decisions (where none is,
+    its decisions at a quarter, half and three quarters of it), the segments that start
+    before its end (the last one cut at the end); a flight of full length keeps all."""
     duration = flight.n_steps * flight.dt_s
     kept = tuple(t for t in instants_s if round(t / flight.dt_s) < flight.n_steps)
+    if not kept:
+        kept = tuple(sorted({round(flight.n_steps * f) * flight.dt_s for f in (0.25, 0.5, 0.75)}))
     cut = tuple((a, min(b, duration)) for a, b in segments
                 if math.ceil(a / flight.dt_s - 1e-6) < flight.n_steps)  # as segment_steps
     return kept, cut

@@ -113,13 +113,18 @@ def test_the_turbulence_runs_continue_the_combined_policy_in_their_presets_air(r
     assert agent.config.env_config.training_turbulence_sigma_m_s > 0
 
 
-def test_the_docs_quote_the_turbulence_table(capsys):
+def _tables():
+    """docs/results/sacd/tables.py as a module (it prints the tables docs/sacd.md quotes)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("sacd_tables", RESULTS / "tables.py")
     tables = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tables)
-    tables.turbulence()
+    return tables
+
+
+def test_the_docs_quote_the_turbulence_table(capsys):
+    _tables().turbulence()
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
     assert len(rows) == 7  # the header and six runs
     text = (ROOT / "docs/sacd.md").read_text()
@@ -143,12 +148,7 @@ def test_the_t37_policy_is_its_presets_run_and_its_export_flies_the_nonlinear_ai
 
 
 def test_the_docs_quote_the_t37_figures(capsys):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("sacd_tables_t37", RESULTS / "tables.py")
-    tables = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tables)
-    tables.t37()
+    _tables().t37()
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| SAC-D")]
     assert len(rows) == 2  # its own model and the nonlinear aircraft
     text = (ROOT / "docs/sacd.md").read_text()

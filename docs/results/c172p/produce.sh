@@ -43,12 +43,7 @@ ship() {  # the agent shipped by name (`--agent c172p-linear`) with its run file
   for f in config.toml metrics.csv run.json learning_curve.png agent.npz; do
     cp "$R/c172p-linear/$f" "$A/$f"
   done
-  T=$(mktemp -d)
-  $X evaluate --agent "$R/c172p-linear" --reference scenario-1 --json > "$T/s1.json"
-  $X evaluate --agent "$R/c172p-linear" --reference scenario-2 --json > "$T/s2.json"
-  python3 -c 'import json, sys; print(json.dumps({"scenario-1": json.load(open(sys.argv[1])),
-    "scenario-2": json.load(open(sys.argv[2]))}, indent=2))' "$T/s1.json" "$T/s2.json" \
-    > "$A/evaluation.json"
+  bash docs/results/shipped_evaluation.sh "$R/c172p-linear" "$A/evaluation.json"
 }
 
 stages=("$@")

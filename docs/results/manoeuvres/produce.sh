@@ -113,13 +113,7 @@ ship_activity() {  # the activity policy's calibrated manoeuvre heads, shipped a
   S=src/xrlflight/data/agents/autopilot-activity
   mkdir -p "$S"
   for f in $RUN_FILES; do cp "$R/activity/manoeuvres/$f" "$S/$f"; done
-  T=$(mktemp -d)
-  for s in 1 2; do
-    $X evaluate --agent "$S" --reference "scenario-$s" --json > "$T/s$s.json"
-  done
-  python3 -c 'import json, sys; print(json.dumps({"scenario-1": json.load(open(sys.argv[1])),
-    "scenario-2": json.load(open(sys.argv[2]))}, indent=2))' "$T/s1.json" "$T/s2.json" \
-    > "$S/evaluation.json"
+  bash docs/results/shipped_evaluation.sh "$S" "$S/evaluation.json"
   $X robustness --agent activity --no-progress --overwrite --out "$R/activity/robustness.json" \
     > "$R/activity/robustness.txt"
 }

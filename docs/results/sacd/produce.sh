@@ -92,16 +92,10 @@ lag_heads() {  # manoeuvre heads on the frozen combined policy, their bounds, th
 ship() {  # the combined policy with its calibrated manoeuvre heads, shipped by name
   # (`--agent sacd`; not the default: its explanations miss the truth targets), with the
   # heads' run files and the flights of both thesis scenarios
-  local S=src/xrlflight/data/agents/autopilot-sacd T
+  local S=src/xrlflight/data/agents/autopilot-sacd
   mkdir -p "$S"
   for f in $RUN_FILES; do cp "$R/fine-nstep-heads/$f" "$S/$f"; done
-  T=$(mktemp -d)
-  for s in 1 2; do
-    $X evaluate --agent "$S" --reference "scenario-$s" --json > "$T/s$s.json"
-  done
-  python3 -c 'import json, sys; print(json.dumps({"scenario-1": json.load(open(sys.argv[1])),
-    "scenario-2": json.load(open(sys.argv[2]))}, indent=2))' "$T/s1.json" "$T/s2.json" \
-    > "$S/evaluation.json"
+  bash docs/results/shipped_evaluation.sh "$S" "$S/evaluation.json"
 }
 
 t37() {  # the combined policy's preset on the linearised T-37; flown on both T-37 models

@@ -62,12 +62,13 @@ def test_the_lag_levers_are_their_presets_runs_and_the_docs_quote_them():
 
     # the settings as training writes them (init_std's None as "none");
     # the run predates the settings of training in turbulence, whose defaults (calm training)
-    # it flew
+    # it flew, and the held temperature, whose default (learned) it had
     want = tomllib.loads(config_io.to_toml(config_io.file_dict(
         preset("autopilot-sacd-shapes-fine").replace(seed=0))))
     assert want["env_config"].pop("training_turbulence_sigma_m_s") == 0.0
     assert want["env_config"].pop("training_turbulent_episode_share") == 1.0
     assert want["env_config"]["perturbations"].pop("turbulent_episode_share") == 1.0
+    assert want["agent"]["sacd"].pop("learn_alpha") is True
     assert want["env_config"]["perturbations"].pop("turbulence_sigma_drawn") is False
     assert tomllib.loads((RESULTS / "fine" / "config.toml").read_text()) == want
     combined = load_agent(RESULTS / "fine-nstep")

@@ -92,7 +92,7 @@ def test_the_combined_policy_heads_ride_on_that_file_with_the_policy_frozen():
     assert bounds == json.loads((RESULTS / "fine-nstep-heads" / "calibration.json").read_text())
     assert set(bounds["horizons"]) == {"step", "0.25", "0.5", "1"}
     text = (ROOT / "docs/sacd.md").read_text()
-    for flights in ("scenario-1", "scenario-2"):
+    for flights in ("suite", "scenario-1", "scenario-2"):
         verified = json.loads(
             (RESULTS / "fine-nstep-heads" / f"verify-{flights}-1.json").read_text())
         assert verified["agent"] == "docs/results/sacd/fine-nstep-heads/agent.npz"

@@ -100,8 +100,9 @@ class CitationConfig(PitchTaskConfig):
         low, high, _ = disturbances.PERTURBATION_RANGES["turbulence_sigma_m_s"]
         check_number("training_turbulence_sigma_m_s", self.training_turbulence_sigma_m_s,
                      low=low, high=high)
+        low, high, low_open = disturbances.PERTURBATION_RANGES["turbulent_episode_share"]
         check_number("training_turbulent_episode_share", self.training_turbulent_episode_share,
-                     low=0.0, high=1.0, low_open=True)
+                     low=low, high=high, low_open=low_open)
         if self.training_turbulent_episode_share != 1.0 and self.training_turbulence_sigma_m_s == 0:
             raise ValueError("training_turbulent_episode_share is the share of training episodes "
                              "in turbulence: it needs training_turbulence_sigma_m_s above 0")

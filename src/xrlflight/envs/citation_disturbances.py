@@ -107,6 +107,7 @@ PERTURBATION_RANGES = {
     "gust_length_m": (0.0, 10_000.0, True),
     "turbulence_sigma_m_s": (0.0, 10.0, False),
     "turbulence_scale_length_m": (0.0, 10_000.0, True),
+    "turbulent_episode_share": (0.0, 1.0, True),
 }
 
 
@@ -142,14 +143,12 @@ class Perturbations:
         if self.turbulence_sigma_drawn and self.gust != "dryden":
             raise ValueError("perturbations.turbulence_sigma_drawn draws a Dryden intensity: "
                              f"it needs gust = \"dryden\", got {self.gust!r}")
-        check_number("perturbations.turbulent_episode_share", self.turbulent_episode_share,
-                     low=0.0, high=1.0, low_open=True)
-        if self.turbulent_episode_share != 1.0 and not self.turbulence_sigma_drawn:
-            raise ValueError("perturbations.turbulent_episode_share applies to drawn "
-                             "intensities: it needs turbulence_sigma_drawn = true")
         for name, (low, high, low_open) in PERTURBATION_RANGES.items():
             check_number(f"perturbations.{name}", getattr(self, name), low=low, high=high,
                          low_open=low_open)
+        if self.turbulent_episode_share != 1.0 and not self.turbulence_sigma_drawn:
+            raise ValueError("perturbations.turbulent_episode_share applies to drawn "
+                             "intensities: it needs turbulence_sigma_drawn = true")
 
     @property
     def noisy(self) -> bool:

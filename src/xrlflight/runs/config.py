@@ -347,8 +347,8 @@ def _sacd_turbulence(severity: str = "severe", share: float = 1.0,
     # calm training; it is still evaluated in calm air. 300 episodes: a third of the run it
     # continues. With share < 1 only that share of the episodes is turbulent, so that the
     # calm-air tracking the policy had keeps most of the training signal. With learn_alpha
-    # false the temperature stays the policy's own (in the first continuations it rose tenfold
-    # as the gusts came, and the entropy bonus outweighed tenths of a degree of tracking).
+    # false the temperature stays the policy's own (in the first continuations it rose
+    # tenfold as the gusts came). Neither kept the calm tracking (docs/sacd.md, "Turbulence").
     base = _sacd_shapes(fine_error_deg=0.5, n_step=4)
     top = round(milspec_sigma_w_m_s(severity, citation_model.TRIM.h_m), 2)
     env_config = dataclasses.replace(base.env_config, training_turbulence_sigma_m_s=top,
